@@ -1,0 +1,104 @@
+"""The contract between the platform's training driver and a learner (SAC, PPO, ...).
+
+The platform builds a learner from config (``platform/builders.py``) and drives it:
+
+    while learner.step * num_envs < total_env_steps:
+        learner.iterate()                 # collect + update, no host-device sync
+        if it is time to log: row = learner.metrics.pop()   # the one sync per log
+        if it is time to checkpoint: save(learner.state_dict())
+
+A learner owns its env, networks, optimisers, replay and counters. ``step`` counts vectorised
+env steps (one step = ``num_envs`` transitions), the unit of every metrics row.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Any
+
+import torch
+from tensordict.nn import TensorDictModule
+from torchrl.envs import EnvBase
+
+
+class MetricAccumulator:
+    """Sums metric tensors on the device and reduces them only when logged.
+
+    ``add(name, value)`` adds a mean-metric sample (a 0-d tensor or float); ``add_weighted(name,
+    total, count)`` accumulates ``total / count`` statistics such as episode returns, where an
+    iteration may finish no episode. ``pop()`` does a single device-to-host transfer.
+    """
+
+    def __init__(self) -> None:
+        self._sums: dict[str, torch.Tensor] = {}
+        self._counts: dict[str, torch.Tensor | float] = {}
+
+    def add(self, name: str, value: torch.Tensor | float) -> None:
+        self.add_weighted(name, value, 1.0)
+
+    def add_weighted(self, name: str, total: torch.Tensor | float, count: torch.Tensor | float) -> None:
+        if isinstance(total, torch.Tensor):
+            total = total.detach().float()
+        if isinstance(count, torch.Tensor):
+            count = count.detach().float()
+        if name in self._sums:
+            self._sums[name] = self._sums[name] + total
+            self._counts[name] = self._counts[name] + count
+        else:
+            self._sums[name] = total if isinstance(total, torch.Tensor) else torch.tensor(float(total))
+            self._counts[name] = count
+
+    def add_dict(self, values: dict[str, torch.Tensor]) -> None:
+        for k, v in values.items():
+            self.add(k, v)
+
+    def pop(self) -> dict[str, float]:
+        """Means since the last pop; a weighted metric with zero count is omitted."""
+        if not self._sums:
+            return {}
+        names = list(self._sums)
+        device = next(iter(self._sums.values())).device
+        sums = torch.stack([self._sums[n].to(device).float().reshape(()) for n in names])
+        counts = torch.stack([torch.as_tensor(self._counts[n], dtype=torch.float32, device=device).reshape(())
+                              for n in names])
+        packed = torch.stack((sums, counts)).cpu().tolist()  # the single sync
+        self._sums.clear()
+        self._counts.clear()
+        return {n: s / c for n, s, c in zip(names, packed[0], packed[1]) if c > 0}
+
+
+class Learner(abc.ABC):
+    """One algorithm's whole training state, driven by ``ampbench``'s trainer."""
+
+    env: EnvBase
+    step: int = 0                 # vectorised env steps done so far
+    metrics: MetricAccumulator
+
+    @property
+    def num_envs(self) -> int:
+        return int(self.env.batch_size.numel())
+
+    @property
+    @abc.abstractmethod
+    def steps_per_iteration(self) -> int:
+        """Vectorised env steps collected by one :meth:`iterate`."""
+
+    @abc.abstractmethod
+    def iterate(self) -> None:
+        """Collect ``steps_per_iteration`` vectorised steps and update; record metrics in
+        ``self.metrics`` (tensors, no host sync); advance ``self.step``."""
+
+    @abc.abstractmethod
+    def policy(self) -> TensorDictModule:
+        """The actor for evaluation: reads ``"observation"`` writes ``"action"``; it is run
+        under ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for deterministic eval."""
+
+    @abc.abstractmethod
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue learning; must load with ``torch.load(weights_only=True)``
+        (tensors, numbers, strings, lists, dicts: optimiser and module state dicts are fine)."""
+
+    @abc.abstractmethod
+    def load_state_dict(self, state: dict[str, Any], parts: str = "all") -> None:
+        """Restore from :meth:`state_dict`. ``parts="actor"`` loads the actor (and its observation
+        normaliser) only, for warm starts; wider inputs keep their new columns at zero weight."""

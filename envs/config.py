@@ -1,0 +1,83 @@
+"""Typed config schemas of environments, terrains, motions and physics backends."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+
+@dataclass
+class RewardScales:
+    """Task reward scales (paper table); each term is multiplied by the control dt."""
+
+    tracking_lin_vel_x: float = 240.0
+    lin_vel_z: float = -15.0
+    ang_vel_xy: float = -1.0
+    ang_vel_z: float = -5.0
+    base_height: float = -2.0
+    collision: float = -1.0
+    feet_contact_forces: float = -2.0
+    dof_acc: float = -2.5e-7
+    dof_pos_limits: float = -4.0
+    torques: float = -5e-5
+
+
+@dataclass
+class RandomizationConfig:
+    enabled: bool = True
+    added_base_mass: list[float] = field(default_factory=lambda: [-1.0, 1.0])
+    pd_gain_factor: list[float] = field(default_factory=lambda: [0.9, 1.1])
+    friction: list[float] = field(default_factory=lambda: [0.25, 1.75])
+
+
+@dataclass
+class EnvConfig:
+    """``env=go2`` (the paper's task) or ``env=gym`` (any gymnasium id, for validating learners)."""
+
+    name: str = "go2"
+    id: str = ""                           # gym: gymnasium id, e.g. Pendulum-v1
+    num_envs: Optional[int] = None         # None -> the algo's default
+    max_episode_steps: int = 1000          # go2: time limit in control steps (truncation)
+    # --- go2 task ---
+    tracking_sigma: float = 0.25
+    base_height_target: Optional[float] = None    # None -> reference clips' mean base height
+    contact_force_limit: float = 100.0
+    soft_dof_pos_limit: float = 0.9
+    command_margin: float = 0.1            # m/s added on both sides of the clips' speed range
+    reset_from_motion: bool = True         # reference-state initialisation
+    obs_extra: list[str] = field(default_factory=list)  # e.g. [last_action, base_lin_vel, base_ang_vel]
+    termination_height: float = 0.15
+    termination_tilt: float = 0.8          # max |projected gravity xy| before termination
+    rewards: RewardScales = field(default_factory=RewardScales)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+
+
+@dataclass
+class TerrainConfig:
+    name: str = "flat"                     # flat | wave
+    curriculum: bool = False
+    levels: int = 6                        # wave amplitude levels from 0 to max_amplitude
+    max_amplitude: float = 0.03            # m
+    wavelength: list[float] = field(default_factory=lambda: [0.4, 2.0])
+    promote_threshold: float = 0.6         # share of the max tracking reward to move up
+    demote_threshold: float = 0.3          # below this share a world moves down (0 = never)
+    tile_size: float = 8.0                 # m
+    in_observation: bool = False           # terrain parameters appended to the observation
+    dof_pos_limits_scale: Optional[float] = None  # paper: -2 on terrain runs
+
+
+@dataclass
+class MotionConfig:
+    name: str = "walk_trot"
+    clips: list[str] = field(default_factory=lambda: ["walk", "trot"])
+    weights: list[float] = field(default_factory=lambda: [1.0, 1.0])
+
+
+@dataclass
+class BackendConfig:
+    name: str = "auto"                     # auto | mujoco | mjwarp
+    device: str = "auto"                   # auto | cpu | cuda | cuda:N (mjwarp on cpu = slow, for tests)
+    threads: int = 0                       # mujoco C: worker threads (0 = all cores)
+    nconmax: int = 0                       # mjwarp: contacts per world (0 = model default)
+    njmax: int = 0
+    cuda_graph: bool = True

@@ -1,0 +1,1 @@
+"""ampbench.envs.motions"""
