@@ -1,0 +1,1 @@
+"""ampbench.envs.backends: physics backends (MuJoCo C on the CPU, MuJoCo Warp on CUDA)."""
