@@ -1,0 +1,175 @@
+"""Motion library: Go2 clips on the device, time-continuous sampling, expert AMP transitions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from ampbench.envs.features import AMP_LAYOUT
+from ampbench.envs.motions.clip import MotionClip
+from ampbench.envs.rotations import slerp
+
+CLIP_DIR = Path(__file__).resolve().parent / "clips"
+
+
+def clip_path(name: str) -> Path:
+    """Path of a shipped clip name (``walk``) or of an ``.npz`` file given by path."""
+    if name.endswith(".npz") or "/" in name:
+        return Path(name)
+    return CLIP_DIR / f"{name}.npz"
+
+
+def load_clip(name: str) -> MotionClip:
+    """Load a shipped clip by name or a Go2 motion clip file; unknown names list the shipped ones."""
+    path = clip_path(name)
+    if not path.is_file():
+        shipped = sorted(p.stem for p in CLIP_DIR.glob("*.npz"))
+        raise ValueError(f"{path}: no motion clip {name!r} (shipped clips: {shipped}; run `ampbench motions build`)")
+    return MotionClip.load(path)
+
+
+@dataclass
+class MotionState:
+    """Reference states, batched over the first dim (base-frame quantities as in AMP_LAYOUT)."""
+
+    root_pos: torch.Tensor       # [n, 3] world
+    root_quat: torch.Tensor      # [n, 4] wxyz
+    base_lin_vel: torch.Tensor   # [n, 3] base frame
+    base_ang_vel: torch.Tensor   # [n, 3] base frame
+    joint_pos: torch.Tensor      # [n, 12]
+    joint_vel: torch.Tensor      # [n, 12]
+    foot_pos: torch.Tensor       # [n, 12] base frame, FL FR RL RR x xyz
+    clip: torch.Tensor           # [n] long
+    phase: torch.Tensor          # [n] in [0, 1): time / clip duration
+
+
+_LERP_FIELDS = ("base_lin_vel", "base_ang_vel", "joint_pos", "joint_vel", "foot_pos")
+
+
+class MotionLibrary:
+    """Clips concatenated frame-wise on the device; clip weights pick which clip a sample uses."""
+
+    def __init__(self, clips: Sequence[MotionClip], weights: Sequence[float], device, transition_dt: float):
+        if not clips:
+            raise ValueError("motion library: no clips given")
+        if len(weights) != len(clips):
+            raise ValueError(f"motion library: {len(clips)} clips but {len(weights)} weights")
+        w = np.asarray(weights, dtype=np.float64)
+        if not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+            raise ValueError(f"motion library: weights must be >= 0 with a positive sum, got {list(weights)}")
+        for c in clips:
+            if not c.loop and c.duration <= transition_dt:
+                raise ValueError(f"{c.source}: clip lasts {c.duration:.3f} s, shorter than transition_dt {transition_dt}")
+        self.device = torch.device(device)
+        self.transition_dt = float(transition_dt)
+        self.clip_names = [c.name for c in clips]
+        self.clip_speeds = [c.mean_forward_speed for c in clips]
+        # Per-clip mean base height, weighted like the sampling (one period of looping clips).
+        heights = np.array([c.root_pos[: c.period_frames, 2].mean() for c in clips])
+        self.mean_base_height = float((heights * w).sum() / w.sum())
+        self.num_clips = len(clips)
+        self._build_tensors(clips, w)
+
+    @classmethod
+    def from_names(cls, names: Sequence[str], weights: Sequence[float], device, transition_dt: float) -> "MotionLibrary":
+        """Library of shipped clip names (``walk``, ``trot``) or clip file paths."""
+        return cls([load_clip(n) for n in names], weights, device, transition_dt)
+
+    def _build_tensors(self, clips: Sequence[MotionClip], w: np.ndarray) -> None:
+        dev, f32 = self.device, torch.float32
+        cat = lambda name, shape: torch.as_tensor(
+            np.concatenate([getattr(c, name).reshape(c.num_frames, *shape) for c in clips]), dtype=f32, device=dev)
+        self._frames = {name: cat(name, (-1,)) for name in _LERP_FIELDS + ("root_pos", "root_quat")}
+        counts = np.array([c.num_frames for c in clips])
+        self._start = torch.as_tensor(np.concatenate(([0], np.cumsum(counts)[:-1])), dtype=torch.long, device=dev)
+        self._num_frames = torch.as_tensor(counts, dtype=torch.long, device=dev)
+        self._dt = torch.as_tensor([c.dt for c in clips], dtype=f32, device=dev)
+        self._duration = torch.as_tensor([c.duration for c in clips], dtype=f32, device=dev)
+        self._loop = torch.as_tensor([c.loop for c in clips], dtype=torch.bool, device=dev)
+        # a looping clip's root advances by (last - first) each cycle; height stays continuous
+        self._cycle_offset = torch.as_tensor(
+            np.stack([c.root_pos[-1] - c.root_pos[0] if c.loop else np.zeros(3) for c in clips]), dtype=f32, device=dev)
+        self._weights = torch.as_tensor(w / w.sum(), dtype=f32, device=dev)
+
+    @property
+    def weights(self) -> torch.Tensor:
+        """Normalised sampling weight per clip [C]."""
+        return self._weights
+
+    @property
+    def durations(self) -> torch.Tensor:
+        return self._duration
+
+    def sample_clips(self, n: int) -> torch.Tensor:
+        """[n] clip indices drawn by weight, on the device."""
+        return torch.multinomial(self._weights, n, replacement=True)
+
+    def state_at(self, clip: torch.Tensor, time: torch.Tensor) -> MotionState:
+        """Interpolated states of clips at times (s); looping clips wrap, others clamp to their ends."""
+        dur = self._duration[clip]
+        loop = self._loop[clip]
+        cycles = torch.where(loop, torch.floor(time / dur), torch.zeros_like(time))
+        t = torch.where(loop, time - cycles * dur, time.clamp(min=0.0).minimum(dur))
+        pos = t / self._dt[clip]
+        # i1 never passes the last frame; a looping clip's last frame is its first pose again
+        i0 = torch.floor(pos).long().clamp(max=self._num_frames[clip] - 2).clamp(min=0)
+        alpha = (pos - i0).clamp(0.0, 1.0).unsqueeze(-1)
+        a = self._start[clip] + i0
+        b = a + 1
+        fr = self._frames
+        out = {name: torch.lerp(fr[name][a], fr[name][b], alpha) for name in _LERP_FIELDS}
+        root_pos = torch.lerp(fr["root_pos"][a], fr["root_pos"][b], alpha) + cycles.unsqueeze(-1) * self._cycle_offset[clip]
+        root_quat = slerp(fr["root_quat"][a], fr["root_quat"][b], alpha)
+        return MotionState(root_pos=root_pos, root_quat=root_quat, clip=clip, phase=t / dur, **out)
+
+    def sample_times(self, clip: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+        """Uniform times in each clip; non-looping clips leave ``margin`` s at the end."""
+        dur = self._duration[clip]
+        span = torch.where(self._loop[clip], dur, dur - margin)
+        return torch.rand(clip.shape, device=self.device) * span
+
+    def sample_reset_states(self, n: int) -> MotionState:
+        """Reference states for resets: random clip (by weight), random phase."""
+        clip = self.sample_clips(n)
+        return self.state_at(clip, self.sample_times(clip))
+
+    def features(self, state: MotionState) -> torch.Tensor:
+        """AMP features [n, F] of states (base height = root z above flat ground)."""
+        return AMP_LAYOUT.build(base_height=state.root_pos[:, 2], base_lin_vel=state.base_lin_vel,
+                                base_ang_vel=state.base_ang_vel, joint_pos=state.joint_pos,
+                                joint_vel=state.joint_vel, foot_pos=state.foot_pos)
+
+    def sample_amp_transitions(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Expert pairs (s [n, F], s' [n, F]) with s' ``transition_dt`` after s, same clip."""
+        clip = self.sample_clips(n)
+        t = self.sample_times(clip, margin=self.transition_dt)
+        s = self.features(self.state_at(clip, t))
+        s_next = self.features(self.state_at(clip, t + self.transition_dt))
+        return s, s_next
+
+
+class ExpertBuffer:
+    """Pre-loaded expert AMP pairs on the device (the paper pre-loads 2e7), sampled without host sync."""
+
+    def __init__(self, library: MotionLibrary, size: int, chunk: int = 1_000_000):
+        if size < 1:
+            raise ValueError(f"expert buffer: size must be >= 1, got {size}")
+        self.device = library.device
+        self.size = int(size)
+        dim = AMP_LAYOUT.dim
+        self.s = torch.empty(self.size, dim, device=self.device)
+        self.s_next = torch.empty(self.size, dim, device=self.device)
+        for start in range(0, self.size, chunk):
+            stop = min(start + chunk, self.size)
+            self.s[start:stop], self.s_next[start:stop] = library.sample_amp_transitions(stop - start)
+
+    def sample(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """A batch of n pairs drawn uniformly with replacement."""
+        idx = torch.randint(self.size, (n,), device=self.device)
+        return self.s[idx], self.s_next[idx]
+
+    __call__ = sample
