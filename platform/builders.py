@@ -1,0 +1,136 @@
+"""The only place where config becomes objects: one builder per config group.
+
+Components receive typed dataclass configs (``OmegaConf.to_object``), never a DictConfig.
+Shapes are read from env specs by the learners, never from config.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from ampbench.errors import UserError
+
+
+def typed(node: Any) -> Any:
+    """A config node as its dataclass object."""
+    return OmegaConf.to_object(node) if isinstance(node, DictConfig) else node
+
+
+def resolve_device(cfg: DictConfig) -> torch.device:
+    """Device of a run: the backend's choice for the Go2, CPU for gym envs unless asked."""
+    want = cfg.backend.device
+    if cfg.env.name == "gym":
+        return torch.device("cpu" if want == "auto" else want)
+    backend = resolve_backend(cfg)
+    if want == "auto":
+        return torch.device("cuda" if backend == "mjwarp" else "cpu")
+    if want.startswith("cuda") and not torch.cuda.is_available():
+        raise UserError(f"backend.device={want}: CUDA is not available on this machine")
+    return torch.device(want)
+
+
+def resolve_backend(cfg: DictConfig) -> str:
+    """``auto`` picks mjwarp when CUDA is present; mjwarp without CUDA needs backend.device=cpu."""
+    name = cfg.backend.name
+    if name not in ("auto", "mujoco", "mjwarp"):
+        raise UserError(f"unknown backend {name!r}: choose auto, mujoco or mjwarp")
+    if name == "auto":
+        return "mjwarp" if torch.cuda.is_available() else "mujoco"
+    if name == "mjwarp" and not torch.cuda.is_available() and cfg.backend.device != "cpu":
+        raise UserError("backend=mjwarp needs CUDA, which this machine lacks "
+                        "(backend.device=cpu runs MuJoCo Warp's slow CPU device on purpose)")
+    return name
+
+
+def num_envs(cfg: DictConfig) -> int:
+    n = cfg.env.num_envs if cfg.env.num_envs is not None else cfg.algo.num_envs
+    if n <= 0:
+        raise UserError(f"num_envs={n}: must be positive")
+    return int(n)
+
+
+def build_motion_library(cfg: DictConfig, device: torch.device):
+    """``motion`` group -> MotionLibrary (Go2 only)."""
+    from ampbench.envs.go2 import robot
+    from ampbench.envs.motions.library import MotionLibrary
+
+    m = typed(cfg.motion)
+    return MotionLibrary.from_names(m.clips, m.weights, device=device, transition_dt=robot.CONTROL_DT)
+
+
+def build_env(cfg: DictConfig, device: torch.device, motion_lib=None, n: int | None = None,
+              seed: int | None = None):
+    """``env`` (+ ``terrain``, ``backend``) group -> TorchRL env with RewardSum and StepCounter."""
+    from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
+
+    n = num_envs(cfg) if n is None else n
+    seed = cfg.seed if seed is None else seed
+    if cfg.env.name == "gym":
+        from ampbench.envs.gym_env import make_gym_env
+
+        base = make_gym_env(typed(cfg.env), num_envs=n, device=device, seed=seed)
+    elif cfg.env.name == "go2":
+        from ampbench.envs.go2_env import Go2Env
+
+        backend = typed(cfg.backend)
+        backend.name = resolve_backend(cfg)
+        base = Go2Env(typed(cfg.env), typed(cfg.terrain), backend, num_envs=n, device=device,
+                      motion_lib=motion_lib, seed=seed)
+    else:
+        raise UserError(f"unknown env {cfg.env.name!r}: choose go2 or gym")
+    return TransformedEnv(base, Compose(RewardSum(), StepCounter()))
+
+
+def build_amp(cfg: DictConfig, env, motion_lib, device: torch.device):
+    """``algo.amp`` -> AMPComponent fed by the motion library's preloaded expert pairs."""
+    amp_cfg = typed(cfg.algo.amp)
+    if not amp_cfg.enabled:
+        return None
+    if motion_lib is None or "amp_obs" not in env.observation_spec.keys():
+        raise UserError(f"algo={cfg.algo.name} uses AMP, which needs an env with AMP observations "
+                        f"(env=go2); got env={cfg.env.name}")
+    from ampbench.algorithms.amp import AMPComponent
+    from ampbench.envs.motions.library import ExpertBuffer
+
+    expert = ExpertBuffer(motion_lib, amp_cfg.expert_transitions, seed=cfg.seed)
+    feature_dim = env.observation_spec["amp_obs"].shape[-1]
+    return AMPComponent(feature_dim, amp_cfg, expert.sample, device)
+
+
+def build_learner(cfg: DictConfig, env, amp):
+    """``algo`` (+ ``replay``) group -> Learner."""
+    algo = typed(cfg.algo)
+    kind = type(algo).__name__
+    if kind == "SACConfig":
+        from ampbench.algorithms.sac import SACLearner
+
+        return SACLearner(env, algo, typed(cfg.replay), amp=amp, seed=cfg.seed)
+    if kind == "PPOConfig":
+        from ampbench.algorithms.ppo import PPOLearner
+
+        return PPOLearner(env, algo, amp=amp, seed=cfg.seed)
+    raise UserError(f"algo={cfg.algo.name}: no learner for schema {kind}")
+
+
+@dataclass
+class RunObjects:
+    device: torch.device
+    env: Any
+    learner: Any
+    motion_lib: Any
+    amp: Any
+
+
+def build_run(cfg: DictConfig) -> RunObjects:
+    """Everything a training run needs, from the composed config."""
+    torch.manual_seed(cfg.seed)
+    device = resolve_device(cfg)
+    motion_lib = build_motion_library(cfg, device) if cfg.env.name == "go2" else None
+    env = build_env(cfg, device, motion_lib)
+    amp = build_amp(cfg, env, motion_lib, device)
+    learner = build_learner(cfg, env, amp)
+    return RunObjects(device, env, learner, motion_lib, amp)

@@ -1,0 +1,54 @@
+"""The `ampbench` command: sub-commands from the modules ``ampbench.cmd_<name>``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from ampbench.errors import UserError
+
+# Order shown in `ampbench --help`. A module that is not there (a feature not built) is skipped.
+SUBCOMMANDS = ("run", "resume", "ls", "eval", "sweep", "dashboard", "report", "view", "bench", "motions")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ampbench",
+        description="Experiment management and benchmarking for adversarial imitation learning on "
+                    "legged robots: AMP+SAC vs AMP+PPO on a Unitree Go2 (MuJoCo / MuJoCo Warp).",
+        epilog="Example: ampbench run algo=sac_amp terrain=wave seed=0..4   "
+               "(see `ampbench <command> --help` and docs/)")
+    sub = parser.add_subparsers(dest="command", metavar="<command>")
+    for name in SUBCOMMANDS:
+        try:
+            mod = importlib.import_module(f"ampbench.cmd_{name}")
+        except ModuleNotFoundError as e:
+            if e.name == f"ampbench.cmd_{name}":
+                continue
+            raise
+        p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        mod.add_arguments(p)
+        p.set_defaults(_main=mod.main)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_main", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._main(args) or 0)
+    except UserError as e:
+        print(f"ampbench: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ampbench: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,123 @@
+"""`ampbench run [overrides]`: one run per seed (and per value of any swept override)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from ampbench.errors import UserError
+
+NAME = "run"
+HELP = "train: one run per seed / swept value, e.g. `ampbench run algo=sac_amp terrain=wave seed=0..4`"
+DESCRIPTION = """Compose the config from Hydra overrides and train.
+
+  ampbench run                                   the default (AMP+SAC, Go2, flat; small settings without a GPU)
+  ampbench run algo=ppo_amp terrain=wave seed=0..4      5 runs, seeds 0 to 4 (inclusive)
+  ampbench run seed=0,3,7 algo.batch_size=4096,8192      every combination (6 runs)
+  ampbench run env=gym env.id=Pendulum-v1 algo=sac total_env_steps=15000
+  ampbench run experiment=NAME ... resume=true           continue runs from their last checkpoint
+  ampbench run init_from=runs/<experiment or run> ...    warm start (init_parts=actor|all)
+
+Groups: algo (sac_amp ppo_amp sac ppo), env (go2 gym), terrain (flat wave wave_curriculum),
+motion (walk_trot walk trot), backend (auto mujoco mjwarp), replay (uniform prioritized
+recent), launcher (local joblib slurm), scale (paper cpu). Keys: see docs/config-reference.md.
+Runs go to runs/<experiment>/<swept overrides>/ (runs_dir=, experiment=)."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("overrides", nargs="*", help="Hydra overrides (key=value, group=option, key=a,b, seed=A..B)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar: one log line per metrics row")
+
+
+@dataclass
+class Plan:
+    jobs: list[list[str]]          # concrete overrides per job (used for validation and resume)
+    sweep: list[str]               # Hydra sweep overrides (seed always swept)
+    fixed_keys: list[str]
+    configs: list[DictConfig]
+    run_dirs: list[Path]
+
+    @property
+    def experiment_dir(self) -> Path:
+        return self.run_dirs[0].parent
+
+
+def plan(overrides: list[str]) -> Plan:
+    """Expand, compose and check every job before anything is written."""
+    from ampbench.compose import compose_run, expand_ranges, split_sweeps
+
+    overrides = _with_scale(expand_ranges(list(overrides)))
+    if not any(o.startswith("seed=") for o in overrides):
+        overrides.append("seed=0")
+    fixed, swept_keys, jobs = split_sweeps(overrides)
+    cfg0 = compose_run(jobs[0])
+    if not any(o.startswith("experiment=") for o in fixed):
+        name = f"{cfg0.algo.name}-{_task_name(cfg0)}-{time.strftime('%Y%m%d-%H%M%S')}"
+        fixed.append(f"experiment={name}")
+        jobs = [j + [f"experiment={name}"] for j in jobs]
+    sweep = [o for o in overrides if not o.startswith("experiment=")] + [f for f in fixed if f.startswith("experiment=")]
+    if "seed" not in swept_keys:
+        seed = next(o for o in overrides if o.startswith("seed=")).split("=", 1)[1]
+        sweep = [o for o in sweep if not o.startswith("seed=")] + [f"seed=choice({seed})"]
+        swept_keys.append("seed")
+    fixed_keys = [o.split("=", 1)[0].lstrip("+~") for o in fixed if not o.startswith("seed=")]
+    configs, dirs = [], []
+    for job in jobs:
+        cfg = compose_run(job)
+        run_name = ",".join(f"{k}={_value(job, k)}" for k in sorted(swept_keys))
+        run_dir = Path(cfg.runs_dir) / cfg.experiment / run_name
+        _check_run_dir(cfg, run_dir)
+        configs.append(cfg)
+        dirs.append(run_dir)
+    return Plan(jobs, sweep, fixed_keys, configs, dirs)
+
+
+def _with_scale(overrides: list[str]) -> list[str]:
+    """Without CUDA and without an explicit scale=, use the small CPU settings."""
+    import torch
+
+    if any(o.startswith("scale=") for o in overrides) or torch.cuda.is_available():
+        return overrides
+    return overrides + ["scale=cpu"]
+
+
+def _task_name(cfg: DictConfig) -> str:
+    return cfg.terrain.name if cfg.env.name == "go2" else cfg.env.id.replace("/", "_") or cfg.env.name
+
+
+def _value(job: list[str], key: str) -> str:
+    return next(o.split("=", 1)[1] for o in job if o.split("=", 1)[0].lstrip("+~") == key)
+
+
+def _check_run_dir(cfg: DictConfig, run_dir: Path) -> None:
+    from ampbench.runstore import RunStore
+
+    store = RunStore(run_dir)
+    if cfg.resume and not store.exists():
+        raise UserError(f"resume=true but there is no run at {run_dir}")
+    if cfg.resume:
+        store.load_checkpoint()  # a corrupt checkpoint fails here, before anything runs
+    elif store.exists():
+        raise UserError(f"run folder {run_dir} exists: pass resume=true to continue it, or choose another experiment=")
+    if cfg.init_from:
+        from ampbench.warmstart import resolve_init_from
+
+        resolve_init_from(cfg.init_from, cfg.seed)
+
+
+def main(args: argparse.Namespace) -> int:
+    from ampbench.launchers import launch
+    from ampbench.runstore import RunStore
+
+    overrides = list(args.overrides) + (["log.progress=false"] if args.quiet else [])
+    p = plan(overrides)
+    print(f"ampbench: {len(p.jobs)} run(s) in {p.experiment_dir}")
+    launch(p.sweep, p.fixed_keys, p.configs[0], n_jobs=len(p.jobs))
+    statuses = {d.name: RunStore(d).meta().get("status", "failed") for d in p.run_dirs}
+    for name, status in statuses.items():
+        print(f"  {name}: {status}")
+    return 0 if all(s == "completed" for s in statuses.values()) else 1

@@ -1,0 +1,16 @@
+# The ampbench run config: the paper's study (AMP+SAC on the Go2, flat ground) by default.
+# Every group option starts from its typed schema (ampbench/schema.py).
+defaults:
+  - base_config
+  - algo: sac_amp
+  - env: go2
+  - terrain: flat
+  - motion: walk_trot
+  - backend: auto
+  - replay: uniform
+  - launcher: local
+  # `scale=cpu` (chosen by the CLI when there is no CUDA and no scale= is given) applies the
+  # small settings of scale_overrides/cpu_<algo>.yaml; `scale=paper` keeps the algo's values.
+  - scale: paper
+  - optional scale_overrides@_global_: ${scale}_${algo}
+  - _self_

@@ -1,0 +1,6 @@
+defaults:
+  - launcher_schema
+  - _self_
+
+name: joblib
+n_jobs: 2

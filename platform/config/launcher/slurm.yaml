@@ -1,0 +1,5 @@
+defaults:
+  - launcher_schema
+  - _self_
+
+name: slurm

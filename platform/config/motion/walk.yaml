@@ -1,0 +1,8 @@
+# The shipped walk clip only (55 frames, 1.134 s, one gait cycle).
+defaults:
+  - motion_schema
+  - _self_
+
+name: walk
+clips: [walk]
+weights: [1.0]

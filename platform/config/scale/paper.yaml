@@ -1,0 +1,3 @@
+# @package _global_
+# The paper's settings: the algorithm configs' own values.
+scale: paper

@@ -1,0 +1,106 @@
+"""Deterministic evaluation: mean episode return, and recorded Go2 rollouts (`eval.npz`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ampbench.errors import UserError
+
+
+@torch.no_grad()
+def mean_episode_return(env, policy, episodes: int, max_steps: int) -> float:
+    """Mean return of the first ``episodes`` episodes finished by the deterministic policy.
+
+    Episodes still running after ``max_steps`` control steps count with their partial return.
+    """
+    n = env.batch_size.numel()
+    returns: list[float] = []
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        for _ in range(max_steps * math.ceil(episodes / n)):
+            td = policy(td)
+            out, td = env.step_and_maybe_reset(td)
+            done = out["next", "done"].reshape(n)
+            if done.any():  # evaluation is not the hot loop: a sync per step is fine here
+                returns += out["next", "episode_reward"].reshape(n)[done].tolist()
+            if len(returns) >= episodes:
+                break
+        else:
+            returns += td["episode_reward"].reshape(n).tolist()[: episodes - len(returns)]
+    return float(np.mean(returns[:episodes]))
+
+
+def command_schedule(cfg, command_range: tuple[float, float], clip_speeds: list[float]) -> list[tuple[float, float]]:
+    """[(vx, seconds)]: the configured schedule, else each clip's speed in turn (walk, then trot)."""
+    if cfg.eval.schedule:
+        return [(float(v), float(s)) for v, s in cfg.eval.schedule]
+    speeds = sorted(clip_speeds) if clip_speeds else [0.5 * (command_range[0] + command_range[1])]
+    return [(v, cfg.eval.seconds_per_command) for v in speeds]
+
+
+@torch.no_grad()
+def record_rollout(env, policy, amp, schedule: list[tuple[float, float]]) -> dict[str, np.ndarray]:
+    """Step world 0 through the command schedule, recording the quantities of eval.npz."""
+    frames: dict[str, list] = {}
+    dt = env.control_dt
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        for vx, seconds in schedule:
+            env.set_command(vx)
+            for _ in range(int(round(seconds / dt))):
+                td = policy(td)
+                out, td = env.step_and_maybe_reset(td)
+                _append_frame(frames, env, out, amp)
+    rec = {k: np.stack(v) for k, v in frames.items()}
+    rec["time"] = np.arange(len(rec["command"])) * dt
+    rec["dt"] = np.asarray(dt)
+    rec["body_names"] = np.asarray(env.body_names)
+    return rec
+
+
+def _append_frame(frames: dict[str, list], env, out, amp) -> None:
+    state = env.inspect()
+    for k, v in state.items():
+        frames.setdefault(k, []).append(v[0].detach().cpu().numpy())
+    frames.setdefault("foot_contact", []).append((state["foot_contact_force"][0] > 1.0).cpu().numpy())
+    frames.setdefault("task_reward", []).append(out["next", "reward"][0, 0].item())
+    if amp is not None:
+        s, s_next = out["amp_obs"][:1], out["next", "amp_obs"][:1]
+        frames.setdefault("style_reward", []).append(amp.style_reward(s, s_next)[0].item())
+        frames.setdefault("disc_output", []).append(amp.discriminate(s, s_next)[0].item())
+    else:
+        frames.setdefault("style_reward", []).append(np.nan)
+        frames.setdefault("disc_output", []).append(np.nan)
+
+
+def evaluate_run(run_dir: Path, out: Path | None = None) -> Path:
+    """Load a run's last checkpoint and record a rollout of its policy into eval.npz."""
+    from ampbench.builders import build_run
+    from ampbench.compose import compose_run
+    from ampbench.runstore import RunStore, atomic_write_bytes
+
+    store = RunStore(Path(run_dir))
+    meta = store.meta()
+    if not meta:
+        raise UserError(f"no run at {run_dir}: meta.json is missing")
+    overrides = [o for o in meta.get("overrides", []) if not o.startswith(("env.num_envs=", "backend."))]
+    cfg = compose_run(overrides + ["env.num_envs=1", "algo.num_envs=1", "env.randomization.enabled=false"])
+    if cfg.env.name != "go2":
+        raise UserError(f"ampbench eval records Go2 rollouts; run {run_dir} trained env={cfg.env.name}")
+    objs = build_run(cfg)
+    objs.learner.load_state_dict(store.load_checkpoint()["learner"], parts="all")
+    speeds = objs.motion_lib.clip_speeds.tolist() if objs.motion_lib is not None else []
+    schedule = command_schedule(cfg, objs.env.command_range, speeds)
+    rec = record_rollout(objs.env, objs.learner.policy(), objs.amp, schedule)
+    out = Path(out) if out else store.path / "eval.npz"
+    import io
+
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **rec)
+    atomic_write_bytes(out, buf.getvalue())
+    return out

@@ -1,0 +1,45 @@
+"""The task function Hydra's launchers run, once per job of an `ampbench run` sweep."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
+
+from ampbench import schema
+
+schema.register()
+
+
+@hydra.main(config_path="config", config_name="config", version_base=None)
+def main(cfg: DictConfig) -> str:
+    """Train one job into runs/<experiment>/<override_dirname>; returns its final status."""
+    from ampbench.launchers import device_for_worker
+    from ampbench.runstore import RunStore
+    from ampbench.train import train_run
+
+    hc = HydraConfig.get()
+    run_dir = Path(cfg.runs_dir) / cfg.experiment / hc.job.override_dirname
+    OmegaConf.set_struct(cfg, False)
+    cfg.run_name = hc.job.override_dirname
+    if cfg.backend.device == "auto" and cfg.launcher.name != "local" and len(_gpus()) > 1:
+        cfg.backend.device = device_for_worker(hc.job.num or 0)
+    OmegaConf.set_struct(cfg, True)
+    console = Console(stderr=True)
+    console.print(f"[bold]run[/] {run_dir}", highlight=False)
+    try:
+        train_run(cfg, run_dir, overrides=list(hc.overrides.task))
+    except KeyboardInterrupt:
+        raise
+    except Exception as e:  # recorded as `failed` in meta.json; the other jobs go on
+        console.print(f"[red]ampbench: run {run_dir} failed: {type(e).__name__}: {e}", highlight=False)
+    return RunStore(run_dir).meta().get("status", "failed")
+
+
+def _gpus() -> list[str]:
+    from ampbench.launchers import visible_gpus
+
+    return visible_gpus()

@@ -1,0 +1,91 @@
+"""Top-level typed config schema; registers every group's schema in Hydra's ConfigStore.
+
+Each yaml option of a group starts from its schema (``defaults: [<group>_schema, _self_]``),
+so an unknown key or a value of the wrong type fails at composition, naming the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+from ampbench.algorithms.config import PPOConfig, ReplayConfig, SACConfig
+from ampbench.envs.config import BackendConfig, EnvConfig, MotionConfig, TerrainConfig
+from ampbench.sweeps.config import SweepConfig
+
+
+@dataclass
+class EvalConfig:
+    interval: int = 0              # vectorised env steps between deterministic evaluations (0 = off)
+    episodes: int = 4              # episodes per evaluation (eval_return = their mean return)
+    max_steps: int = 1000          # per-episode cap of an evaluation rollout
+    # `ampbench eval`: command schedule [[vx, seconds], ...]; empty = the clips' speeds in order
+    schedule: list[Any] = field(default_factory=list)
+    seconds_per_command: float = 5.0
+
+
+@dataclass
+class LogConfig:
+    interval: int = 10             # vectorised env steps between metric rows
+    checkpoint_interval: int = 50  # vectorised env steps between checkpoints
+    progress: bool = True          # live progress bar (``--quiet`` turns it off)
+    tensorboard: bool = False
+
+
+@dataclass
+class LauncherConfig:
+    name: str = "local"            # local | joblib | slurm
+    n_jobs: int = 2                # joblib: parallel processes
+    local_executor: bool = False   # slurm: submitit's local executor (same code path, no cluster)
+    partition: Optional[str] = None
+    timeout_min: int = 1440
+    gpus_per_node: int = 1
+    cpus_per_task: int = 8
+    mem_gb: int = 32
+
+
+@dataclass
+class Config:
+    algo: Any = MISSING
+    env: EnvConfig = MISSING
+    terrain: TerrainConfig = MISSING
+    motion: MotionConfig = MISSING
+    backend: BackendConfig = MISSING
+    replay: ReplayConfig = MISSING
+    launcher: LauncherConfig = MISSING
+    scale: str = "paper"           # paper | cpu (small settings for machines without a GPU)
+    seed: int = 0
+    total_env_steps: int = 200_000  # transitions (vectorised steps x num_envs) bounding any run
+    experiment: str = ""           # runs/<experiment>/; empty = derived from algo, env and time
+    runs_dir: str = "runs"
+    run_name: str = ""             # filled in by the launcher from the swept overrides
+    init_from: Optional[str] = None  # run or experiment folder to warm-start from
+    init_parts: str = "actor"      # actor | all
+    resume: bool = False
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    log: LogConfig = field(default_factory=LogConfig)
+    tags: dict[str, str] = field(default_factory=dict)
+
+
+_GROUP_SCHEMAS = {
+    "algo": {"sac_schema": SACConfig, "ppo_schema": PPOConfig},
+    "env": {"env_schema": EnvConfig},
+    "terrain": {"terrain_schema": TerrainConfig},
+    "motion": {"motion_schema": MotionConfig},
+    "backend": {"backend_schema": BackendConfig},
+    "replay": {"replay_schema": ReplayConfig},
+    "launcher": {"launcher_schema": LauncherConfig},
+    "sweep": {"sweep_schema": SweepConfig},
+}
+
+
+def register() -> None:
+    """Register the top-level schema and every group schema (idempotent)."""
+    cs = ConfigStore.instance()
+    cs.store(name="base_config", node=Config)
+    for group, schemas in _GROUP_SCHEMAS.items():
+        for name, node in schemas.items():
+            cs.store(group=group, name=name, node=node)

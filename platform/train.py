@@ -1,0 +1,169 @@
+"""The training driver: runs a learner inside a run folder, logging, checkpointing, evaluating."""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Iterable, Protocol
+
+import torch
+from omegaconf import DictConfig
+
+from ampbench import provenance
+from ampbench.builders import build_env, build_run
+from ampbench.errors import RunPruned, UserError
+from ampbench.progress import TrainProgress
+from ampbench.runstore import RunStore
+from ampbench.warmstart import warm_start
+
+
+class Callback(Protocol):
+    def on_log(self, step: int, row: dict[str, float]) -> None: ...
+
+
+def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = (),
+              quiet: bool = False, overrides: list[str] | None = None) -> dict[str, float]:
+    """Train one run into ``run_dir`` (resuming it when ``cfg.resume``); returns the last row.
+
+    ``overrides`` (the job's Hydra overrides) are kept in meta.json, so that `ampbench resume`
+    and `ampbench eval` compose exactly the same typed config again.
+    """
+    run_dir = Path(run_dir)
+    store = RunStore(run_dir)
+    if cfg.resume:
+        if not store.exists():
+            raise UserError(f"cannot resume {run_dir}: no run there")
+        state = store.load_checkpoint() if store.checkpoint_path.exists() else None
+    else:
+        state = None
+    objs = build_run(cfg)
+    if state is None and not cfg.resume:
+        meta = provenance.collect(str(objs.device))
+        store = RunStore.create(run_dir, cfg, {**meta, "overrides": list(overrides or []),
+                                               "experiment": cfg.experiment, "seed": cfg.seed,
+                                               "tags": dict(cfg.tags)})
+    else:
+        store.update_meta(resumed_at=time.time(), command=provenance.collect(str(objs.device))["command"])
+    trainer = _Trainer(cfg, store, objs, list(callbacks), quiet)
+    return trainer.run(state)
+
+
+class _Trainer:
+    def __init__(self, cfg: DictConfig, store: RunStore, objs, callbacks: list, quiet: bool) -> None:
+        self.cfg, self.store, self.objs, self.callbacks = cfg, store, objs, callbacks
+        self.learner = objs.learner
+        self.n = self.learner.num_envs
+        self.total_steps = max(1, math.ceil(cfg.total_env_steps / self.n))  # vectorised steps
+        self.writer = store.metrics_writer()
+        self.wall_offset = 0.0
+        self.progress = TrainProgress(self.total_steps, self.n, enabled=cfg.log.progress and not quiet)
+        self.tb = _tensorboard(store.path) if cfg.log.tensorboard else None
+        self.eval_env = None
+
+    def run(self, state: dict[str, Any] | None) -> dict[str, float]:
+        if state is not None:
+            self._restore(state)
+        elif self.cfg.init_from:
+            warm_start(self.learner, self.cfg.init_from, self.cfg.seed, self.cfg.init_parts)
+        self.store.set_status("running")
+        self.t0 = time.perf_counter()
+        row: dict[str, float] = {}
+        try:
+            with self.progress:
+                row = self._loop()
+            self._checkpoint()
+        except RunPruned:
+            self._checkpoint()
+            self.store.set_status("pruned")
+            raise
+        except KeyboardInterrupt:
+            self._checkpoint()
+            self.store.set_status("interrupted")
+            raise
+        except BaseException as e:
+            self.store.set_status("failed", error=f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}")
+            raise
+        self.store.set_status("completed")
+        return row
+
+    def _loop(self) -> dict[str, float]:
+        cfg, learner = self.cfg, self.learner
+        next_log = _next_multiple(learner.step, cfg.log.interval)
+        next_ckpt = _next_multiple(learner.step, cfg.log.checkpoint_interval)
+        next_eval = _next_multiple(learner.step, cfg.eval.interval) if cfg.eval.interval > 0 else math.inf
+        row: dict[str, float] = {}
+        while learner.step < self.total_steps:
+            learner.iterate()
+            self.progress.advance(learner.step)
+            done = learner.step >= self.total_steps
+            extra = {}
+            if learner.step >= next_eval or (done and cfg.eval.interval > 0):
+                extra["eval_return"] = self._evaluate()
+                next_eval = _next_multiple(learner.step, cfg.eval.interval)
+            if learner.step >= next_log or done or extra:
+                row = self._log(extra)
+                next_log = _next_multiple(learner.step, cfg.log.interval)
+            if learner.step >= next_ckpt and not done:
+                self._checkpoint()
+                next_ckpt = _next_multiple(learner.step, cfg.log.checkpoint_interval)
+        return row
+
+    def _log(self, extra: dict[str, float]) -> dict[str, float]:
+        step = self.learner.step
+        wall = self.wall_offset + time.perf_counter() - self.t0
+        metrics = self.learner.metrics.pop()
+        prev = self.writer.rows[-1] if self.writer.rows else None
+        rate = ((step - prev["step"]) * self.n / max(wall - prev["wall_time"], 1e-9)) if prev else step * self.n / max(wall, 1e-9)
+        row = {"step": step, "env_steps": step * self.n, "wall_time": round(wall, 3),
+               "steps_per_s": round(rate, 1), **metrics, **extra}
+        self.writer.append(row)
+        self.progress.show(row)
+        if self.tb is not None:
+            for k, v in row.items():
+                if k not in ("step",):
+                    self.tb.add_scalar(k, v, step)
+            self.tb.flush()
+        for cb in self.callbacks:
+            cb.on_log(step, row)
+        return row
+
+    def _evaluate(self) -> float:
+        from ampbench.evaluate import mean_episode_return
+
+        if self.eval_env is None:
+            n = max(1, min(self.cfg.eval.episodes, 16))
+            self.eval_env = build_env(self.cfg, self.objs.device, self.objs.motion_lib, n=n,
+                                      seed=self.cfg.seed + 10_000)
+        return mean_episode_return(self.eval_env, self.learner.policy(), self.cfg.eval.episodes,
+                                   self.cfg.eval.max_steps)
+
+    def _checkpoint(self) -> None:
+        wall = self.wall_offset + time.perf_counter() - self.t0
+        self.store.save_checkpoint({
+            "learner": self.learner.state_dict(),
+            "trainer": {"step": self.learner.step, "wall_time": wall,
+                        "torch_rng": torch.get_rng_state()},
+        })
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        self.learner.load_state_dict(state["learner"], parts="all")
+        tr = state["trainer"]
+        self.learner.step = int(tr["step"])
+        self.wall_offset = float(tr["wall_time"])
+        torch.set_rng_state(tr["torch_rng"])
+        self.writer.truncate_after(self.learner.step)
+
+
+def _next_multiple(step: int, every: int) -> int:
+    return (step // every + 1) * every if every > 0 else math.inf  # type: ignore[return-value]
+
+
+def _tensorboard(path: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError as e:
+        raise UserError("log.tensorboard=true needs the tensorboard package: "
+                        "pip install 'ampbench[tensorboard]'") from e
+    return SummaryWriter(str(path / "tensorboard"))

@@ -1,0 +1,32 @@
+"""Warm start: initialise a learner from another run's checkpoint (actor only, or all)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ampbench.errors import UserError
+from ampbench.runstore import RunStore
+
+
+def resolve_init_from(init_from: str | Path, seed: int) -> Path:
+    """A run folder as given, or in an experiment folder the run of the same seed."""
+    src = Path(init_from)
+    if (src / "meta.json").exists():
+        return src
+    if not src.is_dir():
+        raise UserError(f"init_from={src}: no such run or experiment folder")
+    runs = sorted(p for p in src.iterdir() if (p / "meta.json").exists())
+    for run in runs:
+        if RunStore(run).meta().get("seed") == seed:
+            return run
+    raise UserError(f"init_from={src}: no run with seed {seed} among its {len(runs)} runs")
+
+
+def warm_start(learner, init_from: str | Path, seed: int, parts: str) -> Path:
+    """Load ``parts`` (actor | all) of the matching run's last checkpoint into ``learner``."""
+    if parts not in ("actor", "all"):
+        raise UserError(f"init_parts={parts!r}: choose actor or all")
+    src = resolve_init_from(init_from, seed)
+    state = RunStore(src).load_checkpoint()
+    learner.load_state_dict(state["learner"], parts=parts)
+    return src

@@ -1,0 +1,59 @@
+"""Shared fixtures: a private home for rerun/matplotlib, few threads, tiny CLI runs."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_dirs(tmp_path_factory):
+    """rerun, matplotlib and warp write settings/caches under the home folder unless told not to."""
+    home = tmp_path_factory.mktemp("home")
+    for var in ("XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_CACHE_HOME"):
+        os.environ[var] = str(home / var.lower())
+    os.environ["MPLCONFIGDIR"] = str(home / "mpl")
+    os.environ.setdefault("WARP_CACHE_PATH", str(REPO / ".warp_cache"))
+    os.environ["RERUN"] = "off"  # no viewer spawning in tests
+    yield
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _threads():
+    import torch
+
+    torch.set_num_threads(min(2, os.cpu_count() or 1))
+    yield
+
+
+def run_cli(*args: str, cwd: Path, timeout: float = 600, check: bool = True) -> subprocess.CompletedProcess:
+    """Run ``ampbench <args>`` as a user would (a fresh process), returning its output."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.run([sys.executable, "-m", "ampbench.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"ampbench {' '.join(args)} exited {proc.returncode}\n"
+                             f"stdout:\n{proc.stdout[-4000:]}\nstderr:\n{proc.stderr[-4000:]}")
+    return proc
+
+
+@pytest.fixture
+def cli():
+    return run_cli
+
+
+# Tiny but real settings for CLI runs of SAC on Pendulum (seconds on one CPU core).
+PENDULUM_SAC = ["env=gym", "env.id=Pendulum-v1", "algo=sac", "algo.num_envs=2", "algo.batch_size=32",
+                "algo.warmup_steps=10", "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]",
+                "log.interval=20", "log.checkpoint_interval=40", "total_env_steps=400", "--quiet"]
+
+
+@pytest.fixture
+def pendulum_sac():
+    return list(PENDULUM_SAC)
