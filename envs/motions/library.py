@@ -104,9 +104,9 @@ class MotionLibrary:
     def durations(self) -> torch.Tensor:
         return self._duration
 
-    def sample_clips(self, n: int) -> torch.Tensor:
+    def sample_clips(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """[n] clip indices drawn by weight, on the device."""
-        return torch.multinomial(self._weights, n, replacement=True)
+        return torch.multinomial(self._weights, n, replacement=True, generator=generator)
 
     def state_at(self, clip: torch.Tensor, time: torch.Tensor) -> MotionState:
         """Interpolated states of clips at times (s); looping clips wrap, others clamp to their ends."""
@@ -126,11 +126,12 @@ class MotionLibrary:
         root_quat = slerp(fr["root_quat"][a], fr["root_quat"][b], alpha)
         return MotionState(root_pos=root_pos, root_quat=root_quat, clip=clip, phase=t / dur, **out)
 
-    def sample_times(self, clip: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+    def sample_times(self, clip: torch.Tensor, margin: float = 0.0,
+                     generator: torch.Generator | None = None) -> torch.Tensor:
         """Uniform times in each clip; non-looping clips leave ``margin`` s at the end."""
         dur = self._duration[clip]
         span = torch.where(self._loop[clip], dur, dur - margin)
-        return torch.rand(clip.shape, device=self.device) * span
+        return torch.rand(clip.shape, device=self.device, generator=generator) * span
 
     def sample_reset_states(self, n: int) -> MotionState:
         """Reference states for resets: random clip (by weight), random phase."""
@@ -143,10 +144,10 @@ class MotionLibrary:
                                 base_ang_vel=state.base_ang_vel, joint_pos=state.joint_pos,
                                 joint_vel=state.joint_vel, foot_pos=state.foot_pos)
 
-    def sample_amp_transitions(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def sample_amp_transitions(self, n: int, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Expert pairs (s [n, F], s' [n, F]) with s' ``transition_dt`` after s, same clip."""
-        clip = self.sample_clips(n)
-        t = self.sample_times(clip, margin=self.transition_dt)
+        clip = self.sample_clips(n, generator)
+        t = self.sample_times(clip, self.transition_dt, generator)
         s = self.features(self.state_at(clip, t))
         s_next = self.features(self.state_at(clip, t + self.transition_dt))
         return s, s_next
@@ -155,21 +156,27 @@ class MotionLibrary:
 class ExpertBuffer:
     """Pre-loaded expert AMP pairs on the device (the paper pre-loads 2e7), sampled without host sync."""
 
-    def __init__(self, library: MotionLibrary, size: int, chunk: int = 1_000_000):
+    def __init__(self, library: MotionLibrary, size: int, seed: int | None = None, chunk: int = 1_000_000):
         if size < 1:
             raise ValueError(f"expert buffer: size must be >= 1, got {size}")
         self.device = library.device
         self.size = int(size)
+        # a seeded generator on the device makes the pre-loaded data and the batches reproducible
+        self.generator = torch.Generator(device=self.device)
+        if seed is not None:
+            self.generator.manual_seed(int(seed))
+        else:
+            self.generator.seed()
         dim = AMP_LAYOUT.dim
         self.s = torch.empty(self.size, dim, device=self.device)
         self.s_next = torch.empty(self.size, dim, device=self.device)
         for start in range(0, self.size, chunk):
             stop = min(start + chunk, self.size)
-            self.s[start:stop], self.s_next[start:stop] = library.sample_amp_transitions(stop - start)
+            self.s[start:stop], self.s_next[start:stop] = library.sample_amp_transitions(stop - start, self.generator)
 
     def sample(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
         """A batch of n pairs drawn uniformly with replacement."""
-        idx = torch.randint(self.size, (n,), device=self.device)
+        idx = torch.randint(self.size, (n,), device=self.device, generator=self.generator)
         return self.s[idx], self.s_next[idx]
 
     __call__ = sample
