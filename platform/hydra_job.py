@@ -17,7 +17,7 @@ schema.register()
 @hydra.main(config_path="config", config_name="config", version_base=None)
 def main(cfg: DictConfig) -> str:
     """Train one job into runs/<experiment>/<override_dirname>; returns its final status."""
-    from ampbench.launchers import device_for_worker
+    from ampbench.launchers import job_device
     from ampbench.runstore import RunStore
     from ampbench.train import train_run
 
@@ -25,8 +25,7 @@ def main(cfg: DictConfig) -> str:
     run_dir = Path(cfg.runs_dir) / cfg.experiment / hc.job.override_dirname
     OmegaConf.set_struct(cfg, False)
     cfg.run_name = hc.job.override_dirname
-    if cfg.backend.device == "auto" and cfg.launcher.name != "local" and len(_gpus()) > 1:
-        cfg.backend.device = device_for_worker(hc.job.num or 0)
+    cfg.backend.device = job_device(cfg.backend.device, cfg.launcher.name, hc.job.num or 0)
     OmegaConf.set_struct(cfg, True)
     console = Console(stderr=True)
     console.print(f"[bold]run[/] {run_dir}", highlight=False)
@@ -37,9 +36,3 @@ def main(cfg: DictConfig) -> str:
     except Exception as e:  # recorded as `failed` in meta.json; the other jobs go on
         console.print(f"[red]ampbench: run {run_dir} failed: {type(e).__name__}: {e}", highlight=False)
     return RunStore(run_dir).meta().get("status", "failed")
-
-
-def _gpus() -> list[str]:
-    from ampbench.launchers import visible_gpus
-
-    return visible_gpus()

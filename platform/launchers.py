@@ -35,6 +35,14 @@ def device_for_worker(index: int, gpus: list[str] | None = None) -> str:
     return gpus[index % len(gpus)] if gpus else "cpu"
 
 
+def job_device(requested: str, launcher: str, index: int, gpus: list[str] | None = None) -> str:
+    """The device of one job: ``auto`` jobs of a parallel launcher spread over the GPUs."""
+    gpus = visible_gpus() if gpus is None else gpus
+    if requested != "auto" or launcher == "local" or len(gpus) <= 1:
+        return requested
+    return device_for_worker(index, gpus)
+
+
 def hydra_launcher_overrides(cfg: DictConfig, n_jobs: int) -> list[str]:
     """Our ``launcher=`` group -> Hydra's ``hydra/launcher`` plugin and its settings."""
     lc = cfg.launcher
