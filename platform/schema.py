@@ -23,8 +23,8 @@ class EvalConfig:
     episodes: int = 4              # episodes per evaluation (eval_return = their mean return)
     max_steps: int = 1000          # per-episode cap of an evaluation rollout
     # `ampbench eval`: command schedule [[vx, seconds], ...]; empty = the clips' speeds in order
-    schedule: list[Any] = field(default_factory=list)
-    seconds_per_command: float = 5.0
+    schedule: list[Any] = field(default_factory=list)  # `ampbench eval` commands [[vx, seconds], ...]; [] = the clips' speeds
+    seconds_per_command: float = 5.0  # `ampbench eval`: seconds per clip speed when schedule is []
 
 
 @dataclass
@@ -32,42 +32,42 @@ class LogConfig:
     interval: int = 10             # vectorised env steps between metric rows
     checkpoint_interval: int = 50  # vectorised env steps between checkpoints
     progress: bool = True          # live progress bar (``--quiet`` turns it off)
-    tensorboard: bool = False
+    tensorboard: bool = False      # also write TensorBoard event files into <run>/tensorboard
 
 
 @dataclass
 class LauncherConfig:
-    name: str = "local"            # local | joblib | slurm
+    name: str = "local"            # local (one after the other) | joblib (parallel processes) | slurm (submitit)
     n_jobs: int = 2                # joblib: parallel processes
     local_executor: bool = False   # slurm: submitit's local executor (same code path, no cluster)
-    partition: Optional[str] = None
-    timeout_min: int = 1440
-    gpus_per_node: int = 1
-    cpus_per_task: int = 8
-    mem_gb: int = 32
+    partition: Optional[str] = None  # slurm partition
+    timeout_min: int = 1440        # slurm / submitit job time limit
+    gpus_per_node: int = 1         # slurm: GPUs per job
+    cpus_per_task: int = 8         # slurm: CPUs per job
+    mem_gb: int = 32               # slurm: memory per job
 
 
 @dataclass
 class Config:
-    algo: Any = MISSING
-    env: EnvConfig = MISSING
-    terrain: TerrainConfig = MISSING
-    motion: MotionConfig = MISSING
-    backend: BackendConfig = MISSING
-    replay: ReplayConfig = MISSING
-    launcher: LauncherConfig = MISSING
+    algo: Any = MISSING            # group: sac_amp (default) | ppo_amp | sac | ppo
+    env: EnvConfig = MISSING       # group: go2 (default) | gym (env.id=<gymnasium id>)
+    terrain: TerrainConfig = MISSING  # group: flat (default) | wave | wave_curriculum
+    motion: MotionConfig = MISSING  # group: walk_trot (default) | walk | trot
+    backend: BackendConfig = MISSING  # group: auto (default) | mujoco | mjwarp
+    replay: ReplayConfig = MISSING  # group: uniform (default) | prioritized | recent (SAC)
+    launcher: LauncherConfig = MISSING  # group: local (default) | joblib | slurm
     scale: str = "paper"           # paper | cpu (small settings for machines without a GPU)
-    seed: int = 0
+    seed: int = 0                  # seed=A..B or seed=a,b,c: one run per seed
     total_env_steps: int = 200_000  # transitions (vectorised steps x num_envs) bounding any run
     experiment: str = ""           # runs/<experiment>/; empty = derived from algo, env and time
-    runs_dir: str = "runs"
+    runs_dir: str = "runs"         # root folder of all experiments
     run_name: str = ""             # filled in by the launcher from the swept overrides
     init_from: Optional[str] = None  # run or experiment folder to warm-start from
     init_parts: str = "actor"      # actor | all
-    resume: bool = False
+    resume: bool = False           # continue existing run folders from their last checkpoint
     eval: EvalConfig = field(default_factory=EvalConfig)
     log: LogConfig = field(default_factory=LogConfig)
-    tags: dict[str, str] = field(default_factory=dict)
+    tags: dict[str, str] = field(default_factory=dict)  # free labels kept in meta.json (sweeps: study, trial)
 
 
 _GROUP_SCHEMAS = {
