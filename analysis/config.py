@@ -18,7 +18,8 @@ class AnalysisConfig:
     bootstrap_seed: int = 0              # bootstrap random state (reports are reproducible)
     thresholds: dict[str, float] = field(default_factory=dict)  # metric -> value for time-to-threshold
     threshold_fraction: float = 0.8      # default threshold: this share of the metric's global range
-    ignore_keys: tuple[str, ...] = ("seed",)  # config keys (last dotted part) that never split groups
+    # Config keys (last dotted part) that never split groups: the seed, per-run names, resume flags.
+    ignore_keys: tuple[str, ...] = ("seed", "run_name", "resume", "runs_dir")
     contact_force_threshold: float = 1.0  # N: a rollout foot is in stance above this force
     ref_height_threshold: float = 0.02   # m: a reference foot is in stance below this height
     cycle_points: int = 101              # samples of a normalised gait cycle (0..100 %)
