@@ -1,0 +1,108 @@
+"""Adversarial Motion Priors: a discriminator on (s, s') AMP features and the style reward it gives.
+
+Shared by both learners (docs/architecture.md, "AMP component contract"): PPO adds :meth:`loss`
+to its minibatch loss and optimises the discriminator in its own Adam; SAC couples it into the
+actor's AdamW through :meth:`parameter_groups` (``amp.coupling=actor``) or gives it its own optimiser.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from ampbench.algorithms.config import AMPConfig
+from ampbench.algorithms.networks import RunningNorm, build_mlp
+
+ExpertSampler = Callable[[int], tuple[torch.Tensor, torch.Tensor]]
+
+
+class AMPComponent(nn.Module):
+    """Discriminator D(s, s') with its own feature normaliser, least-squares loss and style reward."""
+
+    def __init__(self, feature_dim: int, cfg: AMPConfig, expert_sampler: ExpertSampler,
+                 device: torch.device | str) -> None:
+        super().__init__()
+        if not cfg.discriminator.hidden:
+            raise ValueError("amp.discriminator.hidden needs at least one layer (trunk and head)")
+        self.cfg, self.feature_dim = cfg, int(feature_dim)
+        self.expert_sampler = expert_sampler
+        self.device = torch.device(device)
+        # one normaliser per state, shared by s and s' (the same quantities, one step apart)
+        self.normalizer = RunningNorm(self.feature_dim, min_std=cfg.normalizer_min_std)
+        mlp = build_mlp(2 * self.feature_dim, 1, cfg.discriminator)
+        # the final linear map is the head (its own, larger weight decay, as in Escontrela et al.)
+        self.trunk, self.head = mlp[:-1], mlp[-1]
+        self.to(self.device)
+
+    # --- discriminator -----------------------------------------------------------------------
+    def _inputs(self, s: torch.Tensor, s_next: torch.Tensor) -> torch.Tensor:
+        """Normalised discriminator input [norm(s), norm(s')]."""
+        return torch.cat((self.normalizer(s), self.normalizer(s_next)), dim=-1)
+
+    def _d(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.trunk(x)).squeeze(-1)
+
+    def discriminate(self, s: torch.Tensor, s_next: torch.Tensor) -> torch.Tensor:
+        """D(s, s') per pair, ``[B]`` (the ``disc_output`` of eval and analysis)."""
+        return self._d(self._inputs(s, s_next))
+
+    @torch.no_grad()
+    def style_score(self, s: torch.Tensor, s_next: torch.Tensor) -> torch.Tensor:
+        """``max(0, 1 - 0.25 (D - 1)^2)`` in [0, 1]: 1 where D calls the pair expert (D = 1)."""
+        d = self.discriminate(s, s_next)
+        return (1.0 - 0.25 * (d - 1.0).square()).clamp_min(0.0)
+
+    @torch.no_grad()
+    def style_reward(self, s: torch.Tensor, s_next: torch.Tensor) -> torch.Tensor:
+        """``reward_coef * style_score``, ``[B]``."""
+        return self.cfg.reward_coef * self.style_score(s, s_next)
+
+    def mix(self, task: torch.Tensor, style: torch.Tensor) -> torch.Tensor:
+        """The reward the learner optimises: ``style_weight * style + task_weight * task``."""
+        return self.cfg.style_weight * style + self.cfg.task_weight * task
+
+    # --- training ------------------------------------------------------------------------------
+    def sample_expert(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """``n`` expert pairs (s, s') on this component's device."""
+        s, s_next = self.expert_sampler(int(n))
+        return s.to(self.device, torch.float32), s_next.to(self.device, torch.float32)
+
+    def loss(self, s_policy: torch.Tensor, s_next_policy: torch.Tensor) -> TensorDict:
+        """Least-squares loss (expert -> +1, policy -> -1) and the gradient penalty on expert pairs.
+
+        As in the paper's discriminator objective: ``E_e[(D - 1)^2] + E_p[(D + 1)^2]`` and
+        ``w_gp / 2 * E_e[||grad D||^2]``. The paper writes the penalty's gradient as ``grad_phi``
+        (w.r.t. the discriminator's parameters); we read that as a typo and take it with respect
+        to the discriminator's inputs, as AMP (Peng et al. 2021) does. The inputs are the
+        normalised features, which is what the network sees. (Escontrela et al. weight the LSQ
+        terms by 1/2 and the penalty by w_gp without the 1/2.)
+        """
+        s_e, s_next_e = self.sample_expert(s_policy.shape[0])
+        x_e = self._inputs(s_e, s_next_e).detach().requires_grad_(True)
+        x_p = self._inputs(s_policy.detach(), s_next_policy.detach())
+        d_e, d_p = self._d(x_e), self._d(x_p)
+        loss_amp = (d_e - 1.0).square().mean() + (d_p + 1.0).square().mean()
+        (grad,) = torch.autograd.grad(d_e.sum(), x_e, create_graph=True)
+        loss_grad = 0.5 * self.cfg.grad_penalty * grad.square().sum(-1).mean()
+        return TensorDict(
+            loss_amp=loss_amp, loss_grad=loss_grad,
+            d_expert=d_e.detach().mean(), d_policy=d_p.detach().mean(),
+            grad_norm_expert=grad.detach().norm(dim=-1).mean(), batch_size=[])
+
+    @torch.no_grad()
+    def update_normalizer(self, features: torch.Tensor) -> None:
+        """Merge single-state features ``[..., F]`` (policy and/or expert) into the normaliser."""
+        self.normalizer.update(features.to(self.device))
+
+    def parameter_groups(self) -> list[dict]:
+        """Optimiser groups: trunk and head, each with its weight decay (no lr: the caller's)."""
+        return [
+            {"params": list(self.trunk.parameters()), "weight_decay": self.cfg.weight_decay_trunk,
+             "name": "disc_trunk"},
+            {"params": list(self.head.parameters()), "weight_decay": self.cfg.weight_decay_head,
+             "name": "disc_head"},
+        ]
+

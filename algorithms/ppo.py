@@ -1,0 +1,317 @@
+"""PPO (rsl_rl / Escontrela et al. 2022 flavour) on TorchRL's ClipPPOLoss and GAE, with optional AMP.
+
+One :meth:`PPOLearner.iterate` = ``num_steps`` vectorised env steps into a preallocated device
+tensordict ``[num_envs, num_steps]``, GAE once over the rollout, then ``epochs x minibatches``
+Adam steps with a KL-adaptive learning rate. With AMP the rollout's task reward is replaced by
+``mix(task, style)`` before GAE, the rollout's AMP pairs go to a policy-transition buffer, and
+the discriminator's loss joins the first ``amp.updates_per_iteration`` minibatch losses (same Adam).
+No host-device sync in :meth:`iterate`: counters are Python ints, everything else stays on device.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from ampbench.algorithms.amp import AMPComponent
+from ampbench.algorithms.base import Learner, MetricAccumulator
+from ampbench.algorithms.config import PPOConfig
+from ampbench.algorithms.networks import (NORM_OBS_KEY, GaussianActorNet, action_std_floor, build_mlp,
+                                          load_widened, make_obs_norm, norm_module)
+
+RAW_ACTION = "raw_action"    # the Gaussian sample the log-prob belongs to; "action" is it clamped to the spec
+LOG_PROB = "raw_action_log_prob"
+_MIN_LR, _MAX_LR = 1e-5, 1e-2  # rsl_rl's bounds of the adaptive learning rate
+
+
+def gaussian_kl(loc_old: torch.Tensor, scale_old: torch.Tensor, loc: torch.Tensor,
+                scale: torch.Tensor) -> torch.Tensor:
+    """KL(old || new) of diagonal Gaussians, summed over the action dimension."""
+    return (torch.log(scale / scale_old)
+            + (scale_old.square() + (loc_old - loc).square()) / (2.0 * scale.square()) - 0.5).sum(-1)
+
+
+def adapt_lr(lr: torch.Tensor, kl: torch.Tensor, target_kl: float) -> torch.Tensor:
+    """rsl_rl's rule: /1.5 when KL > 2 target, x1.5 when 0 < KL < target / 2 (on device, no sync)."""
+    down = (lr / 1.5).clamp_min(_MIN_LR)
+    up = (lr * 1.5).clamp_max(_MAX_LR)
+    return torch.where(kl > 2.0 * target_kl, down,
+                       torch.where((kl < 0.5 * target_kl) & (kl > 0.0), up, lr))
+
+
+def make_gae(cfg: PPOConfig, critic: TensorDictModule) -> GAE:
+    """GAE that bootstraps through ``truncated`` and stops at ``terminated``.
+
+    TorchRL's GAE cuts the recursion at ``done`` and zeroes the next value only at
+    ``terminated``, so a time-limit end keeps V(s_final). ``vectorized=False``: the vectorised
+    variant splits trajectories with data-dependent shapes (a host sync); 24 steps loop cheaply.
+    """
+    return GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic, average_gae=False,
+               vectorized=False)
+
+
+class _Clamp(nn.Module):
+    """Clamps the raw Gaussian sample into the action spec's box (the env never sees more)."""
+
+    def __init__(self, low: torch.Tensor, high: torch.Tensor) -> None:
+        super().__init__()
+        self.register_buffer("low", low)
+        self.register_buffer("high", high)
+
+    def forward(self, a: torch.Tensor) -> torch.Tensor:
+        return torch.maximum(torch.minimum(a, self.high), self.low)
+
+
+def _action_bounds(env: EnvBase, act_dim: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-dimension low/high of the action spec (infinite when it is unbounded)."""
+    space = getattr(env.action_spec, "space", None)
+    if space is None or not hasattr(space, "low"):
+        inf = torch.full((act_dim,), float("inf"), device=env.device)
+        return -inf, inf
+    low = torch.as_tensor(space.low, dtype=torch.float32).reshape(-1, act_dim)[0]
+    high = torch.as_tensor(space.high, dtype=torch.float32).reshape(-1, act_dim)[0]
+    return low.to(env.device), high.to(env.device)
+
+
+class PPOLearner(Learner):
+    """Clipped PPO with GAE, KL-adaptive learning rate and optional AMP style reward."""
+
+    def __init__(self, env: EnvBase, cfg: PPOConfig, amp: AMPComponent | None = None, seed: int = 0) -> None:
+        if cfg.compile:
+            raise NotImplementedError("ppo.compile: a compiled PPO update is not implemented; use compile=false")
+        torch.manual_seed(int(seed))
+        self.env, self.cfg, self.amp, self.seed = env, cfg, amp, int(seed)
+        self.device = torch.device(env.device)
+        self.metrics = MetricAccumulator()
+        self.step, self.iteration = 0, 0
+        obs_dim = int(env.observation_spec["observation"].shape[-1])
+        act_dim = int(env.action_spec.shape[-1])
+        self._build_networks(obs_dim, act_dim)
+        self._build_optimiser()
+        self.gae = make_gae(cfg, self.critic)
+        self._amp_buffer = self._make_amp_buffer() if amp is not None else None
+        self._rollout: TensorDictBase | None = None
+        self._td: TensorDictBase | None = None
+
+    # --- construction --------------------------------------------------------------------------
+    def _build_networks(self, obs_dim: int, act_dim: int) -> None:
+        cfg = self.cfg
+        self.obs_norm = make_obs_norm(obs_dim, cfg.obs_norm).to(self.device)
+        floor = action_std_floor(self.env, cfg.min_std, act_dim)
+        # state-independent log-std (rsl_rl); no upper bound, the floor is the contract with the env
+        self.actor_net = GaussianActorNet(obs_dim, act_dim, cfg.actor, floor, max_std=float("inf"),
+                                          state_dependent=False, init_std=cfg.init_std).to(self.device)
+        body = TensorDictSequential(norm_module(self.obs_norm),
+                                    TensorDictModule(self.actor_net, in_keys=[NORM_OBS_KEY],
+                                                     out_keys=["loc", "scale"]))
+        self.actor = ProbabilisticActor(body, in_keys=["loc", "scale"], out_keys=[RAW_ACTION],
+                                        distribution_class=IndependentNormal, return_log_prob=True,
+                                        log_prob_key=LOG_PROB)
+        self.critic_net = build_mlp(obs_dim, 1, cfg.critic).to(self.device)
+        self.critic = TensorDictSequential(norm_module(self.obs_norm),
+                                           ValueOperator(self.critic_net, in_keys=[NORM_OBS_KEY]))
+        low, high = _action_bounds(self.env, act_dim)
+        self.clamp = TensorDictModule(_Clamp(low, high), in_keys=[RAW_ACTION], out_keys=["action"])
+        self._policy = TensorDictSequential(self.actor, self.clamp)
+        self.loss_module = ClipPPOLoss(
+            self.actor, self.critic, clip_epsilon=cfg.clip, entropy_bonus=cfg.entropy_coef > 0,
+            entropy_coeff=cfg.entropy_coef, critic_coeff=cfg.value_coef, loss_critic_type="l2",
+            normalize_advantage=False, clip_value=cfg.clip, functional=False)
+        self.loss_module.set_keys(action=RAW_ACTION, sample_log_prob=LOG_PROB)
+        self._ac_params = list(self.actor_net.parameters()) + list(self.critic_net.parameters())
+
+    def _build_optimiser(self) -> None:
+        # one lr tensor shared by every group: the KL rule rescales the discriminator's lr too, as in
+        # Escontrela et al.; a tensor lr lets the rule act without leaving the device
+        self.lr = torch.tensor(float(self.cfg.lr), device=self.device)
+        groups = [{"params": self._ac_params, "weight_decay": 0.0, "name": "actor_critic"}]
+        if self.amp is not None:
+            groups += self.amp.parameter_groups()
+        for g in groups:
+            g["lr"] = self.lr
+        # fused Adam reads a CUDA lr tensor without a sync; the CPU path reads it directly
+        self.optim = torch.optim.Adam(groups, lr=self.lr, fused=self.device.type == "cuda")
+
+    def _make_amp_buffer(self) -> TensorDictReplayBuffer:
+        """Policy (s, s') pairs for the discriminator: a device ring buffer, sampled on the device."""
+        return TensorDictReplayBuffer(
+            storage=LazyTensorStorage(int(self.cfg.amp.policy_buffer_size), device=self.device),
+            batch_size=self._amp_batch_size())
+
+    def _amp_batch_size(self) -> int:
+        """``amp.batch_size``; 0 means the PPO minibatch size (Escontrela et al.)."""
+        bs = int(self.cfg.amp.batch_size)
+        return bs if bs > 0 else max(1, self.num_envs * self.cfg.num_steps // self.cfg.minibatches)
+
+    # --- Learner contract ------------------------------------------------------------------------
+    @property
+    def steps_per_iteration(self) -> int:
+        return int(self.cfg.num_steps)
+
+    def policy(self) -> TensorDictModule:
+        return self._policy
+
+    def iterate(self) -> None:
+        rollout = self._collect()
+        self._log_rollout(rollout)
+        if self.amp is not None:
+            self._apply_style_reward(rollout)
+        with torch.no_grad():
+            self.gae(rollout)
+            adv = rollout.get("advantage")
+            # whole-batch advantage normalisation (rsl_rl), not per minibatch
+            rollout.set("advantage", (adv - adv.mean()) / (adv.std() + 1e-8))
+        self._update(rollout.reshape(-1))
+        self.obs_norm.update(rollout.get("observation"))
+        if self.amp is not None:
+            self._update_amp_normalizer(rollout)
+        self.step += self.steps_per_iteration
+        self.iteration += 1
+
+    # --- collection ----------------------------------------------------------------------------
+    @torch.no_grad()
+    def _collect(self) -> TensorDictBase:
+        td = self._td if self._td is not None else self.env.reset()
+        with set_exploration_type(ExplorationType.RANDOM):
+            for t in range(self.cfg.num_steps):
+                self._policy(td)
+                td, next_td = self.env.step_and_maybe_reset(td)
+                self._store(t, td)
+                td = next_td
+        self._td = td
+        return self._rollout
+
+    def _store(self, t: int, td: TensorDictBase) -> None:
+        """Write step ``t`` into the rollout (allocated on the first step, reused afterwards)."""
+        if self._rollout is None:
+            self._keys = self._rollout_keys(td)
+            first = td.select(*self._keys).clone()
+            self._rollout = first.unsqueeze(1).expand(*first.batch_size, self.cfg.num_steps).clone()
+        self._rollout[:, t] = td.select(*self._keys)
+
+    def _rollout_keys(self, td: TensorDictBase) -> list:
+        keys = ["observation", RAW_ACTION, "loc", "scale", LOG_PROB,
+                ("next", "observation"), ("next", "reward"), ("next", "done"), ("next", "terminated")]
+        optional = [("next", "truncated"), ("next", "episode_reward"), ("next", "step_count"),
+                    ("next", "reward_terms"), ("next", "tracking_ratio"), "amp_obs", ("next", "amp_obs")]
+        present = set(td.keys(include_nested=True))
+        if self.amp is not None and not {"amp_obs", ("next", "amp_obs")} <= present:
+            raise KeyError("AMP needs the env to emit 'amp_obs' and ('next', 'amp_obs')")
+        return keys + [k for k in optional if k in present]
+
+    def _log_rollout(self, ro: TensorDictBase) -> None:
+        """Per-iteration means of the rollout's env signals (tensors, reduced at log time)."""
+        nxt = ro.get("next")
+        self.metrics.add("task_reward", nxt.get("reward").mean())
+        if self.amp is None:
+            self.metrics.add("reward", nxt.get("reward").mean())
+        done = nxt.get("done").float()
+        n_done = done.sum()
+        if "episode_reward" in nxt.keys():
+            self.metrics.add_weighted("episode_return", (nxt.get("episode_reward") * done).sum(), n_done)
+        if "step_count" in nxt.keys():
+            self.metrics.add_weighted("episode_length", (nxt.get("step_count").float() * done).sum(), n_done)
+        if "reward_terms" in nxt.keys():
+            for name, value in nxt.get("reward_terms").items():
+                self.metrics.add(f"rew_{name}", value.mean())
+        if "tracking_ratio" in nxt.keys():
+            self.metrics.add("tracking_ratio", nxt.get("tracking_ratio").mean())
+
+    # --- AMP -----------------------------------------------------------------------------------
+    def _apply_style_reward(self, ro: TensorDictBase) -> None:
+        """Replace the task reward by mix(task, style) and push the AMP pairs to the buffer."""
+        s, s_next = ro.get("amp_obs"), ro.get(("next", "amp_obs"))
+        score = self.amp.style_score(s.flatten(0, 1), s_next.flatten(0, 1)).reshape(s.shape[:2] + (1,))
+        style = self.amp.cfg.reward_coef * score
+        task = ro.get(("next", "reward"))
+        reward = self.amp.mix(task, style)
+        ro.set(("next", "reward"), reward)
+        self.metrics.add("style_score", score.mean())
+        self.metrics.add("disc_reward", style.mean())
+        self.metrics.add("reward", reward.mean())
+        self._amp_buffer.extend(TensorDict(s=s.flatten(0, 1), s_next=s_next.flatten(0, 1),
+                                           batch_size=[s.shape[0] * s.shape[1]]))
+
+    def _update_amp_normalizer(self, ro: TensorDictBase) -> None:
+        """Policy and expert states both shape the discriminator's feature statistics."""
+        s = ro.get("amp_obs").flatten(0, 1)
+        s_e, _ = self.amp.sample_expert(s.shape[0])
+        self.amp.update_normalizer(torch.cat((s, s_e), 0))
+
+    # --- update --------------------------------------------------------------------------------
+    def _update(self, flat: TensorDictBase) -> None:
+        cfg = self.cfg
+        n = flat.shape[0]
+        mb = n // cfg.minibatches
+        amp_updates = 0 if self.amp is None else min(int(cfg.amp.updates_per_iteration),
+                                                     cfg.epochs * cfg.minibatches)
+        u = 0
+        for _ in range(cfg.epochs):
+            perm = torch.randperm(n, device=self.device)
+            for i in range(cfg.minibatches):
+                self._minibatch_step(flat[perm[i * mb:(i + 1) * mb]], u < amp_updates)
+                u += 1
+
+    def _minibatch_step(self, batch: TensorDictBase, with_amp: bool) -> None:
+        cfg = self.cfg
+        out = self.loss_module(batch)
+        loss = out["loss_objective"] + out["loss_critic"]
+        if "loss_entropy" in out.keys():
+            loss = loss + out["loss_entropy"]
+        with torch.no_grad():
+            loc, scale = self.actor_net(self.obs_norm(batch.get("observation")))
+            kl = gaussian_kl(batch.get("loc"), batch.get("scale"), loc, scale).mean()
+            if cfg.adaptive_lr:
+                self.lr.copy_(adapt_lr(self.lr, kl, cfg.target_kl))
+        if with_amp:
+            pol = self._amp_buffer.sample()
+            amp_out = self.amp.loss(pol.get("s"), pol.get("s_next"))
+            loss = loss + amp_out["loss_amp"] + amp_out["loss_grad"]
+            self.metrics.add_dict({k: amp_out[k] for k in ("loss_amp", "loss_grad", "d_expert", "d_policy")})
+        self.optim.zero_grad(set_to_none=True)
+        loss.backward()
+        # the discriminator is left out of the clip, as in Escontrela et al.
+        nn.utils.clip_grad_norm_(self._ac_params, cfg.max_grad_norm)
+        self.optim.step()
+        self.metrics.add_dict({k: out[k].detach() for k in ("loss_objective", "loss_critic") if k in out.keys()})
+        if "loss_entropy" in out.keys():
+            self.metrics.add("loss_entropy", out["loss_entropy"].detach())
+            self.metrics.add("entropy", out["entropy"])
+        self.metrics.add("kl", kl)
+        self.metrics.add("lr", self.lr)
+
+    # --- checkpoints ---------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        state = {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                 "optim": self.optim.state_dict(), "lr": self.lr.detach().cpu(),
+                 "step": self.step, "iteration": self.iteration}
+        if self.amp is not None:
+            # the policy-transition buffer is not saved: it refills from the next rollouts
+            state["amp"] = self.amp.state_dict()
+        return state
+
+    def load_state_dict(self, state: dict[str, Any], parts: str = "all") -> None:
+        if parts not in ("all", "actor"):
+            raise ValueError(f"parts must be 'all' or 'actor', got {parts!r}")
+        load_widened(self.actor, state["actor"])
+        if parts == "actor":
+            return
+        self.critic.load_state_dict(state["critic"])
+        self.optim.load_state_dict(state["optim"])
+        self.lr.copy_(torch.as_tensor(state["lr"]))
+        for g in self.optim.param_groups:   # loading copies the lr per group: share it again
+            g["lr"] = self.lr
+        if self.amp is not None and "amp" in state:
+            self.amp.load_state_dict(state["amp"])
+        self.step, self.iteration = int(state["step"]), int(state["iteration"])
+        self._td = None
