@@ -48,6 +48,10 @@ class EnvConfig:
     obs_extra: list[str] = field(default_factory=list)  # e.g. [last_action, base_lin_vel, base_ang_vel]
     termination_height: float = 0.15
     termination_tilt: float = 0.8          # max |projected gravity xy| before termination
+    command_range: list[float] = field(default_factory=lambda: [0.3, 1.6])  # m/s, used without a motion library
+    reset_noise: float = 0.1               # rad: joint noise of default-pose resets (no motion library)
+    joint_vel_obs_scale: float = 0.05      # observation scale of joint velocities (legged-gym convention)
+    explode_velocity: float = 100.0        # |qvel| above this (or NaN) marks a world as exploded: reset, counted
     rewards: RewardScales = field(default_factory=RewardScales)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
 
@@ -64,6 +68,9 @@ class TerrainConfig:
     tile_size: float = 8.0                 # m
     in_observation: bool = False           # terrain parameters appended to the observation
     dof_pos_limits_scale: Optional[float] = None  # paper: -2 on terrain runs
+    columns: int = 4                       # wave: tiles per level, wavelengths log-spaced over `wavelength`
+    resolution: float = 0.05               # wave: heightfield sample spacing (m)
+    spawn_jitter: float = 1.0              # wave: spawn up to this far (m) from the tile centre in x and y
 
 
 @dataclass
@@ -81,3 +88,8 @@ class BackendConfig:
     nconmax: int = 0                       # mjwarp: contacts per world (0 = model default)
     njmax: int = 0
     cuda_graph: bool = True
+    # Solver options applied to the compiled model (both backends; speed knobs, parity-tested).
+    iterations: int = 10
+    ls_iterations: int = 20
+    cone: str = "pyramidal"                # pyramidal | elliptic
+    integrator: str = "Euler"              # Euler | implicitfast

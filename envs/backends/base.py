@@ -1,0 +1,81 @@
+"""The physics-backend interface shared by MuJoCo C (CPU) and MuJoCo Warp, and the backend factory."""
+
+from __future__ import annotations
+
+import abc
+
+import mujoco
+import torch
+
+from ampbench.envs.config import BackendConfig
+
+BACKENDS = ("auto", "mujoco", "mjwarp")
+
+
+class PhysicsBackend(abc.ABC):
+    """N worlds of one model; state and controls are torch tensors that alias the simulator's memory.
+
+    ``qpos`` [N, nq], ``qvel`` [N, nv], ``ctrl`` [N, nu] and ``sensordata`` [N, nsensordata] are
+    views: writing ``qpos``/``qvel`` rows resets worlds, writing ``ctrl`` sets the servo targets, and
+    ``step()`` advances every world by ``nsub`` physics steps of the model's timestep.
+    """
+
+    name: str
+    qpos: torch.Tensor
+    qvel: torch.Tensor
+    ctrl: torch.Tensor
+    sensordata: torch.Tensor
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int):
+        if num_envs <= 0:
+            raise ValueError(f"num_envs must be positive, got {num_envs}")
+        self.model, self.num_envs, self.nsub = model, num_envs, nsub
+
+    @property
+    @abc.abstractmethod
+    def device(self) -> torch.device:
+        """Device of the state tensors."""
+
+    @property
+    @abc.abstractmethod
+    def device_name(self) -> str:
+        """Human-readable name of the hardware the physics runs on."""
+
+    @abc.abstractmethod
+    def step(self) -> None:
+        """Advance all worlds by ``nsub`` physics steps with the current ``ctrl``."""
+
+    @abc.abstractmethod
+    def set_world_params(self, ids: torch.Tensor, base_mass: torch.Tensor, gain_factor: torch.Tensor,
+                         friction: torch.Tensor) -> None:
+        """Per-world base mass (kg), PD gain factor and ground friction for worlds ``ids``."""
+
+    def reset_warmstart(self, ids: torch.Tensor) -> None:
+        """Forget solver warm-start data of worlds ``ids`` (after a reset); no-op where none is kept."""
+
+
+def pd_params(model: mujoco.MjModel, gain_factor: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Scaled (gainprm[:, :, 0], biasprm[:, :, 1:3]) of position servos for per-world gain factors [K]."""
+    kp = torch.as_tensor(model.actuator_gainprm[:, 0], dtype=gain_factor.dtype, device=gain_factor.device)
+    bias = torch.as_tensor(model.actuator_biasprm[:, 1:3], dtype=gain_factor.dtype, device=gain_factor.device)
+    return gain_factor[:, None] * kp, gain_factor[:, None, None] * bias
+
+
+def resolve_backend_name(cfg: BackendConfig) -> str:
+    """'auto' -> 'mjwarp' with CUDA, else 'mujoco'; unknown names raise ValueError."""
+    if cfg.name not in BACKENDS:
+        raise ValueError(f"unknown backend {cfg.name!r} (expected one of {list(BACKENDS)})")
+    if cfg.name == "auto":
+        return "mjwarp" if torch.cuda.is_available() else "mujoco"
+    return cfg.name
+
+
+def make_backend(cfg: BackendConfig, model: mujoco.MjModel, num_envs: int, nsub: int) -> PhysicsBackend:
+    """Build the configured backend for ``model`` with ``num_envs`` worlds."""
+    name = resolve_backend_name(cfg)
+    if name == "mujoco":
+        from ampbench.envs.backends.mujoco_cpu import MujocoBackend
+        return MujocoBackend(model, num_envs, nsub, threads=cfg.threads)
+    from ampbench.envs.backends.mjwarp import MjwarpBackend
+    return MjwarpBackend(model, num_envs, nsub, device=cfg.device, nconmax=cfg.nconmax, njmax=cfg.njmax,
+                         cuda_graph=cfg.cuda_graph)

@@ -1,0 +1,102 @@
+"""MuJoCo Warp backend: the sub-steps of one control step captured once in a CUDA graph, zero-copy torch views."""
+
+from __future__ import annotations
+
+import mujoco
+import torch
+
+from ampbench.envs.backends.base import PhysicsBackend, pd_params
+from ampbench.envs.go2.model import ground_geom_ids
+
+# Model fields that get one row per world (domain randomisation); others stay shared.
+BATCHED_FIELDS = ("body_mass", "geom_friction", "actuator_gainprm", "actuator_biasprm")
+
+
+def _resolve_device(device: str) -> str:
+    """Warp device string for backend.device; CUDA is required unless 'cpu' is asked for explicitly."""
+    if device == "cpu":
+        return "cpu"
+    if not torch.cuda.is_available():
+        raise ValueError(f"backend=mjwarp with backend.device={device!r} needs CUDA, which is not available; "
+                         "use backend=mujoco, or backend.device=cpu (slow, for tests)")
+    if device in ("auto", "cuda"):
+        return f"cuda:{torch.cuda.current_device()}"
+    if device.startswith("cuda:"):
+        return device
+    raise ValueError(f"unknown backend.device {device!r} (expected auto, cpu, cuda or cuda:N)")
+
+
+class MjwarpBackend(PhysicsBackend):
+    """N worlds in one mujoco_warp Data; ``step()`` replays a captured graph of ``nsub`` mjw.step calls."""
+
+    name = "mjwarp"
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int, device: str = "auto",
+                 nconmax: int = 0, njmax: int = 0, cuda_graph: bool = True):
+        super().__init__(model, num_envs, nsub)
+        import mujoco_warp as mjw
+        import warp as wp
+        wp.config.quiet = True
+        self._wp, self._mjw = wp, mjw
+        self._wp_device = _resolve_device(device)
+        data = mujoco.MjData(model)
+        if model.nkey:
+            mujoco.mj_resetDataKeyframe(model, data, 0)
+        with wp.ScopedDevice(self._wp_device):
+            self.m = mjw.put_model(model, batch_sizes={f: num_envs for f in BATCHED_FIELDS})
+            self.d = mjw.put_data(model, data, nworld=num_envs, nconmax=nconmax or None, njmax=njmax or None)
+        # Zero-copy views: torch tensors aliasing warp arrays.
+        self.qpos, self.qvel = wp.to_torch(self.d.qpos), wp.to_torch(self.d.qvel)
+        self.ctrl, self.sensordata = wp.to_torch(self.d.ctrl), wp.to_torch(self.d.sensordata)
+        self._warm = wp.to_torch(self.d.qacc_warmstart)
+        self._mass = wp.to_torch(self.m.body_mass)
+        self._friction = wp.to_torch(self.m.geom_friction)
+        self._gain = wp.to_torch(self.m.actuator_gainprm)
+        self._bias = wp.to_torch(self.m.actuator_biasprm)
+        self._ground = torch.as_tensor(ground_geom_ids(model), device=self.qpos.device)
+        self._graph = None
+        self._use_graph = cuda_graph and self._wp_device.startswith("cuda")
+        if self._use_graph:
+            self._stream = wp.get_stream(self._wp_device)
+            self._torch_stream = wp.stream_from_torch(torch.cuda.current_stream(self.qpos.device))
+            self._substeps()          # compile and warm up outside the capture
+            with wp.ScopedCapture(self._wp_device) as cap:
+                self._substeps()
+            self._graph = cap.graph
+
+    def _substeps(self) -> None:
+        with self._wp.ScopedDevice(self._wp_device):
+            for _ in range(self.nsub):
+                self._mjw.step(self.m, self.d)
+
+    @property
+    def device(self) -> torch.device:
+        return self.qpos.device
+
+    @property
+    def device_name(self) -> str:
+        if self._wp_device.startswith("cuda"):
+            return f"{torch.cuda.get_device_name(self.qpos.device)} (MuJoCo Warp)"
+        return "cpu (MuJoCo Warp, CPU device)"
+
+    def step(self) -> None:
+        if self._graph is None:
+            self._substeps()
+            return
+        # Torch writes ctrl/qpos on its current stream, warp replays on its own: order them with events.
+        self._stream.wait_stream(self._torch_stream)
+        self._wp.capture_launch(self._graph, stream=self._stream)
+        self._torch_stream.wait_stream(self._stream)
+
+    def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
+        ids = ids.to(self.device)
+        kp, bias = pd_params(self.model, gain_factor.to(self.device, self._gain.dtype))
+        self._mass[ids, 1] = base_mass.to(self.device, self._mass.dtype)
+        self._gain[ids, :, 0] = kp
+        self._bias[ids, :, 1:3] = bias
+        fr = self._friction[ids]
+        fr[:, self._ground, 0] = friction.to(self.device, fr.dtype)[:, None]
+        self._friction[ids] = fr
+
+    def reset_warmstart(self, ids: torch.Tensor) -> None:
+        self._warm[ids.to(self.device)] = 0.0

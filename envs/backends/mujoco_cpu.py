@@ -1,0 +1,94 @@
+"""MuJoCo C backend: worlds stepped by ``mujoco.rollout`` on a persistent thread pool (CPU, float64)."""
+
+from __future__ import annotations
+
+import copy
+import os
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import rollout
+
+from ampbench.envs.backends.base import PhysicsBackend, pd_params
+from ampbench.envs.go2.model import ground_geom_ids
+
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def _state_slices(model: mujoco.MjModel) -> tuple[slice, slice]:
+    """Where qpos and qvel sit inside a full-physics state vector (time first, then qpos, qvel)."""
+    t = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)
+    return slice(t, t + model.nq), slice(t + model.nq, t + model.nq + model.nv)
+
+
+class MujocoBackend(PhysicsBackend):
+    """``mujoco.rollout`` over N full-physics states; one MjModel copy per world once params differ.
+
+    ``mujoco.rollout`` is the multi-threaded batch API of mujoco 4.0 (there is no ``mujoco.batch``
+    module in this release). It keeps no warm-start between calls, so each control step starts the
+    solver cold; the Newton solver converges in a few iterations on this model, so this costs little.
+    """
+
+    name = "mujoco"
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int, threads: int = 0):
+        super().__init__(model, num_envs, nsub)
+        if threads < 0:
+            raise ValueError(f"backend.threads must be >= 0, got {threads}")
+        self.nthread = threads or (os.cpu_count() or 1)
+        data = mujoco.MjData(model)
+        if model.nkey:
+            mujoco.mj_resetDataKeyframe(model, data, 0)
+        nstate = mujoco.mj_stateSize(model, _STATE)
+        init = np.empty(nstate)
+        mujoco.mj_getState(model, data, init, _STATE)
+        self._state = np.tile(init, (num_envs, 1))
+        self._out_state = np.empty((num_envs, nsub, nstate))
+        self._out_sensor = np.empty((num_envs, nsub, model.nsensordata))
+        self._ctrl = np.tile(data.ctrl, (num_envs, 1))
+        self._sensor = np.zeros((num_envs, model.nsensordata))
+        self._models: list[mujoco.MjModel] | None = None
+        self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
+        self._pool = rollout.Rollout(nthread=self.nthread)
+        qs, vs = _state_slices(model)
+        st = torch.from_numpy(self._state)
+        self.qpos, self.qvel = st[:, qs], st[:, vs]
+        self.ctrl = torch.from_numpy(self._ctrl)
+        self.sensordata = torch.from_numpy(self._sensor)
+        self._ground = ground_geom_ids(model)
+
+    @property
+    def device(self) -> torch.device:
+        return torch.device("cpu")
+
+    @property
+    def device_name(self) -> str:
+        return f"cpu (MuJoCo C, {self.nthread} threads)"
+
+    def step(self) -> None:
+        models = self._models if self._models is not None else self.model
+        self._pool.rollout(models, self._datas, self._state, self._ctrl[:, None, :], nstep=self.nsub,
+                           state=self._out_state, sensordata=self._out_sensor)
+        self._state[:] = self._out_state[:, -1]
+        self._sensor[:] = self._out_sensor[:, -1]
+
+    def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
+        if self._models is None:
+            self._models = [copy.copy(self.model) for _ in range(self.num_envs)]
+        kp, bias = pd_params(self.model, gain_factor.double().cpu())
+        for k, i in enumerate(ids.tolist()):
+            m = self._models[i]
+            m.body_mass[1] = float(base_mass[k])
+            m.actuator_gainprm[:, 0] = kp[k].numpy()
+            m.actuator_biasprm[:, 1:3] = bias[k].numpy()
+            m.geom_friction[self._ground, 0] = float(friction[k])
+
+    def close(self) -> None:
+        """Stop the thread pool."""
+        self._pool.close()
+
+    def __del__(self):
+        pool = getattr(self, "_pool", None)
+        if pool is not None:
+            pool.close()

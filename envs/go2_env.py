@@ -1,0 +1,337 @@
+"""Go2Env: the paper's Go2 task as a batched TorchRL EnvBase; task code in torch, physics behind a backend."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from ampbench.envs import rotations as rot
+from ampbench.envs import terms as T
+from ampbench.envs.backends.base import make_backend
+from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
+from ampbench.envs.features import AMP_LAYOUT
+from ampbench.envs.go2 import model as M
+from ampbench.envs.go2 import robot
+from ampbench.envs.terrain import WaveTerrain, level_distribution, update_levels, validate
+
+OBS_EXTRA = {"last_action": robot.NUM_JOINTS, "base_lin_vel": 3, "base_ang_vel": 3}
+
+
+def _check_config(cfg: EnvConfig, num_envs: int) -> None:
+    """Raise ValueError for settings the env cannot run with."""
+    if cfg.name != "go2":
+        raise ValueError(f"Go2Env needs env.name='go2', got {cfg.name!r}")
+    if not isinstance(num_envs, int) or num_envs <= 0:
+        raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+    if cfg.max_episode_steps <= 0:
+        raise ValueError(f"env.max_episode_steps must be positive, got {cfg.max_episode_steps}")
+    unknown = [k for k in cfg.obs_extra if k not in OBS_EXTRA]
+    if unknown:
+        raise ValueError(f"unknown env.obs_extra entries {unknown} (expected some of {list(OBS_EXTRA)})")
+
+
+def build_scene(terrain: TerrainConfig, backend: BackendConfig, device: torch.device):
+    """(compiled MjModel, WaveTerrain or None) for a terrain config."""
+    validate(terrain)
+    solver = M.SolverOptions(backend.iterations, backend.ls_iterations, backend.cone, backend.integrator)
+    if terrain.name == "flat":
+        return M.compile_model(M.build_spec(), solver), None
+    wave = WaveTerrain(terrain, device)
+    heights, size = wave.heightfield()
+    return M.compile_model(M.build_spec(heights, size), solver), wave
+
+
+class Go2Env(EnvBase):
+    """Unitree Go2 forward-velocity task (paper settings); see docs/architecture.md, "Env contract"."""
+
+    def __init__(self, cfg: EnvConfig, terrain: TerrainConfig, backend: BackendConfig, num_envs: int,
+                 device="cpu", motion_lib=None, seed: int = 0):
+        _check_config(cfg, num_envs)
+        device = torch.device(device)
+        self.cfg, self.terrain_cfg, self.motion_lib = cfg, terrain, motion_lib
+        self.model, self.terrain = build_scene(terrain, backend, device)
+        self.physics = make_backend(backend, self.model, num_envs, robot.DECIMATION)
+        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.n = num_envs
+        self.control_dt = float(self.model.opt.timestep) * robot.DECIMATION
+        self.kin, self.legs = M.TorchKinematics(self.model, device), M.LegKinematics(self.model, device)
+        self.body_names = self.kin.body_names
+        f32 = dict(dtype=torch.float32, device=device)
+        self.default_pose = torch.tensor(robot.DEFAULT_POSE, **f32)
+        lower, upper = (torch.tensor(x, **f32) for x in (robot.JOINT_LOWER, robot.JOINT_UPPER))
+        self.action_joint_range = (upper - lower) / robot.ACTION_SCALE
+        self.action_joint_type = torch.tensor(robot.JOINT_TYPE_INDEX, dtype=torch.long, device=device)
+        self.command_range = self._command_range()
+        self.term_params = T.TermParams(cfg.tracking_sigma, self._height_target(), cfg.contact_force_limit,
+                                        *T.soft_limits(lower, upper, cfg.soft_dof_pos_limit))
+        self.scales = dict(vars(cfg.rewards))
+        if terrain.dof_pos_limits_scale is not None:
+            self.scales["dof_pos_limits"] = terrain.dof_pos_limits_scale
+        self._alloc_buffers(f32)
+        self._make_specs()
+        self._set_seed(seed)
+
+    # ----- setup -----
+    def _command_range(self) -> tuple[float, float]:
+        if self.motion_lib is not None:
+            speeds = torch.as_tensor(self.motion_lib.clip_speeds, dtype=torch.float32)
+            lo, hi = float(speeds.min()) - self.cfg.command_margin, float(speeds.max()) + self.cfg.command_margin
+            return max(lo, 0.0), hi
+        lo, hi = self.cfg.command_range
+        if not lo <= hi:
+            raise ValueError(f"env.command_range must be [low, high] with low <= high, got {self.cfg.command_range}")
+        return float(lo), float(hi)
+
+    def _height_target(self) -> float:
+        if self.cfg.base_height_target is not None:
+            return float(self.cfg.base_height_target)
+        if self.motion_lib is not None:
+            return float(self.motion_lib.mean_base_height)
+        return self._standing_height()
+
+    def _standing_height(self) -> float:
+        """Base height at which the default pose's lowest foot touches flat ground."""
+        feet = self.legs.feet(self.default_pose[None])
+        return float(-feet[0, :, 2].min()) + robot.FOOT_RADIUS
+
+    def _alloc_buffers(self, f32) -> None:
+        n, j = self.n, robot.NUM_JOINTS
+        self.command = torch.zeros(n, **f32)
+        self._fixed_command: float | None = None
+        self.last_action = torch.zeros(n, j, **f32)
+        self.last_joint_vel = torch.zeros(n, j, **f32)
+        self.episode_steps = torch.zeros(n, dtype=torch.long, device=self.device)
+        self.tracking_sum = torch.zeros(n, **f32)
+        self._bad_worlds = torch.zeros((), dtype=torch.long, device=self.device)
+        self.rand = {"added_base_mass": torch.zeros(n, **f32), "pd_gain_factor": torch.ones(n, **f32),
+                     "friction": torch.full((n,), M.GROUND_FRICTION, **f32)}
+        self.levels = torch.zeros(n, dtype=torch.long, device=self.device)
+        self.columns = torch.zeros(n, dtype=torch.long, device=self.device)
+        self._first_reset = True
+
+    def _obs_dim(self) -> int:
+        extra = sum(OBS_EXTRA[k] for k in self.cfg.obs_extra)
+        return 1 + 2 * robot.NUM_JOINTS + 3 + extra + (2 if self._terrain_obs else 0)
+
+    @property
+    def _terrain_obs(self) -> bool:
+        return self.terrain is not None and self.terrain_cfg.in_observation
+
+    def _make_specs(self) -> None:
+        n, dev = self.n, self.device
+        terms = Composite({k: Unbounded((n,), device=dev) for k in T.TERMS if self.scales[k] != 0}, shape=(n,))
+        self.observation_spec = Composite(
+            observation=Unbounded((n, self._obs_dim()), device=dev),
+            amp_obs=Unbounded((n, AMP_LAYOUT.dim), device=dev),
+            reward_terms=terms, tracking_ratio=Unbounded((n,), device=dev), shape=(n,), device=dev)
+        self.action_spec = Bounded(-1.0, 1.0, (n, robot.NUM_JOINTS), device=dev)
+        self.reward_spec = Unbounded((n, 1), device=dev)
+        self.done_spec = Composite({k: Categorical(2, (n, 1), dtype=torch.bool, device=dev)
+                                    for k in ("done", "terminated", "truncated")}, shape=(n,), device=dev)
+
+    def _set_seed(self, seed):
+        self.rng = torch.Generator(device=self.device)
+        self.rng.manual_seed(int(seed or 0))
+
+    def _uniform(self, k: int, lo: float, hi: float) -> torch.Tensor:
+        return lo + (hi - lo) * torch.rand(k, generator=self.rng, device=self.device)
+
+    # ----- public extras -----
+    def set_command(self, vx: float | None) -> None:
+        """Fix the forward-velocity command of every world (None: back to per-episode sampling)."""
+        if vx is not None and not np.isfinite(vx):
+            raise ValueError(f"command must be finite, got {vx}")
+        self._fixed_command = None if vx is None else float(vx)
+        if vx is not None:
+            self.command.fill_(float(vx))
+
+    @property
+    def bad_world_count(self) -> int:
+        """Worlds reset because their state became NaN or exploded, since construction."""
+        return int(self._bad_worlds)
+
+    def level_distribution(self) -> torch.Tensor:
+        """Share of worlds on each terrain level ([1] on flat ground)."""
+        return level_distribution(self.levels, self.terrain.levels if self.terrain is not None else 1)
+
+    def inspect(self) -> dict[str, torch.Tensor]:
+        """Current state of every world (see the env contract)."""
+        st = self._read_state()
+        body_pos, body_quat = self.kin.bodies(st["qpos"])
+        foot = rot.quat_rotate(st["base_quat"][:, None].expand(-1, 4, 4), st["foot_rel"]) + st["base_pos"][:, None]
+        return {"base_pos": st["base_pos"], "base_quat": st["base_quat"], "base_lin_vel": st["base_lin_vel"],
+                "base_ang_vel": st["base_ang_vel"], "joint_pos": st["joint_pos"], "joint_vel": st["joint_vel"],
+                "foot_pos": foot, "foot_contact_force": st["sensor"][:, M.SENSOR_FOOT],
+                "body_pos": body_pos, "body_quat": body_quat, "command": self.command.clone()}
+
+    # ----- state readout -----
+    def _read_state(self) -> dict[str, torch.Tensor]:
+        qpos = self.physics.qpos.to(self.device, torch.float32)
+        qvel = self.physics.qvel.to(self.device, torch.float32)
+        quat = rot.quat_normalize(qpos[:, 3:7])
+        st = {"qpos": qpos, "qvel": qvel, "base_pos": qpos[:, :3], "base_quat": quat,
+              "base_lin_vel": rot.quat_rotate_inverse(quat, qvel[:, :3]),
+              "base_ang_vel": qvel[:, 3:6],   # free-joint angular velocity is already in the body frame
+              "joint_pos": qpos[:, 7:], "joint_vel": qvel[:, 6:],
+              "sensor": self.physics.sensordata.to(self.device, torch.float32)}
+        st["gravity"] = rot.projected_gravity(quat)
+        st["foot_rel"] = rot.quat_rotate(quat[:, None].expand(-1, 4, 4), self.legs.feet(st["joint_pos"]))
+        ground = self.terrain.height_at(qpos[:, :2]) if self.terrain is not None else 0.0
+        st["base_height"] = qpos[:, 2] - ground
+        return st
+
+    def _observe(self, st: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """(policy observation, AMP features of the state)."""
+        parts = [self.command[:, None], st["joint_pos"] - self.default_pose,
+                 st["joint_vel"] * self.cfg.joint_vel_obs_scale, st["gravity"]]
+        extra = {"last_action": self.last_action, "base_lin_vel": st["base_lin_vel"],
+                 "base_ang_vel": st["base_ang_vel"]}
+        parts += [extra[k] for k in self.cfg.obs_extra]
+        if self._terrain_obs:
+            parts.append(self.terrain.params_at(st["base_pos"][:, :2]))
+        foot_base = self.legs.feet(st["joint_pos"]).reshape(self.n, -1)
+        amp = AMP_LAYOUT.build(base_height=st["base_height"], base_lin_vel=st["base_lin_vel"],
+                               base_ang_vel=st["base_ang_vel"], joint_pos=st["joint_pos"],
+                               joint_vel=st["joint_vel"], foot_pos=foot_base)
+        return torch.cat(parts, dim=-1), amp
+
+    # ----- step -----
+    def _check_action(self, action: torch.Tensor) -> torch.Tensor:
+        if action.shape != (self.n, robot.NUM_JOINTS):
+            raise ValueError(f"action must have shape {(self.n, robot.NUM_JOINTS)}, got {tuple(action.shape)}")
+        if not bool(torch.isfinite(action).all()):
+            raise ValueError("action contains NaN or inf")
+        return action.to(self.device, torch.float32).clamp(-1.0, 1.0)
+
+    def _step(self, tensordict: TensorDict) -> TensorDict:
+        action = self._check_action(tensordict["action"])
+        self.physics.ctrl.copy_(self.default_pose + robot.ACTION_SCALE * action)
+        self.physics.step()
+        st = self._read_state()
+        bad = ~(torch.isfinite(st["qpos"]).all(-1) & torch.isfinite(st["qvel"]).all(-1)) \
+            | (st["qvel"].abs().amax(-1) > self.cfg.explode_velocity)
+        # Exploded worlds: zero their readout (no host sync), terminate them, count them on the device.
+        self._bad_worlds += bad.sum()
+        st = {k: torch.where(bad.view(-1, *[1] * (v.dim() - 1)), torch.zeros_like(v), v) for k, v in st.items()}
+        sensor = st["sensor"]
+        task = T.TaskState(command=self.command, base_lin_vel=st["base_lin_vel"], base_ang_vel=st["base_ang_vel"],
+                           base_height=st["base_height"], joint_pos=st["joint_pos"],
+                           joint_acc=(st["joint_vel"] - self.last_joint_vel) / self.control_dt,
+                           torques=sensor[:, M.SENSOR_TORQUE], foot_force=sensor[:, M.SENSOR_FOOT],
+                           collision_force=torch.cat((sensor[:, M.SENSOR_THIGH], sensor[:, M.SENSOR_CALF]), -1))
+        terms = T.compute_terms(task, self.term_params, self.scales, self.control_dt)
+        reward = torch.stack(list(terms.values()), 0).sum(0) if terms else torch.zeros(self.n, device=self.device)
+        tracking = T.tracking_lin_vel_x(task, self.term_params)
+        self.last_action.copy_(action)
+        self.last_joint_vel.copy_(st["joint_vel"])
+        self.episode_steps += 1
+        self.tracking_sum += tracking
+        terminated = self._terminated(st, sensor) | bad
+        truncated = (self.episode_steps >= self.cfg.max_episode_steps) & ~terminated
+        obs, amp = self._observe(st)
+        reward = torch.where(bad, torch.zeros_like(reward), reward)
+        return TensorDict({
+            "observation": obs, "amp_obs": amp, "reward": reward[:, None],
+            "done": (terminated | truncated)[:, None], "terminated": terminated[:, None],
+            "truncated": truncated[:, None], "tracking_ratio": tracking,
+            "reward_terms": TensorDict(terms, batch_size=[self.n])}, batch_size=[self.n], device=self.device)
+
+    def _terminated(self, st: dict, sensor: torch.Tensor) -> torch.Tensor:
+        """Base or thigh contact, base too low, or body too tilted."""
+        contact = (sensor[:, M.SENSOR_BASE].squeeze(-1) > T.CONTACT_THRESHOLD) \
+            | (sensor[:, M.SENSOR_THIGH] > T.CONTACT_THRESHOLD).any(-1)
+        low = st["base_height"] < self.cfg.termination_height
+        tilted = st["gravity"][:, :2].norm(dim=-1) > self.cfg.termination_tilt
+        return contact | low | tilted
+
+    # ----- reset -----
+    def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        if mask is None or self._first_reset:
+            ids = torch.arange(self.n, device=self.device)
+        else:
+            ids = mask.reshape(self.n).nonzero().squeeze(-1)
+        if ids.numel():
+            self._reset_worlds(ids)
+        self._first_reset = False
+        obs, amp = self._observe(self._read_state())
+        zeros = torch.zeros(self.n, device=self.device)
+        terms = {k: zeros.clone() for k in self.observation_spec["reward_terms"].keys()}
+        return TensorDict({"observation": obs, "amp_obs": amp, "tracking_ratio": zeros.clone(),
+                           "reward_terms": TensorDict(terms, batch_size=[self.n])},
+                          batch_size=[self.n], device=self.device)
+
+    def _reset_worlds(self, ids: torch.Tensor) -> None:
+        k = ids.numel()
+        if self.terrain is not None:
+            self._update_curriculum(ids)
+        qpos, qvel = self._sample_states(ids)
+        self.physics.qpos[ids.to(self.physics.device)] = qpos.to(self.physics.device, self.physics.qpos.dtype)
+        self.physics.qvel[ids.to(self.physics.device)] = qvel.to(self.physics.device, self.physics.qvel.dtype)
+        self.physics.reset_warmstart(ids)
+        self._randomize(ids)
+        lo, hi = self.command_range
+        cmd = self._uniform(k, lo, hi) if self._fixed_command is None else torch.full((k,), self._fixed_command,
+                                                                                         device=self.device)
+        self.command[ids] = cmd
+        self.last_action[ids] = 0.0
+        self.last_joint_vel[ids] = qvel[:, 6:]
+        self.episode_steps[ids] = 0
+        self.tracking_sum[ids] = 0.0
+
+    def _update_curriculum(self, ids: torch.Tensor) -> None:
+        """Move worlds between levels by their episode's tracking score; first reset places them."""
+        t = self.terrain
+        if self._first_reset:
+            if self.terrain_cfg.curriculum:
+                self.levels[ids] = 0
+            else:
+                self.levels[ids] = torch.randint(0, t.levels, (ids.numel(),), generator=self.rng, device=self.device)
+            self.columns[ids] = torch.randint(0, t.columns, (ids.numel(),), generator=self.rng, device=self.device)
+            return
+        if self.terrain_cfg.curriculum:
+            score = self.tracking_sum[ids] / self.cfg.max_episode_steps
+            self.levels[ids] = update_levels(self.levels[ids], score, self.terrain_cfg.promote_threshold,
+                                             self.terrain_cfg.demote_threshold, t.levels)
+
+    def _sample_states(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Reference-state initialisation from the motion library, else the default pose with noise."""
+        k = ids.numel()
+        qpos = torch.zeros(k, self.model.nq, device=self.device)
+        qvel = torch.zeros(k, self.model.nv, device=self.device)
+        if self.motion_lib is not None and self.cfg.reset_from_motion:
+            s = self.motion_lib.sample_reset_states(k)
+            quat = rot.quat_normalize(s.root_quat.to(self.device, torch.float32))
+            qpos[:, 2], qpos[:, 3:7] = s.root_pos[:, 2].to(self.device), quat
+            qpos[:, 7:], qvel[:, 6:] = s.joint_pos.to(self.device), s.joint_vel.to(self.device)
+            qvel[:, :3] = rot.quat_rotate(quat, s.base_lin_vel.to(self.device, torch.float32))
+            qvel[:, 3:6] = s.base_ang_vel.to(self.device)
+        else:
+            noise = self.cfg.reset_noise
+            qpos[:, 2] = self.term_params.base_height_target + 0.01
+            qpos[:, 3] = 1.0
+            qpos[:, 7:] = self.default_pose + (torch.rand(k, 12, generator=self.rng, device=self.device) * 2 - 1) * noise
+        if self.terrain is not None:
+            xy = self.terrain.origin(self.levels[ids], self.columns[ids])
+            j = self.terrain_cfg.spawn_jitter
+            xy = xy + (torch.rand(k, 2, generator=self.rng, device=self.device) * 2 - 1) * j
+            qpos[:, :2] = xy
+            qpos[:, 2] += self.terrain.height_at(xy) + 0.01
+        return qpos, qvel
+
+    def _randomize(self, ids: torch.Tensor) -> None:
+        """Per-world base mass, PD gain factor and ground friction for this episode."""
+        r, k = self.cfg.randomization, ids.numel()
+        if r.enabled:
+            for name in ("added_base_mass", "pd_gain_factor", "friction"):
+                lo, hi = getattr(r, name)
+                if not lo <= hi:
+                    raise ValueError(f"env.randomization.{name} must be [low, high], got {[lo, hi]}")
+                self.rand[name][ids] = self._uniform(k, lo, hi)
+        else:
+            return   # nominal model values stay in place
+        self.physics.set_world_params(ids, robot.BASE_MASS + self.rand["added_base_mass"][ids],
+                                      self.rand["pd_gain_factor"][ids], self.rand["friction"][ids])
