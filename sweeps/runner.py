@@ -1,0 +1,124 @@
+"""``ampbench sweep``: validate, create the study, run the workers, write the sensitivity outputs."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Callable, Optional
+
+from ampbench.errors import UserError
+from ampbench.sweeps.compose import compose_sweep, split_tokens
+from ampbench.sweeps.config import SweepConfig
+from ampbench.sweeps.objective import check_objective
+from ampbench.sweeps.sensitivity import check_importance, write_sensitivity
+from ampbench.sweeps.space import parse_space
+from ampbench.sweeps.storage import resolve_url
+from ampbench.sweeps.study import check_settings, create_study
+from ampbench.sweeps.trial import validate_space
+from ampbench.sweeps.worker import open_sweep_storage, quiet_optuna, run_worker, write_spec
+
+
+def sweep_folder(cfg: SweepConfig, runs_dir: str) -> Path:
+    """<runs_dir>/sweeps/<study> unless the sweep config names a folder."""
+    return Path(cfg.folder) if cfg.folder else Path(runs_dir) / "sweeps" / cfg.name
+
+
+def with_scale(overrides: list[str]) -> list[str]:
+    """The rule of `ampbench run`: without CUDA and without an explicit scale=, the small CPU settings."""
+    import torch
+
+    if any(o.startswith("scale=") for o in overrides) or torch.cuda.is_available():
+        return overrides
+    return overrides + ["scale=cpu"]
+
+
+def prepare(tokens: list[str], compose: Optional[Callable] = None):
+    """Check every input, then create (or load) the study; nothing is written before the checks pass."""
+    req = split_tokens(tokens)
+    cfg = compose_sweep(req)
+    space = parse_space(cfg.params)
+    check_objective(cfg.objective_reduce, cfg.objective_fraction, cfg.objective_bounds)
+    check_settings(cfg, space)
+    check_importance(cfg.importance)
+    if cfg.heartbeat_interval < 0 or cfg.max_retry < 0:
+        raise UserError("sweep.heartbeat_interval and sweep.max_retry must be >= 0")
+    overrides = with_scale(list(cfg.overrides) + req.trial_overrides)
+    base = validate_space(space, overrides, compose)
+    folder = sweep_folder(cfg, base.runs_dir)
+    url = resolve_url(cfg.storage, folder)
+    if cfg.storage in (None, ""):
+        folder.mkdir(parents=True, exist_ok=True)  # the default SQLite file lives in it
+    storage = open_sweep_storage(cfg, url)
+    # Created here, before any worker starts: workers only load it (two processes creating a
+    # fresh SQLite database at once crash).
+    study = create_study(cfg, storage, space)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_spec(folder, cfg, url, overrides)
+    return cfg, folder, study
+
+
+def worker_env(index: int) -> dict:
+    """Environment of worker ``index``: its own GPU (the launcher's round robin) when there are several."""
+    from ampbench.launchers import device_for_worker, visible_gpus
+
+    env = dict(os.environ)
+    gpus = visible_gpus()
+    if len(gpus) > 1:
+        k = int(device_for_worker(index, gpus).split(":")[1])
+        ids = [d.strip() for d in env.get("CUDA_VISIBLE_DEVICES", "").split(",") if d.strip()]
+        # The worker sees only its GPU (as cuda:0), so trials' device=auto lands on it.
+        env["CUDA_VISIBLE_DEVICES"] = ids[k] if k < len(ids) else str(k)
+    return env
+
+
+def launch_workers(folder: Path, n: int) -> list[int]:
+    """Start n worker processes on this machine, wait for them, return their exit codes."""
+    logs = folder / "logs"
+    logs.mkdir(exist_ok=True)
+    procs = []
+    for i in range(n):
+        out = open(logs / f"worker_{i}.log", "ab")
+        cmd = [sys.executable, "-m", "ampbench.sweeps.worker", str(folder), "--index", str(i)]
+        procs.append((subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=worker_env(i)), out))
+    print(f"sweep: {n} workers started (logs in {logs})", file=sys.stderr)
+    codes = []
+    for proc, out in procs:
+        codes.append(proc.wait())
+        out.close()
+    return codes
+
+
+def summary(study) -> str:
+    """One line per trial state, and the best trial."""
+    counts = Counter(t.state.name for t in study.get_trials(deepcopy=False))
+    line = ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "no trials"
+    try:
+        best = study.best_trial
+        line += f"; best trial {best.number}: {best.value:.4g} {best.params}"
+    except ValueError:
+        pass
+    return f"study {study.study_name}: {line}"
+
+
+def run_sweep(tokens: list[str], compose: Optional[Callable] = None, train: Optional[Callable] = None) -> int:
+    """The whole command; returns the exit status (1 when a worker process died)."""
+    quiet_optuna()
+    cfg, folder, study = prepare(tokens, compose)
+    print(f"sweep: study {cfg.name!r} in {folder} ({study.user_attrs.get('objective')})", file=sys.stderr)
+    status = 0
+    if cfg.workers == 1:
+        run_worker(folder, 0, compose=compose, train=train)
+    else:
+        codes = launch_workers(folder, cfg.workers)
+        dead = [f"worker {i} (exit {c})" for i, c in enumerate(codes) if c != 0]
+        if dead:
+            print(f"sweep: {', '.join(dead)} stopped abnormally; re-run the command to continue the study",
+                  file=sys.stderr)
+            status = 1
+    outputs = write_sensitivity(study, folder, cfg)
+    print(summary(study))
+    print(f"sensitivity: {outputs['md']}")
+    return status

@@ -1,0 +1,118 @@
+"""A sweep worker: runs trials of an existing study until its budget is spent.
+
+Started by ``ampbench sweep`` as ``python -m ampbench.sweeps.worker <sweep folder> --index i``;
+it reads the sweep's ``sweep.yaml`` (written by the command after it created the study).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import optuna
+import yaml
+
+from ampbench.errors import UserError
+from ampbench.sweeps.config import SweepConfig
+from ampbench.sweeps.space import Param, parse_space
+from ampbench.sweeps.storage import StaleTrialHandler, open_storage, supports_heartbeat
+from ampbench.sweeps.study import budget_state, grid_size, load_study
+from ampbench.sweeps.trial import TrialRunner
+
+SPEC_FILE = "sweep.yaml"
+log = logging.getLogger("ampbench.sweeps")
+
+
+def write_spec(folder: Path, cfg: SweepConfig, storage_url: str, trial_overrides: list[str]) -> Path:
+    """Write what a worker needs (the resolved sweep config, storage URL, trial overrides)."""
+    path = Path(folder) / SPEC_FILE
+    spec = {"storage": storage_url, "trial_overrides": list(trial_overrides),
+            "sweep": dataclasses.asdict(cfg)}
+    tmp = path.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump(spec, sort_keys=False))
+    tmp.replace(path)
+    return path
+
+
+def read_spec(folder: Path) -> tuple[SweepConfig, str, list[str]]:
+    """Read a sweep folder's sweep.yaml back (config, storage URL, trial overrides)."""
+    path = Path(folder) / SPEC_FILE
+    if not path.is_file():
+        raise UserError(f"{path} does not exist: not a sweep folder (run `ampbench sweep` first)")
+    spec = yaml.safe_load(path.read_text())
+    return SweepConfig(**spec["sweep"]), spec["storage"], list(spec["trial_overrides"])
+
+
+def open_sweep_storage(cfg: SweepConfig, url: str):
+    """The study's storage with heartbeat + stale-trial retry where the storage supports it."""
+    grace = cfg.grace_period or 2 * cfg.heartbeat_interval
+    return open_storage(url, heartbeat_interval=cfg.heartbeat_interval or None, grace_period=grace,
+                        stale_callback=StaleTrialHandler(cfg.max_retry))
+
+
+def trial_budget(cfg: SweepConfig, space: list[Param]) -> int:
+    """Trials the study should hold: n_trials, at most the grid's size for the grid sampler."""
+    return min(cfg.n_trials, grid_size(space)) if cfg.sampler == "grid" else cfg.n_trials
+
+
+def next_action(study: optuna.Study, budget: int, can_wait: bool) -> str:
+    """'run' (a waiting trial or budget left), 'wait' (others still running) or 'stop'."""
+    counted, waiting, running = budget_state(study)
+    if waiting or counted < budget:
+        return "run"
+    # A running trial may belong to a killed worker: with heartbeats it goes stale and comes
+    # back as a waiting retry, so stay until every running trial has ended.
+    return "wait" if running and can_wait else "stop"
+
+
+def run_worker(folder: Path, index: int = 0, compose=None, train=None) -> int:
+    """Run trials until the study's budget is spent; returns how many trials this worker ran."""
+    cfg, url, overrides = read_spec(folder)
+    space = parse_space(cfg.params)
+    storage = open_sweep_storage(cfg, url)
+    study = load_study(cfg, storage, space, index)
+    runner = TrialRunner(cfg, space, overrides, Path(folder), compose=compose, train=train)
+    budget, heartbeat = trial_budget(cfg, space), supports_heartbeat(storage)
+    ran = 0
+    while True:
+        optuna.storages.fail_stale_trials(study)
+        action = next_action(study, budget, heartbeat)
+        if action == "stop":
+            return ran
+        if action == "wait":
+            time.sleep(min(5, max(1, cfg.heartbeat_interval)))
+            continue
+        # catch=Exception: a crashed trial is recorded FAIL (with its error) and the study goes on.
+        study.optimize(runner, n_trials=1, catch=(Exception,))
+        ran += 1
+
+
+def quiet_optuna() -> None:
+    """Keep Optuna's per-trial log lines, drop its experimental-feature warnings."""
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    warnings.filterwarnings("ignore", category=FutureWarning, module="optuna")
+
+
+def main(argv=None) -> int:
+    """Entry point of a worker process."""
+    parser = argparse.ArgumentParser(prog="python -m ampbench.sweeps.worker")
+    parser.add_argument("folder", type=Path)
+    parser.add_argument("--index", type=int, default=0)
+    args = parser.parse_args(argv)
+    quiet_optuna()
+    try:
+        ran = run_worker(args.folder, args.index)
+    except UserError as exc:
+        print(f"ampbench: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"worker {args.index}: ran {ran} trial(s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
