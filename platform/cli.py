@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from ampbench.errors import UserError
@@ -37,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # Hydra's launchers see a rewritten argv: keep the user's command for provenance.
+    os.environ.setdefault("AMPBENCH_COMMAND", " ".join(["ampbench", *(sys.argv[1:] if argv is None else argv)]))
     if not getattr(args, "_main", None):
         parser.print_help()
         return 2

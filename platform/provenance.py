@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.metadata
 import platform as _stdlib_platform  # the standard-library module, not this package
 import socket
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -50,4 +51,4 @@ def device_name(device: str) -> str:
 def collect(device: str) -> dict[str, object]:
     return {**git_state(), "versions": versions(), "device": str(device),
             "device_name": device_name(device), "host": socket.gethostname(),
-            "command": " ".join(sys.argv)}
+            "command": os.environ.get("AMPBENCH_COMMAND") or " ".join(sys.argv), "pid": os.getpid()}

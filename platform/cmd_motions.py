@@ -1,0 +1,83 @@
+"""`ampbench motions build|show|retarget`: reference motion clips for the Go2."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+NAME = "motions"
+HELP = "build the shipped reference clips, plot/record a clip, retarget mocap to the Go2"
+DESCRIPTION = """Reference motions (docs/motions.md).
+
+  ampbench motions build                       regenerate the shipped walk/trot clips
+  ampbench motions show walk --out figs/       joint-angle + foot-contact PNGs and an .rrd
+  ampbench motions retarget dog.bvh --mapping map.yaml --out my_clip.npz
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="motions_command", metavar="<action>", required=True)
+    b = sub.add_parser("build", help="regenerate the shipped clips (same bytes every time)")
+    b.add_argument("--out", type=Path, default=None, help="output folder (default: the package's clips/)")
+    s = sub.add_parser("show", help="joint-angle and foot-contact PNGs and a rerun .rrd of a clip")
+    s.add_argument("clip", help="shipped clip name (walk, trot) or a Go2 motion clip .npz")
+    s.add_argument("--out", type=Path, default=Path("."), help="output folder (default: .)")
+    s.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
+    r = sub.add_parser("retarget", help="retarget a keypoint clip (.npz) or BVH mocap to a Go2 clip")
+    r.add_argument("input", type=Path, help="keypoint clip .npz or .bvh file")
+    r.add_argument("--out", type=Path, required=True, help="Go2 motion clip .npz to write")
+    r.add_argument("--mapping", type=Path, default=None, help="BVH joint-name mapping (yaml; needed for .bvh)")
+    r.add_argument("--name", default=None, help="clip name (default: the output file's stem)")
+    r.add_argument("--no-loop", action="store_true", help="BVH: the clip does not loop")
+
+
+def _build(args) -> int:
+    from ampbench.envs.motions.build import build_all
+    from ampbench.envs.motions.library import CLIP_DIR, load_clip
+
+    for path in build_all(args.out or CLIP_DIR):
+        clip = load_clip(str(path))
+        print(f"{path}: {clip.num_frames} frames, {clip.duration:.3f} s, "
+              f"{clip.mean_forward_speed:.3f} m/s, {int(clip.ik_clamped.sum())} IK targets clamped")
+    return 0
+
+
+def _show(args) -> int:
+    from ampbench.envs.motions.library import load_clip
+    from ampbench.envs.motions.show import show
+
+    for path in show(load_clip(args.clip), args.out, rrd=not args.no_rrd):
+        print(path)
+    return 0
+
+
+def _retarget(args) -> int:
+    from ampbench.envs.motions.clip import KeypointClip
+    from ampbench.envs.motions.retarget import RetargetConfig, retarget
+
+    if args.input.suffix.lower() == ".bvh":
+        from ampbench.envs.motions.bvh import load_bvh, load_mapping
+
+        if args.mapping is None:
+            raise ValueError(f"{args.input}: a BVH needs --mapping (joint names per leg, see docs/motions.md)")
+        mapping = load_mapping(args.mapping)
+        keypoints = load_bvh(args.input, mapping, loop=not args.no_loop)
+        cfg = mapping.retarget
+    else:
+        keypoints = KeypointClip.load(args.input)
+        cfg = RetargetConfig()
+    clip = retarget(keypoints, cfg, args.name or args.out.stem)
+    clip.save(args.out)
+    print(f"{args.out}: {clip.num_frames} frames, {clip.duration:.3f} s, {clip.mean_forward_speed:.3f} m/s, "
+          f"{int(clip.ik_clamped.sum())} of {clip.ik_clamped.size} leg targets clamped")
+    return 0
+
+
+def main(args: argparse.Namespace) -> int:
+    from ampbench.errors import UserError
+
+    actions = {"build": _build, "show": _show, "retarget": _retarget}
+    try:
+        return actions[args.motions_command](args)
+    except ValueError as e:
+        raise UserError(str(e)) from None

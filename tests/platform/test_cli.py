@@ -1,0 +1,105 @@
+"""End-to-end `ampbench` CLI runs with tiny real settings on the CPU."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from ampbench.runstore import read_metrics
+
+
+def test_help_explains_itself(cli, tmp_path):
+    out = cli("--help", cwd=tmp_path).stdout
+    for sub in ("run", "resume", "ls", "eval"):
+        assert sub in out
+    run_help = cli("run", "--help", cwd=tmp_path).stdout
+    assert "seed=0..4" in run_help and "resume=true" in run_help
+
+
+def test_run_leaves_a_complete_run_folder(cli, tmp_path, pendulum_sac):
+    out = cli("run", *pendulum_sac, "experiment=e1", "seed=0..1", cwd=tmp_path).stdout
+    assert "seed=0: completed" in out and "seed=1: completed" in out
+    run = tmp_path / "runs" / "e1" / "seed=1"
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    assert cfg["seed"] == 1 and cfg["experiment"] == "e1" and cfg["algo"]["batch_size"] == 32
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["status"] == "completed" and meta["versions"]["torch"] and "git_commit" in meta
+    assert meta["device"] == "cpu" and meta["end_time"] >= meta["start_time"]
+    rows = read_metrics(run / "metrics.csv")
+    assert [r["step"] for r in rows] == [20, 40, 60, 80, 100, 120, 140, 160, 180, 200]
+    assert all(r["env_steps"] == 2 * r["step"] for r in rows)
+    assert {"wall_time", "steps_per_s", "task_reward", "loss_qvalue", "alpha"} <= set(rows[-1])
+    assert (run / "checkpoints" / "last.pt").exists()
+    listing = cli("ls", "e1", cwd=tmp_path).stdout
+    assert "seed=0" in listing and "seed=1" in listing and "completed" in listing
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["algo.batch_size=abc"], "abc"),
+    (["algo.nosuchkey=3"], "nosuchkey"),
+    (["algo=nosuch"], "algo/nosuch"),
+    (["seed=5..1"], "5..1"),
+    (["seed=a..b"], "a..b"),
+    (["backend=mjwarp", "env=go2"], "CUDA"),
+])
+def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, pendulum_sac, args, needle):
+    proc = cli("run", *pendulum_sac, "experiment=bad", *args, cwd=tmp_path, check=False)
+    assert proc.returncode == 2, proc.stderr
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ampbench: error:") and needle in err[0]
+    assert not (tmp_path / "runs" / "bad").exists() or not any((tmp_path / "runs" / "bad").rglob("meta.json"))
+
+
+def test_existing_run_needs_resume_and_resume_needs_a_run(cli, tmp_path, pendulum_sac):
+    cli("run", *pendulum_sac, "experiment=e2", cwd=tmp_path)
+    before = (tmp_path / "runs/e2/seed=0/metrics.csv").read_text()
+    proc = cli("run", *pendulum_sac, "experiment=e2", cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "exists" in proc.stderr and "resume=true" in proc.stderr
+    assert (tmp_path / "runs/e2/seed=0/metrics.csv").read_text() == before
+    proc = cli("resume", str(tmp_path / "runs/e2/nope"), cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "nope" in proc.stderr
+    ckpt = tmp_path / "runs/e2/seed=0/checkpoints/last.pt"
+    ckpt.write_bytes(b"not a checkpoint")
+    proc = cli("run", *pendulum_sac, "experiment=e2", "resume=true", cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "corrupt checkpoint" in proc.stderr
+
+
+def test_sigkill_then_resume_loses_and_duplicates_no_row(tmp_path, pendulum_sac, cli):
+    args = [a for a in pendulum_sac if not a.startswith(("total_env_steps", "log."))]
+    args += ["total_env_steps=6000", "log.interval=10", "log.checkpoint_interval=50", "experiment=k"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "ampbench.cli", "run", *args], cwd=tmp_path, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    run = tmp_path / "runs/k/seed=0"
+    deadline = time.time() + 300
+    while time.time() < deadline and not (run / "checkpoints/last.pt").exists():
+        time.sleep(0.2)
+    time.sleep(1.0)  # let it log past the checkpoint
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed_rows = read_metrics(run / "metrics.csv")
+    assert json.loads((run / "meta.json").read_text())["status"] == "running"
+    assert 0 < len(killed_rows) < 300
+    cli("resume", str(run), "--quiet", cwd=tmp_path)
+    steps = [r["step"] for r in read_metrics(run / "metrics.csv")]
+    assert steps == list(range(10, 3001, 10))
+    assert json.loads((run / "meta.json").read_text())["status"] == "completed"
+
+
+def test_joblib_multirun_of_two_seeds(cli, tmp_path, pendulum_sac):
+    out = cli("run", *pendulum_sac, "experiment=j", "seed=0,1", "launcher=joblib", cwd=tmp_path).stdout
+    assert "seed=0: completed" in out and "seed=1: completed" in out
+    pids = {json.loads((tmp_path / f"runs/j/seed={s}/meta.json").read_text())["pid"] for s in (0, 1)}
+    assert os.getpid() not in pids
+
+
+def test_submitit_local_multirun(cli, tmp_path, pendulum_sac):
+    out = cli("run", *pendulum_sac, "experiment=s", "seed=0,1", "launcher=slurm",
+              "launcher.local_executor=true", cwd=tmp_path).stdout
+    assert "seed=0: completed" in out and "seed=1: completed" in out
+    assert (tmp_path / "runs/s/.submitit").is_dir()
