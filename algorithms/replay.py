@@ -1,0 +1,219 @@
+"""Replay for SAC on the env's device: uniform, prioritized (TorchRL's or a torch-native sampler),
+and recent-biased (a small store of the newest transitions mixed into every batch)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers import PrioritizedSampler, RandomSampler, Sampler
+
+from ampbench.algorithms.config import ReplayConfig
+
+WEIGHT_KEY = "priority_weight"     # where TorchRL (0.13/0.14) puts importance weights
+
+
+class TorchPrioritizedSampler(Sampler):
+    """Proportional prioritized sampling whose sum and min trees are device tensors.
+
+    Why: TorchRL's ``PrioritizedSampler`` keeps its segment trees in C++ on the CPU (PyPI wheels
+    carry no CUDA tree), so every batch and every priority update crosses the host-device
+    boundary. Here the trees are flat ``float64`` arrays (leaves at ``[P, 2P)``), sampled by a
+    vectorised descent and updated by recomputing each touched parent from its two children
+    (exact, no drift), so nothing leaves the device. Semantics match TorchRL's: stored value
+    ``(p + eps) ** alpha``, new items get the max priority seen, weight ``(p_i / p_min) ** -beta``.
+    """
+
+    def __init__(self, max_capacity: int, alpha: float, beta: float, eps: float = 1e-8,
+                 device: torch.device | str | None = None) -> None:
+        super().__init__()
+        self._max_capacity, self._alpha, self._beta, self._eps = int(max_capacity), alpha, beta, eps
+        self.device = torch.device(device or "cpu")
+        self._depth = max(1, (self._max_capacity - 1).bit_length())
+        self._init()
+
+    def _init(self) -> None:
+        size = 2 ** self._depth
+        self._sum = torch.zeros(2 * size, dtype=torch.float64, device=self.device)
+        self._min = torch.full((2 * size,), float("inf"), dtype=torch.float64, device=self.device)
+        self._max_priority = torch.ones((), dtype=torch.float64, device=self.device)
+
+    def _write(self, index: torch.Tensor, value: torch.Tensor) -> None:
+        node = index.to(self.device, torch.long).reshape(-1) + 2 ** self._depth
+        self._sum[node] = value
+        self._min[node] = value
+        for _ in range(self._depth):
+            node = node // 2
+            self._sum[node] = self._sum[2 * node] + self._sum[2 * node + 1]
+            self._min[node] = torch.minimum(self._min[2 * node], self._min[2 * node + 1])
+
+    def extend(self, index: torch.Tensor) -> None:
+        index = torch.as_tensor(index, device=self.device).reshape(-1)
+        value = ((self._max_priority + self._eps) ** self._alpha).expand(index.shape[0])
+        self._write(index, value)
+
+    def add(self, index: int) -> None:
+        self.extend(torch.as_tensor([index]))
+
+    def sample(self, storage: Any, batch_size: int) -> tuple[torch.Tensor, dict]:
+        mass = torch.rand(batch_size, device=self.device, dtype=torch.float64) * self._sum[1]
+        node = torch.ones(batch_size, dtype=torch.long, device=self.device)
+        for _ in range(self._depth):
+            left = self._sum[2 * node]
+            # never descend into an empty right subtree (rounding at the upper edge)
+            right = (mass >= left) & (self._sum[2 * node + 1] > 0)
+            mass = torch.where(right, mass - left, mass)
+            node = 2 * node + right.long()
+        index = (node - 2 ** self._depth).clamp_max(len(storage) - 1)
+        p = self._sum[index + 2 ** self._depth]
+        weight = (p / self._min[1]).pow(-self._beta).float()
+        return index, {WEIGHT_KEY: weight}
+
+    @torch.no_grad()
+    def update_priority(self, index: torch.Tensor, priority: torch.Tensor, **kwargs: Any) -> None:
+        priority = torch.as_tensor(priority, device=self.device, dtype=torch.float64).reshape(-1).detach()
+        self._max_priority = torch.maximum(self._max_priority, priority.max())
+        self._write(torch.as_tensor(index), (priority + self._eps) ** self._alpha)
+
+    def leaf_values(self, n: int) -> torch.Tensor:
+        """Stored ``(p + eps) ** alpha`` of the first ``n`` items."""
+        return self._sum[2 ** self._depth: 2 ** self._depth + n]
+
+    def _empty(self) -> None:
+        self._init()
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"sum": self._sum, "min": self._min, "max_priority": self._max_priority}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self._sum.copy_(state_dict["sum"])
+        self._min.copy_(state_dict["min"])
+        self._max_priority.copy_(state_dict["max_priority"])
+
+    def dumps(self, path: str) -> None:
+        torch.save(self.state_dict(), f"{path}/torch_prioritized_sampler.pt")
+
+    def loads(self, path: str) -> None:
+        self.load_state_dict(torch.load(f"{path}/torch_prioritized_sampler.pt", weights_only=True))
+
+
+def _buffer(capacity: int, batch: int, device: torch.device, sampler: Sampler) -> TensorDictReplayBuffer:
+    # LazyTensorStorage allocates all `capacity` rows on the device at the first write
+    return TensorDictReplayBuffer(storage=LazyTensorStorage(capacity, device=device), sampler=sampler,
+                                  batch_size=batch)
+
+
+def _flat(td: TensorDictBase) -> dict[str, torch.Tensor]:
+    return {"|".join(k) if isinstance(k, tuple) else k: v
+            for k, v in td.items(include_nested=True, leaves_only=True)}
+
+
+def _unflat(d: dict[str, torch.Tensor], device: torch.device) -> TensorDict:
+    n = next(iter(d.values())).shape[0]
+    return TensorDict({tuple(k.split("|")): v.to(device) for k, v in d.items()}, batch_size=[n])
+
+
+class Replay:
+    """The learner's replay: ``extend`` flat transitions, ``sample`` a batch, ``update_priority``."""
+
+    def __init__(self, cfg: ReplayConfig, batch_size: int, device: torch.device | str) -> None:
+        if cfg.kind not in ("uniform", "prioritized", "recent"):
+            raise ValueError(f"replay.kind must be uniform | prioritized | recent, got {cfg.kind!r}")
+        self.cfg, self.batch_size, self.device = cfg, int(batch_size), torch.device(device)
+        self.prioritized = cfg.kind == "prioritized"
+        self.sampler = self._make_sampler() if self.prioritized else RandomSampler()
+        self.recent_batch = 0
+        if cfg.kind == "recent":
+            if not 0.0 <= cfg.recent_fraction <= 1.0:
+                raise ValueError(f"replay.recent_fraction must be in [0, 1], got {cfg.recent_fraction}")
+            self.recent_batch = int(round(self.batch_size * cfg.recent_fraction))
+            self.recent = _buffer(cfg.recent_capacity, self.recent_batch, self.device, RandomSampler())
+        self.main = _buffer(cfg.capacity, self.batch_size - self.recent_batch, self.device, self.sampler)
+
+    def _make_sampler(self) -> Sampler:
+        c = self.cfg
+        if c.sampler == "torch":
+            return TorchPrioritizedSampler(c.capacity, c.alpha, c.beta, c.priority_eps, self.device)
+        if c.sampler == "torchrl":
+            # TorchRL's tree lives on the CPU: indices and priorities cross the bus every batch
+            return PrioritizedSampler(c.capacity, c.alpha, c.beta, eps=c.priority_eps)
+        raise ValueError(f"replay.sampler must be torch | torchrl, got {c.sampler!r}")
+
+    def __len__(self) -> int:
+        return len(self.main)
+
+    def extend(self, td: TensorDictBase) -> None:
+        """Add a flat batch of transitions (to both stores for ``recent``)."""
+        self.main.extend(td)
+        if self.recent_batch:
+            self.recent.extend(td)
+
+    def set_progress(self, step: int) -> None:
+        """Anneal the IS exponent beta linearly to 1 over ``beta_steps`` vectorised steps."""
+        if self.prioritized:
+            frac = min(1.0, step / max(1, self.cfg.beta_steps))
+            self.sampler._beta = self.cfg.beta + (1.0 - self.cfg.beta) * frac
+
+    def sample(self) -> TensorDictBase:
+        """A batch of ``batch_size``: for ``recent``, the first ``recent_batch`` rows come from the recent store."""
+        main = self.main.sample()
+        if not self.recent_batch:
+            return main
+        recent = self.recent.sample()
+        keys = [k for k in main.keys(True, True) if k != "index"]
+        return torch.cat([recent.select(*keys), main.select(*keys)], 0)
+
+    def update_priority(self, index: torch.Tensor, td_error: torch.Tensor) -> None:
+        if self.prioritized:
+            self.main.update_priority(index, td_error.detach())
+
+    def state_dict(self, with_contents: bool) -> dict[str, Any]:
+        """Counters always; the stored transitions and priorities when ``with_contents``."""
+        state: dict[str, Any] = {"kind": self.cfg.kind, "beta": float(getattr(self.sampler, "_beta", 0.0))}
+        if not with_contents:
+            return state
+        for name in ("main", "recent") if self.recent_batch else ("main",):
+            rb: TensorDictReplayBuffer = getattr(self, name)
+            n = len(rb)
+            state[name] = {"len": n, "cursor": int(rb._writer._cursor),
+                           "data": _flat(rb.storage[:n]) if n else {}}
+        if self.prioritized and len(self):
+            state["priorities"] = self._leaf_values(len(self))
+            state["max_priority"] = self._max_priority()
+        return state
+
+    def _leaf_values(self, n: int) -> torch.Tensor:
+        if isinstance(self.sampler, TorchPrioritizedSampler):
+            return self.sampler.leaf_values(n).clone()
+        return torch.as_tensor(self.sampler._sum_tree[torch.arange(n)], dtype=torch.float64)
+
+    def _max_priority(self) -> Any:
+        if isinstance(self.sampler, TorchPrioritizedSampler):
+            return self.sampler._max_priority.clone()
+        return self.sampler._max_priority[0]
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state["kind"] != self.cfg.kind:
+            raise ValueError(f"checkpoint replay kind {state['kind']!r} != configured {self.cfg.kind!r}")
+        if self.prioritized:
+            self.sampler._beta = state["beta"]
+        for name in ("main", "recent"):
+            if name in state and state[name]["len"]:
+                rb = getattr(self, name)
+                rb.empty()
+                rb.extend(_unflat(state[name]["data"], self.device))
+                rb._writer._cursor = state[name]["cursor"]
+        if "priorities" in state:
+            self._restore_priorities(state["priorities"], state["max_priority"])
+
+    def _restore_priorities(self, values: torch.Tensor, max_priority: Any) -> None:
+        idx = torch.arange(values.shape[0])
+        if isinstance(self.sampler, TorchPrioritizedSampler):
+            self.sampler._write(idx.to(self.device), values.to(self.device))
+            self.sampler._max_priority.copy_(max_priority)
+        else:
+            self.sampler._sum_tree[idx] = values.float()
+            self.sampler._min_tree[idx] = values.float()
+            self.sampler._max_priority = (max_priority, None)
