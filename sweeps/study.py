@@ -95,12 +95,8 @@ def describe_objective(cfg: SweepConfig) -> str:
 
 
 def _name_objective(study: optuna.Study, cfg: SweepConfig) -> None:
-    """Give the objective a readable name in optuna-dashboard when it is installed."""
-    if importlib.util.find_spec("optuna_dashboard") is None:
-        return
-    from optuna_dashboard import set_objective_names
-
-    set_objective_names(study, [describe_objective(cfg)])
+    """Give the objective a readable name (optuna-dashboard shows study metric names)."""
+    study.set_metric_names([describe_objective(cfg)])
 
 
 def retried_numbers(trials) -> set[int]:
