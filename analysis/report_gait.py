@@ -1,0 +1,103 @@
+"""The report's gait section: per group, pooled cycles of its eval rollouts against the reference."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ampbench.analysis import figures
+from ampbench.analysis.config import AnalysisConfig
+from ampbench.analysis.gait import (LEFT_JOINTS, GaitSegment, GaitStats, command_segments,
+                                    dtw_to_reference, summarise)
+from ampbench.analysis.runs import Group
+from ampbench.analysis.snapshots import pick_frames, render_snapshots
+from ampbench.analysis.sources import load_clips, load_eval, reference_segment, rollout_segments
+from ampbench.envs.go2 import robot
+from ampbench.errors import UserError
+
+
+def _clip_names(group: Group) -> list[str]:
+    """The reference clips a group trained on (its config's motion.clips), walk+trot by default."""
+    clips = group.runs[0].flat.get("motion.clips")
+    return list(clips) if clips else ["walk", "trot"]
+
+
+def _fmt_pm(mean: float, std: float, digits: int = 3) -> str:
+    return f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def gait_rows(label: str, st: GaitStats, ref: GaitStats | None, dtw: tuple[float, float]) -> list[dict]:
+    """Table rows for one gait: cycles, cycle time, duty factors, ROM per joint vs the reference."""
+    rows = [{"quantity": "gait cycles (count)", "policy": str(st.n_cycles),
+             "reference": str(ref.n_cycles) if ref else "–"},
+            {"quantity": "cycle time (s)", "policy": _fmt_pm(*st.cycle_time),
+             "reference": _fmt_pm(*ref.cycle_time) if ref else "–"},
+            {"quantity": "duty factor FL/FR/RL/RR", "policy": " / ".join(f"{d:.2f}" for d in st.duty),
+             "reference": " / ".join(f"{d:.2f}" for d in ref.duty) if ref else "–"}]
+    for k, j in enumerate(LEFT_JOINTS):
+        rows.append({"quantity": f"ROM {robot.JOINT_NAMES[j]} (rad)", "policy": _fmt_pm(st.rom_mean[k], st.rom_std[k]),
+                     "reference": _fmt_pm(ref.rom_mean[k], ref.rom_std[k]) if ref else "–"})
+    rows.append({"quantity": "DTW to reference, all joints (rad per step)",
+                 "policy": _fmt_pm(*dtw) if np.isfinite(dtw[0]) else "–", "reference": "0"})
+    return [dict(r, gait=label) for r in rows]
+
+
+def _pool(group: Group, cfg: AnalysisConfig, speeds: dict[str, float]):
+    """Eval rollouts of the group's runs and their segments pooled by gait label."""
+    evals, pooled = [], {}
+    for run in group.runs:
+        if run.eval_path is None:
+            continue
+        ev = load_eval(run.eval_path, run.name)
+        evals.append((run, ev))
+        for seg in rollout_segments(ev, cfg, speeds):
+            pooled.setdefault(seg.label, []).append(seg)
+    return evals, pooled
+
+
+def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, snapshots: bool = True) -> dict:
+    """Figures, tables and notes of one group's gait analysis (empty with a note without eval.npz)."""
+    out = {"group": group.label, "figures": [], "rows": [], "notes": []}
+    clips, why = load_clips(_clip_names(group))
+    if why:
+        out["notes"].append(why + ": the gait figures show the policy only")
+    speeds = {n: c.mean_forward_speed for n, c in clips.items()}
+    refs: dict[str, GaitSegment] = {n: reference_segment(c, cfg) for n, c in clips.items()}
+    evals, pooled = _pool(group, cfg, speeds)
+    if not evals:
+        out["notes"].append("no eval.npz in this group's runs: run `ampbench eval <run>` to record rollouts")
+        return out
+    gaits = []
+    for label, segs in pooled.items():
+        try:
+            st = summarise(label, segs, cfg.cycle_points)
+        except UserError as exc:
+            out["notes"].append(str(exc))
+            continue
+        ref_seg = refs.get(label)
+        ref = summarise(ref_seg.label, [ref_seg], cfg.cycle_points) if ref_seg and ref_seg.cycles else None
+        dtws = [dtw_to_reference(s, ref_seg) for s in segs if s.cycles] if ref_seg else []
+        dtw = (float(np.mean([d[0] for d in dtws])), float(np.mean([d[1] for d in dtws]))) if dtws else (np.nan, np.nan)
+        gaits.append((st, ref))
+        out["rows"] += gait_rows(label, st, ref, dtw)
+        rom_path = figures.plot_rom(st, ref, fig_dir / f"{slug}_rom_{label.replace(' ', '_')}.png",
+                                    f"{group.label}: joint ROM, left side, {label} (mean ± std over cycles)")
+        out["figures"].append({"title": f"Range of motion, {label}", "path": rom_path})
+    if gaits:
+        p = figures.plot_gait_cycle(gaits, fig_dir / f"{slug}_gait_cycle.png",
+                                    f"{group.label}: front-left joint angles and foot contacts over a gait cycle")
+        out["figures"].insert(0, {"title": "Joint rotations and foot contacts over a gait cycle", "path": p})
+    p = figures.plot_base_velocity([(r.name, ev) for r, ev in evals], fig_dir / f"{slug}_base_velocity.png",
+                                   f"{group.label}: base velocity through the command schedule")
+    out["figures"].append({"title": "Base velocity x and z", "path": p})
+    if snapshots:
+        run, ev = evals[0]
+        frames = pick_frames(ev, command_segments(ev["command"], ev["dt"], cfg.settle_time))
+        snap = fig_dir / f"{slug}_snapshots.png"
+        why = render_snapshots(run.eval_path, frames, snap)
+        if why:
+            out["notes"].append(f"snapshots missing: {why}")
+        else:
+            out["figures"].append({"title": f"Snapshots of {run.name}", "path": snap})
+    return out
