@@ -161,7 +161,7 @@ class Go2Env(EnvBase):
         """Current state of every world (see the env contract)."""
         st = self._read_state()
         body_pos, body_quat = self.kin.bodies(st["qpos"])
-        foot = rot.quat_rotate(st["base_quat"][:, None].expand(-1, 4, 4), st["foot_rel"]) + st["base_pos"][:, None]
+        foot = st["foot_rel"] + st["base_pos"][:, None]
         return {"base_pos": st["base_pos"], "base_quat": st["base_quat"], "base_lin_vel": st["base_lin_vel"],
                 "base_ang_vel": st["base_ang_vel"], "joint_pos": st["joint_pos"], "joint_vel": st["joint_vel"],
                 "foot_pos": foot, "foot_contact_force": st["sensor"][:, M.SENSOR_FOOT],
@@ -178,6 +178,7 @@ class Go2Env(EnvBase):
               "joint_pos": qpos[:, 7:], "joint_vel": qvel[:, 6:],
               "sensor": self.physics.sensordata.to(self.device, torch.float32)}
         st["gravity"] = rot.projected_gravity(quat)
+        # foot_rel: foot centres minus base position, world frame.
         st["foot_rel"] = rot.quat_rotate(quat[:, None].expand(-1, 4, 4), self.legs.feet(st["joint_pos"]))
         ground = self.terrain.height_at(qpos[:, :2]) if self.terrain is not None else 0.0
         st["base_height"] = qpos[:, 2] - ground
@@ -212,7 +213,7 @@ class Go2Env(EnvBase):
         self.physics.step()
         st = self._read_state()
         bad = ~(torch.isfinite(st["qpos"]).all(-1) & torch.isfinite(st["qvel"]).all(-1)) \
-            | (st["qvel"].abs().amax(-1) > self.cfg.explode_velocity)
+            | (st["qvel"].abs().amax(-1) > self.cfg.explode_velocity) | self.physics.diverged.to(self.device)
         # Exploded worlds: zero their readout (no host sync), terminate them, count them on the device.
         self._bad_worlds += bad.sum()
         st = {k: torch.where(bad.view(-1, *[1] * (v.dim() - 1)), torch.zeros_like(v), v) for k, v in st.items()}

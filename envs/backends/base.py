@@ -50,6 +50,11 @@ class PhysicsBackend(abc.ABC):
                          friction: torch.Tensor) -> None:
         """Per-world base mass (kg), PD gain factor and ground friction for worlds ``ids``."""
 
+    @property
+    def diverged(self) -> torch.Tensor:
+        """[N] bool: worlds the simulator itself reset during the last step (NaN checks cover the rest)."""
+        return torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+
     def reset_warmstart(self, ids: torch.Tensor) -> None:
         """Forget solver warm-start data of worlds ``ids`` (after a reset); no-op where none is kept."""
 

@@ -57,6 +57,11 @@ class MujocoBackend(PhysicsBackend):
         self.ctrl = torch.from_numpy(self._ctrl)
         self.sensordata = torch.from_numpy(self._sensor)
         self._ground = ground_geom_ids(model)
+        self._diverged = torch.zeros(num_envs, dtype=torch.bool)
+
+    @property
+    def diverged(self) -> torch.Tensor:
+        return self._diverged
 
     @property
     def device(self) -> torch.device:
@@ -70,7 +75,10 @@ class MujocoBackend(PhysicsBackend):
         models = self._models if self._models is not None else self.model
         self._pool.rollout(models, self._datas, self._state, self._ctrl[:, None, :], nstep=self.nsub,
                            state=self._out_state, sensordata=self._out_sensor)
+        # MuJoCo C resets a diverging world (mj_checkPos/Vel/Acc) to qpos0 and time 0: spot it by its clock.
+        t0 = self._state[:, 0].copy()
         self._state[:] = self._out_state[:, -1]
+        self._diverged[:] = torch.from_numpy(self._state[:, 0] < t0 + 0.5 * self.nsub * self.model.opt.timestep)
         self._sensor[:] = self._out_sensor[:, -1]
 
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
