@@ -103,11 +103,28 @@ def parse_param(key: str, spec: Any) -> Param:
     return Param(key, kind, low=low, high=high, log=log, step=step, times=times)
 
 
+def flatten(params: dict, prefix: str = "") -> list[tuple[str, Any]]:
+    """(dotted key, spec) pairs; a mapping without spec fields is a namespace (algo: {amp: {lr: ...}})."""
+    out = []
+    for k, v in params.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v and not set(v) & _KEYS:
+            out += flatten(v, key + ".")
+        else:
+            out.append((key, v))
+    return out
+
+
 def parse_space(params: dict) -> list[Param]:
-    """Parse the whole search space; it must not be empty."""
-    if not params:
+    """Parse the whole search space (nested or dotted keys); it must not be empty."""
+    pairs = flatten(params or {})
+    if not pairs:
         raise UserError("sweep.params is empty: the sweep has nothing to search")
-    space = [parse_param(str(key), spec) for key, spec in params.items()]
+    keys = [k for k, _ in pairs]
+    dup = sorted({k for k in keys if keys.count(k) > 1})
+    if dup:
+        raise UserError(f"sweep.params: {', '.join(dup)} given twice (nested and dotted)")
+    space = [parse_param(key, spec) for key, spec in pairs]
     for p in space:
         if p.times and p.times == p.key:
             raise UserError(f"sweep.params.{p.key}: 'times' cannot refer to the parameter itself")

@@ -36,6 +36,14 @@ def test_empty_space_is_an_error():
         parse_space({})
 
 
+def test_nested_and_dotted_keys_flatten_alike():
+    nested = parse_space({"algo": {"tau": [0.01, 0.1], "amp": {"lr": {"type": "float", "low": 1e-4, "high": 1e-3}}},
+                          "replay": {"type": "categorical", "choices": ["uniform", "recent"]}})
+    assert [p.key for p in nested] == ["algo.tau", "algo.amp.lr", "replay"]
+    with pytest.raises(UserError, match="given twice"):
+        parse_space({"algo": {"tau": [0.1, 0.2]}, "algo.tau": [0.1, 0.2]})
+
+
 def test_grid_and_suggest_follow_the_spec():
     space = parse_space({"a": {"type": "int", "low": 1, "high": 5, "step": 2},
                          "b": [256, 1024],

@@ -23,20 +23,22 @@ max_retry: 1
 importance: ped_anova
 overrides: [algo=sac_amp]
 
-# Search space: <config key>: {type: float|int|categorical, low, high, log, step, choices, times}.
-# `times: K` draws a ratio: the key is set to value * K. With amp.coupling=actor the
-# discriminator shares the actor's Adam, which is blind to a loss's overall scale, so the ratio
-# of the two discriminator weights and the discriminator's own learning rate are what matter,
-# not lambda_amp alone.
+# Search space, nested like the run config (so `sweep.params.algo.tau.high=0.2` overrides one
+# bound): {type: float|int|categorical, low, high, log, step, choices, times}. `times: K`
+# draws a ratio and sets the key to value * K. With amp.coupling=actor the discriminator shares
+# the actor's Adam, which is blind to a loss's overall scale: the ratio of the two
+# discriminator weights and the discriminator's learning rate matter, not lambda_amp alone.
 params:
-  algo.actor_lr: {type: float, low: 1.0e-5, high: 3.0e-3, log: true}
-  algo.critic_lr: {type: float, low: 1.0e-5, high: 3.0e-3, log: true}
-  algo.batch_size: {type: categorical, choices: [1024, 4096, 16384]}
-  algo.updates_per_step: {type: categorical, choices: [1, 2, 4, 8]}
-  algo.n_step: {type: int, low: 1, high: 5}
-  algo.tau: {type: float, low: 0.005, high: 0.1, log: true}
-  algo.init_alpha: {type: float, low: 0.01, high: 1.0, log: true}
-  algo.amp.lr: {type: float, low: 1.0e-5, high: 3.0e-3, log: true}
-  algo.amp.lambda_grad: {type: float, low: 0.01, high: 10.0, log: true, times: algo.amp.lambda_amp}
-  algo.amp.style_weight: {type: float, low: 0.2, high: 0.8}
-  replay.kind: {type: categorical, choices: [uniform, prioritized, recent]}
+  algo:
+    actor_lr: {type: float, low: 1.0e-5, high: 3.0e-3, log: true}
+    critic_lr: {type: float, low: 1.0e-5, high: 3.0e-3, log: true}
+    batch_size: {type: categorical, choices: [1024, 4096, 16384]}
+    updates_per_step: {type: categorical, choices: [1, 2, 4, 8]}
+    n_step: {type: int, low: 1, high: 5}
+    tau: {type: float, low: 0.005, high: 0.1, log: true}
+    init_alpha: {type: float, low: 0.01, high: 1.0, log: true}
+    amp:
+      lr: {type: float, low: 1.0e-5, high: 3.0e-3, log: true}
+      lambda_grad: {type: float, low: 0.01, high: 10.0, log: true, times: algo.amp.lambda_amp}
+      style_weight: {type: float, low: 0.2, high: 0.8}
+  replay: {type: categorical, choices: [uniform, prioritized, recent]}   # the replay group
