@@ -71,10 +71,23 @@ class _Tokens:
             raise ValueError(f"{self.source}: line {self.items[self.i - 1][1]}: expected {word!r}, got {tok!r}")
 
     def floats(self, n: int) -> np.ndarray:
+        if self.i + n > len(self.items):
+            raise ValueError(f"{self.source}: unexpected end of file (expected {n} more numbers)")
+        toks = self.items[self.i:self.i + n]
+        self.i += n
         try:
-            return np.array([float(self.next()) for _ in range(n)])
+            return np.array([float(tok) for tok, _ in toks])
         except ValueError:
-            raise ValueError(f"{self.source}: line {self.items[self.i - 1][1]}: expected {n} numbers") from None
+            bad = next((tok, line) for tok, line in toks if not _is_float(tok))
+            raise ValueError(f"{self.source}: line {bad[1]}: expected a number, got {bad[0]!r}") from None
+
+
+def _is_float(tok: str) -> bool:
+    try:
+        float(tok)
+        return True
+    except ValueError:
+        return False
 
 
 def _parse_joint(tk: _Tokens, name: str, parent: int, joints: list[_Joint]) -> None:
@@ -199,6 +212,9 @@ def load_bvh(path: str | Path, mapping: BVHMapping, loop: bool = True) -> Keypoi
     C = _axis_matrix(list(mapping.axes), source)
     if len(values) == 0:
         raise ValueError(f"{source}: no motion frames")
+    bad = ~np.isfinite(values)
+    if bad.any():
+        raise ValueError(f"{source}: motion data has NaN/inf values (first at frame {int(np.argwhere(bad)[0][0])})")
     rots, pos = _world_transforms(joints, values)
     s = float(mapping.unit_scale)
     to_ours = lambda p: s * p @ C.T
