@@ -33,7 +33,7 @@ def split_tokens(tokens: list[str]) -> SweepRequest:
     req = SweepRequest()
     for tok in tokens:
         key, eq, value = tok.partition("=")
-        if not eq:
+        if not eq and not tok.startswith("~"):  # ~key (Hydra's deletion) needs no value
             raise UserError(f"expected key=value, got {tok!r}")
         if key == "sweep":
             req.sweep = value

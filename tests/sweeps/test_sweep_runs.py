@@ -1,0 +1,176 @@
+"""Real sweeps: short SAC runs on Pendulum-v1 through `ampbench sweep` (and its Python API)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
+
+# The cheap real objective: a few hundred SAC steps on Pendulum (seconds per trial on a CPU).
+TRIAL = ["total_env_steps=400", "log.interval=50", "log.checkpoint_interval=1000", "algo.warmup_steps=50"]
+
+
+def sweep_cli(folder: Path, *extra: str, cwd: Path, wait: bool = True, timeout: float = 900):
+    """`ampbench sweep sweep=pendulum_smoke` into ``folder``; a Popen when wait is False."""
+    cmd = [sys.executable, "-m", "ampbench.cli", "sweep", "sweep=pendulum_smoke", f"sweep.folder={folder}",
+           "sweep.heartbeat_interval=1", "sweep.grace_period=3", *TRIAL, *extra]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    if not wait:
+        return subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def load(folder: Path) -> optuna.Study:
+    return optuna.load_study(study_name="pendulum_smoke", storage=f"sqlite:///{folder}/study.db")
+
+
+def meta(run_dir) -> dict:
+    return json.loads((Path(run_dir) / "meta.json").read_text())
+
+
+def digest(folder: Path) -> dict:
+    """Content hashes of the files that say what the study is."""
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (folder / "study.db", folder / "sweep.yaml")}
+
+
+@pytest.fixture(scope="module")
+def done_sweep(tmp_path_factory):
+    """A finished 2-worker, 3-trial sweep."""
+    root = tmp_path_factory.mktemp("sweep2")
+    folder = root / "sweep"
+    proc = sweep_cli(folder, "workers=2", "sweep.n_trials=3", cwd=root)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
+    return folder, proc
+
+
+def test_two_workers_complete_every_trial(done_sweep):
+    folder, proc = done_sweep
+    study = load(folder)
+    trials = study.get_trials()
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 3
+    names = {"algo.actor_lr", "algo.critic_lr", "algo.tau", "algo.init_alpha", "algo.batch_size"}
+    workers = set()
+    for t in trials:
+        assert set(t.params) == names
+        (run_dir,) = t.user_attrs["run_dirs"]
+        assert Path(run_dir).name == f"trial_{t.number}"
+        m = meta(run_dir)
+        assert m["status"] == "completed"
+        assert m["sweep"]["study"] == "pendulum_smoke" and m["sweep"]["trial"] == t.number
+        assert m["tags"] == {"sweep": "pendulum_smoke", "trial": str(t.number)}
+        cfg = (Path(run_dir) / "config.yaml").read_text()
+        assert f"actor_lr: {t.params['algo.actor_lr']}" in cfg
+        assert 0.0 <= t.value <= 1.0 and t.intermediate_values
+        workers.add(t.user_attrs["worker_pid"])
+    assert len(workers) == 2  # both worker processes ran trials
+    md = (folder / "sensitivity.md").read_text()
+    assert "COMPLETE 3" in md and "## Best trials" in md
+    assert (folder / "slice.png").exists() and (folder / "parallel_coordinate.png").exists()
+    assert "study pendulum_smoke: COMPLETE 3" in proc.stdout
+
+
+@pytest.mark.parametrize("bad, words", [
+    (["+sweep.params.algo.no_such_lr={type:float,low:0.1,high:1.0}"], "no_such_lr"),
+    (["sweep.params.algo.tau.high=0.001"], "empty range"),
+    (["storage=postgresql://nobody@127.0.0.1:1/none"], "unreachable"),
+    (["sweep.sampler=bayes"], "sampler"),
+])
+def test_bad_input_exits_2_and_leaves_the_study_untouched(done_sweep, bad, words):
+    folder, _ = done_sweep
+    before = digest(folder)
+    proc = sweep_cli(folder, *bad, cwd=folder.parent)
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ampbench: error:") and words in err[0]
+    assert digest(folder) == before and len(load(folder).trials) == 3
+
+
+def test_sigkill_of_a_worker_loses_no_other_trial_and_rerun_continues(tmp_path):
+    folder = tmp_path / "sweep"
+    proc = sweep_cli(folder, "workers=2", "sweep.n_trials=3", "total_env_steps=1200", cwd=tmp_path, wait=False)
+    victim = None
+    deadline = time.time() + 600
+    while victim is None and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.3)
+        if not (folder / "study.db").exists():
+            continue
+        running = [t for t in load(folder).get_trials() if t.state == TrialState.RUNNING
+                   and "worker_pid" in t.user_attrs and t.intermediate_values]
+        if running:
+            victim = running[0]
+            os.kill(victim.user_attrs["worker_pid"], signal.SIGKILL)
+    assert victim is not None, "no running trial seen"
+    out, _ = proc.communicate(timeout=900)
+    assert proc.returncode == 1 and "stopped abnormally" in out, out[-3000:]
+    trials = load(folder).get_trials()
+    killed = trials[victim.number]
+    assert killed.state == TrialState.FAIL
+    assert meta(killed.user_attrs["run_dirs"][0])["status"] == "interrupted"
+    retry = [t for t in trials if t.system_attrs.get("failed_trial") == killed.number]
+    assert len(retry) == 1 and retry[0].params == killed.params and retry[0].state == TrialState.COMPLETE
+    others = [t for t in trials if t.number != killed.number]
+    assert len(others) == 3 and all(t.state == TrialState.COMPLETE for t in others)
+    again = sweep_cli(folder, "workers=1", "sweep.n_trials=4", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr[-3000:]
+    trials = load(folder).get_trials()
+    assert len(trials) == 5 and trials[-1].state == TrialState.COMPLETE
+
+
+def _prepare(folder: Path, *extra: str):
+    from ampbench.sweeps.runner import prepare
+
+    return prepare(["sweep=pendulum_smoke", f"sweep.folder={folder}", *TRIAL, *extra])
+
+
+def test_pruned_trial_run_folder_says_pruned(tmp_path):
+    from ampbench.sweeps.worker import run_worker
+
+    # alpha starts at init_alpha: the second trial's is 4 orders of magnitude lower at every
+    # logged step, so the median pruner (one startup trial) must stop it.
+    cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=2", "sweep.n_startup_trials=1",
+                                  "sweep.objective_metric=alpha", "sweep.objective_bounds=[0,1]",
+                                  "sweep.pruner=median")
+    base = {"algo.actor_lr": 1e-3, "algo.critic_lr": 1e-3, "algo.tau": 0.01, "algo.batch_size": 64}
+    study.enqueue_trial({**base, "algo.init_alpha": 1.0})
+    study.enqueue_trial({**base, "algo.init_alpha": 1e-4})
+    assert run_worker(folder) == 2
+    first, second = study.get_trials()
+    assert first.state == TrialState.COMPLETE and second.state == TrialState.PRUNED
+    assert meta(second.user_attrs["run_dirs"][0])["status"] == "pruned"
+    assert meta(first.user_attrs["run_dirs"][0])["status"] == "completed"
+
+
+def test_crashed_trials_fail_with_their_error_and_the_study_goes_on(tmp_path):
+    from ampbench.sweeps.worker import run_worker
+
+    cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=2", "+sweep.params.env.id=[NoSuchEnv-v9]")
+    assert run_worker(folder) == 2
+    for t in study.get_trials():
+        assert t.state == TrialState.FAIL and "NoSuchEnv" in t.user_attrs["error"]
+        assert json.loads((Path(t.user_attrs["run_dirs"][0]) / "trial.json").read_text())["trial"] == t.number
+
+
+def test_seeds_per_trial_runs_each_seed_and_averages(tmp_path):
+    from ampbench.sweeps.worker import run_worker
+
+    cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=1", "sweep.seeds_per_trial=2", "seed=5")
+    assert run_worker(folder) == 1
+    (t,) = study.get_trials()
+    assert t.state == TrialState.COMPLETE
+    dirs = [Path(d) for d in t.user_attrs["run_dirs"]]
+    assert [d.name for d in dirs] == ["trial_0_seed0", "trial_0_seed1"]
+    assert [meta(d)["seed"] for d in dirs] == [5, 6] and all(meta(d)["status"] == "completed" for d in dirs)
+    lo, hi = cfg.objective_bounds
+    assert len(t.user_attrs["raw"]) == 2
+    assert t.value == pytest.approx(sum((r - lo) / (hi - lo) for r in t.user_attrs["raw"]) / 2)
