@@ -1,0 +1,132 @@
+"""Backends: MuJoCo C rollout against plain mj_step, per-world parameters, selection, MJWarp parity."""
+
+import math
+import os
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from ampbench.envs.backends.base import make_backend, resolve_backend_name
+from ampbench.envs.backends.mujoco_cpu import MujocoBackend
+from ampbench.envs.config import BackendConfig, EnvConfig, RandomizationConfig, TerrainConfig
+from ampbench.envs.go2 import model as M
+from ampbench.envs.go2 import robot
+from ampbench.envs.go2_env import Go2Env
+
+os.environ.setdefault("WARP_CACHE_PATH", os.path.join(os.path.dirname(__file__), "..", "..", ".warp_cache"))
+
+
+@pytest.fixture(scope="module")
+def model():
+    return M.compile_model(M.build_spec())
+
+
+def _reference(model, ctrl, nsub, edit=None):
+    """qpos after nsub plain mj_step calls from the home keyframe on a fresh MjData."""
+    m = model
+    if edit is not None:
+        m = M.compile_model(M.build_spec())
+        edit(m)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    d.ctrl[:] = ctrl
+    for _ in range(nsub):
+        mujoco.mj_step(m, d)
+    return d.qpos.copy(), d.sensordata.copy()
+
+
+def test_rollout_matches_mj_step(model):
+    be = MujocoBackend(model, 3, nsub=6, threads=2)
+    ctrl = np.tile(robot.HOME_POSE, (3, 1)) + np.array([[0.0], [0.2], [-0.3]])
+    be.ctrl[:] = torch.from_numpy(ctrl)
+    be.step()
+    for i in range(3):
+        qpos, sensor = _reference(model, ctrl[i], 6)
+        np.testing.assert_allclose(be.qpos[i].numpy(), qpos, atol=1e-12)
+        np.testing.assert_allclose(be.sensordata[i].numpy(), sensor, atol=1e-9)
+    assert be.sensordata[0, M.SENSOR_FOOT].min() > 5.0      # standing at home: every foot carries load
+    be.close()
+
+
+def test_world_params_match_an_edited_model(model):
+    be = MujocoBackend(model, 2, nsub=6, threads=1)
+    be.set_world_params(torch.tensor([1]), torch.tensor([robot.BASE_MASS + 0.8]), torch.tensor([1.1]),
+                        torch.tensor([0.3]))
+    ctrl = robot.HOME_POSE + 0.3
+    be.ctrl[:] = torch.from_numpy(np.tile(ctrl, (2, 1)))
+    be.step()
+
+    def edit(m):
+        m.body_mass[1] += 0.8
+        m.actuator_gainprm[:, 0] *= 1.1
+        m.actuator_biasprm[:, 1:3] *= 1.1
+        m.geom_friction[M.ground_geom_ids(m), 0] = 0.3
+
+    np.testing.assert_allclose(be.qpos[0].numpy(), _reference(model, ctrl, 6)[0], atol=1e-12)
+    np.testing.assert_allclose(be.qpos[1].numpy(), _reference(model, ctrl, 6, edit)[0], atol=1e-12)
+    assert not np.allclose(be.qpos[0].numpy(), be.qpos[1].numpy(), atol=1e-6)
+    be.close()
+
+
+def test_diverged_world_is_flagged(model):
+    be = MujocoBackend(model, 2, nsub=6, threads=1)
+    be.qvel[1, 6] = float("nan")
+    be.step()
+    assert be.diverged.tolist() == [False, True]
+    be.close()
+
+
+def test_backend_selection(monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_backend_name(BackendConfig(name="auto")) == "mujoco"
+    with pytest.raises(ValueError, match="needs CUDA"):
+        make_backend(BackendConfig(name="mjwarp"), M.compile_model(M.build_spec()), 2, 6)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert resolve_backend_name(BackendConfig(name="auto")) == "mjwarp"
+    with pytest.raises(ValueError, match="unknown backend 'bullet'"):
+        resolve_backend_name(BackendConfig(name="bullet"))
+    with pytest.raises(ValueError, match="num_envs must be positive"):
+        MujocoBackend(M.compile_model(M.build_spec()), 0, 6)
+
+
+def _open_loop(backend, terrain, seconds=1.0):
+    """Base positions and joint angles after the same smooth open-loop actions from the same standing state."""
+    cfg = EnvConfig(randomization=RandomizationConfig(enabled=False))
+    env = Go2Env(cfg, TerrainConfig(name=terrain, tile_size=4.0), BackendConfig(name=backend, device="cpu", threads=1),
+                 2, seed=3)
+    td = env.reset()
+    for i in range(int(round(seconds / env.control_dt))):
+        ph = 2 * math.pi * 2.0 * i * env.control_dt
+        a = torch.zeros(2, 12)
+        a[:, 1::3], a[:, 2::3] = 0.8 * math.sin(ph), -0.5 * math.sin(ph)
+        td["action"] = a
+        _, td = env.step_and_maybe_reset(td)
+    s = env.inspect()
+    return s["base_pos"], s["joint_pos"]
+
+
+def test_parity_mujoco_vs_mjwarp_cpu_flat():
+    pytest.importorskip("mujoco_warp")
+    p0, q0 = _open_loop("mujoco", "flat")
+    p1, q1 = _open_loop("mjwarp", "flat")
+    assert (p0 - p1).abs().max() < 2e-3
+    assert (q0 - q1).abs().max() < 0.01
+
+
+@pytest.mark.slow
+def test_parity_mujoco_vs_mjwarp_cpu_wave():
+    pytest.importorskip("mujoco_warp")
+    p0, q0 = _open_loop("mujoco", "wave")
+    p1, q1 = _open_loop("mjwarp", "wave")
+    print(f"wave parity: base {float((p0 - p1).abs().max()):.4f} m, joints {float((q0 - q1).abs().max()):.4f} rad")
+    assert (p0 - p1).abs().max() < 0.02
+
+
+def test_check_env_specs_mjwarp_cpu():
+    pytest.importorskip("mujoco_warp")
+    env = Go2Env(EnvConfig(), TerrainConfig(), BackendConfig(name="mjwarp", device="cpu"), 2, seed=0)
+    check_env_specs(env)
+    assert env.physics.device_name.startswith("cpu")

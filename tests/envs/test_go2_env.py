@@ -1,0 +1,197 @@
+"""Go2Env on the MuJoCo C backend: specs, transitions, resets, randomisation, curriculum, bad input."""
+
+from types import SimpleNamespace
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import check_env_specs
+
+from ampbench.envs import rotations as rot
+from ampbench.envs.config import BackendConfig, EnvConfig, RandomizationConfig, TerrainConfig
+from ampbench.envs.features import AMP_LAYOUT
+from ampbench.envs.go2 import robot
+from ampbench.envs.go2_env import Go2Env
+
+BACKEND = BackendConfig(name="mujoco", threads=1)
+
+
+def make(n=4, terrain=None, **cfg):
+    return Go2Env(EnvConfig(**cfg), terrain or TerrainConfig(), BACKEND, n, seed=0)
+
+
+@pytest.mark.parametrize("terrain, obs_dim", [(TerrainConfig(), 28),
+                                              (TerrainConfig(name="wave", in_observation=True, tile_size=4.0), 30)])
+def test_check_env_specs(terrain, obs_dim):
+    env = make(3, terrain)
+    check_env_specs(env)
+    assert env.observation_spec["observation"].shape == (3, obs_dim)
+    assert env.observation_spec["amp_obs"].shape == (3, AMP_LAYOUT.dim)
+    assert env.control_dt == pytest.approx(0.03)
+    torch.testing.assert_close(env.action_joint_range, torch.tensor(robot.JOINT_RANGE / 0.25, dtype=torch.float32))
+
+
+def test_obs_extra_widens_observation():
+    env = make(2, obs_extra=["last_action", "base_lin_vel"])
+    assert env.observation_spec["observation"].shape == (2, 28 + 12 + 3)
+
+
+def test_reward_is_sum_of_terms_and_tracking_ratio():
+    env = make(3)
+    td = env.reset()
+    td["action"] = torch.zeros(3, 12)
+    out = env.step(td)["next"]
+    terms = out["reward_terms"]
+    total = sum(terms[k] for k in terms.keys())
+    torch.testing.assert_close(out["reward"][:, 0], total)
+    torch.testing.assert_close(out["tracking_ratio"], terms["tracking_lin_vel_x"] / (240.0 * env.control_dt))
+    assert set(terms.keys()) == set(vars(EnvConfig().rewards))
+
+
+class SnapshotEnv(Go2Env):
+    """Records the state just before each automatic reset."""
+
+    def _reset(self, tensordict=None, **kw):
+        self.before_reset = None if tensordict is None else self.inspect()
+        return super()._reset(tensordict, **kw)
+
+
+def test_next_amp_obs_is_the_pre_reset_state():
+    env = SnapshotEnv(EnvConfig(max_episode_steps=3), TerrainConfig(), BACKEND, 2, seed=0)
+    td = env.reset()
+    for i in range(3):
+        td["action"] = torch.full((2, 12), 0.3)
+        full, td = env.step_and_maybe_reset(td)
+    assert full["next", "truncated"].all() and not full["next", "terminated"].any()
+    s = env.before_reset      # independent features of the final state, from the raw inspection
+    foot = rot.quat_rotate_inverse(s["base_quat"][:, None].expand(-1, 4, 4), s["foot_pos"] - s["base_pos"][:, None])
+    expect = torch.cat([s["base_pos"][:, 2:3], s["base_lin_vel"], s["base_ang_vel"], s["joint_pos"], s["joint_vel"],
+                        foot.reshape(2, 12)], -1)
+    torch.testing.assert_close(full["next", "amp_obs"], expect, atol=1e-5, rtol=1e-5)
+    assert (td["amp_obs"] - expect).abs().max() > 1e-2     # the root now holds the new episode's first state
+    assert (env.episode_steps == 0).all()
+
+
+def test_time_limit_truncates_not_terminates():
+    env = make(2, max_episode_steps=2)
+    td = env.reset()
+    td["action"] = torch.zeros(2, 12)
+    first, td = env.step_and_maybe_reset(td)
+    assert not first["next", "done"].any()
+    td["action"] = torch.zeros(2, 12)
+    second = env.step(td)["next"]
+    assert second["truncated"].all() and second["done"].all() and not second["terminated"].any()
+
+
+def test_exploding_world_is_terminated_and_counted():
+    env = make(2)
+    td = env.reset()
+    env.physics.qvel[1, 0] = 1e4
+    td["action"] = torch.zeros(2, 12)
+    full, td = env.step_and_maybe_reset(td)
+    assert full["next", "terminated"][:, 0].tolist() == [False, True]
+    assert env.bad_world_count == 1
+    assert torch.isfinite(full["next", "observation"]).all() and full["next", "reward"][1, 0] == 0
+    assert env.physics.qvel[1].abs().max() < 10     # reset to a fresh state
+
+
+def test_randomisation_in_range_differs_across_worlds_and_reaches_physics():
+    env = make(16)
+    env.reset()
+    r = RandomizationConfig()
+    for name in ("added_base_mass", "pd_gain_factor", "friction"):
+        v = env.rand[name]
+        lo, hi = getattr(r, name)
+        assert (v >= lo).all() and (v <= hi).all()
+        assert v.unique().numel() == 16
+    models = env.physics._models
+    for i in (0, 7):
+        assert models[i].body_mass[1] == pytest.approx(robot.BASE_MASS + float(env.rand["added_base_mass"][i]), 1e-6)
+        assert models[i].actuator_gainprm[0, 0] == pytest.approx(20.0 * float(env.rand["pd_gain_factor"][i]), 1e-6)
+        assert models[i].geom_friction[0, 0] == pytest.approx(float(env.rand["friction"][i]), 1e-6)
+
+
+def test_randomisation_off_keeps_nominal_model():
+    env = make(2, randomization=RandomizationConfig(enabled=False))
+    env.reset()
+    assert env.physics._models is None
+
+
+def test_curriculum_moves_world_up_at_threshold():
+    terrain = TerrainConfig(name="wave", curriculum=True, tile_size=4.0, promote_threshold=0.6, demote_threshold=0.3)
+    env = make(3, terrain, max_episode_steps=100)
+    env.reset()
+    assert env.levels.tolist() == [0, 0, 0]
+    env.tracking_sum[:] = torch.tensor([60.0, 59.9, 10.0])
+    env.reset(TensorDict({"_reset": torch.ones(3, 1, dtype=torch.bool)}, batch_size=[3]))
+    assert env.levels.tolist() == [1, 0, 0]      # score 0.6 promotes, 0.599 does not, 0.1 stays at the floor
+    torch.testing.assert_close(env.level_distribution()[:2], torch.tensor([2 / 3, 1 / 3]))
+    env.tracking_sum[:] = torch.tensor([10.0, 0.0, 0.0])
+    env.reset(TensorDict({"_reset": torch.tensor([[True], [False], [False]])}, batch_size=[3]))
+    assert env.levels.tolist() == [0, 0, 0]      # below the demote threshold: back down
+
+
+def test_fixed_command_and_sampled_range():
+    env = make(64)
+    td = env.reset()
+    lo, hi = env.command_range
+    assert (td["observation"][:, 0] >= lo).all() and (td["observation"][:, 0] <= hi).all()
+    assert td["observation"][:, 0].std() > 0.1
+    env.set_command(0.7)
+    td = env.reset()
+    assert (td["observation"][:, 0] == 0.7).all()
+    env.set_command(None)
+    assert env.reset()["observation"][:, 0].std() > 0.1
+
+
+def test_inspect_contract():
+    env = make(2)
+    env.reset()
+    s = env.inspect()
+    shapes = {"base_pos": (2, 3), "base_quat": (2, 4), "base_lin_vel": (2, 3), "base_ang_vel": (2, 3),
+              "joint_pos": (2, 12), "joint_vel": (2, 12), "foot_pos": (2, 4, 3), "foot_contact_force": (2, 4),
+              "body_pos": (2, 13, 3), "body_quat": (2, 13, 4), "command": (2,)}
+    assert {k: tuple(v.shape) for k, v in s.items() if k in shapes} == shapes
+    assert env.body_names[0] == "base" and len(env.body_names) == 13
+    torch.testing.assert_close(s["body_pos"][:, 0], s["base_pos"])
+
+
+def test_reset_from_motion_library_state():
+    state = SimpleNamespace(root_pos=torch.tensor([[0.0, 0.0, 0.31]]), root_quat=torch.tensor([[1.0, 0, 0, 0]]),
+                            base_lin_vel=torch.tensor([[0.8, 0.0, 0.0]]), base_ang_vel=torch.zeros(1, 3),
+                            joint_pos=torch.tensor(robot.DEFAULT_POSE[None], dtype=torch.float32),
+                            joint_vel=torch.full((1, 12), 0.5))
+    lib = SimpleNamespace(clip_speeds=torch.tensor([0.5, 1.4]), mean_base_height=0.31,
+                          sample_reset_states=lambda n: SimpleNamespace(**{k: v.expand(n, -1).clone()
+                                                                           for k, v in vars(state).items()}))
+    env = Go2Env(EnvConfig(), TerrainConfig(), BACKEND, 2, motion_lib=lib, seed=0)
+    env.reset()
+    assert env.command_range == pytest.approx((0.4, 1.5))
+    assert env.term_params.base_height_target == pytest.approx(0.31)
+    s = env.inspect()
+    torch.testing.assert_close(s["base_lin_vel"], torch.tensor([[0.8, 0.0, 0.0]] * 2))
+    torch.testing.assert_close(s["joint_vel"], torch.full((2, 12), 0.5))
+    assert s["base_pos"][:, 2].tolist() == pytest.approx([0.31, 0.31])
+
+
+@pytest.mark.parametrize("kwargs, msg", [
+    (dict(terrain=TerrainConfig(name="stairs")), "unknown terrain 'stairs'"),
+    (dict(n=0), "num_envs must be a positive integer"),
+    (dict(n=-3), "num_envs must be a positive integer"),
+    (dict(obs_extra=["foo"]), "unknown env.obs_extra"),
+])
+def test_bad_construction(kwargs, msg):
+    with pytest.raises(ValueError, match=msg):
+        make(**kwargs)
+
+
+def test_bad_actions():
+    env = make(2)
+    td = env.reset()
+    td["action"] = torch.zeros(2, 11)
+    with pytest.raises(ValueError, match=r"action must have shape \(2, 12\)"):
+        env._step(td)
+    td["action"] = torch.zeros(2, 12)
+    td["action"][0, 3] = float("nan")
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(td)
