@@ -143,9 +143,9 @@ def build_report(folders: list[Path | str], out: Path | str, metrics: list[str] 
     """Write report.html, report.md, curves.csv and figures/ into `out`; returns the HTML path."""
     cfg = cfg or AnalysisConfig()
     out = Path(out)
+    runs, sweeps = load_runs(folders, progress=progress)  # before creating --out: it may sit inside
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    runs, sweeps = load_runs(folders, progress=progress)
     notes: list[str] = []
     ctx = {"title": "ampbench report", "folders": [str(f) for f in folders], "notes": notes,
            "generated": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "cfg": cfg,

@@ -121,8 +121,8 @@ def load_run(path: Path, root: Path | None = None) -> Run:
 
 
 def is_sweep_folder(path: Path) -> bool:
-    """A sweep folder holds the sweeps' sensitivity output (sensitivity.md or sensitivity PNGs)."""
-    return (path / "sensitivity.md").is_file() or any(path.glob("sensitivity*.png"))
+    """A sweep folder holds the sweeps' study (study.db) or its sensitivity output (sensitivity.md)."""
+    return any((path / f).is_file() for f in ("sensitivity.md", "study.db", "importances.json"))
 
 
 def find_run_dirs(folder: Path) -> list[Path]:

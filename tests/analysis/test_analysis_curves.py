@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from _analysis_fixtures import config, metric_rows, write_run
+from tests.analysis._analysis_fixtures import config, metric_rows, write_run
 from ampbench.analysis.curves import curves, write_csv
 from ampbench.analysis.runs import group_runs, load_runs
 from ampbench.errors import UserError

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from _analysis_fixtures import synthetic_rollout
+from tests.analysis._analysis_fixtures import synthetic_rollout
 from ampbench.analysis.config import AnalysisConfig
 from ampbench.analysis.gait import (LEFT_JOINTS, command_segments, dtw, gait_cycles, range_of_motion,
                                     stance_from_force, stance_from_height, summarise, touchdowns)

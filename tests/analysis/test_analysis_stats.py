@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from _analysis_fixtures import config, metric_rows, write_run
+from tests.analysis._analysis_fixtures import config, metric_rows, write_run
 from ampbench.analysis.runs import load_runs
 from ampbench.analysis.stats import (final_score, iqm, iqm_ci, probability_of_improvement,
                                      time_to_threshold)

@@ -1,0 +1,125 @@
+"""The report from small real-format run folders: files, tables, headless-Chromium rendering, errors."""
+
+import csv
+import re
+
+import matplotlib
+import numpy as np
+import pytest
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from tests.analysis._analysis_fixtures import config, metric_rows, synthetic_rollout, write_run  # noqa: E402
+from tests.analysis._cdp import Browser, chromium_binary, open_page, page_errors  # noqa: E402
+from ampbench.analysis.report import build_report  # noqa: E402
+from ampbench.cli import main as cli_main  # noqa: E402
+from ampbench.errors import UserError  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    """Two algos x 2 seeds (one seed of each with an eval rollout) and a sweep folder."""
+    root = tmp_path_factory.mktemp("report")
+    rng = np.random.default_rng(1)
+    cmd = np.r_[np.full(150, 0.5), np.full(150, 1.5)]  # walk speed, then trot speed
+    for algo in ("sac_amp", "ppo_amp"):
+        for seed in (0, 1):
+            n = 20 + 4 * seed
+            steps = np.arange(n) * 50.0
+            rows = metric_rows(steps, task_reward=np.linspace(0, 1, n) + rng.normal(0, 0.02, n),
+                               disc_reward=np.linspace(0.2, 0.9, n))
+            ev = synthetic_rollout(period=20, cycles=15, command=cmd) if seed == 0 else None
+            write_run(root / "exp", f"{algo}_s{seed}", config(algo, seed=seed), rows, eval_npz=ev)
+    sweep = root / "sweeps" / "sac_sensitivity"
+    sweep.mkdir(parents=True)
+    (sweep / "sensitivity.md").write_text("# Sensitivity\n\n| param | importance |\n|---|---|\n| lr | 0.7 |\n")
+    fig, ax = plt.subplots()
+    ax.bar(["lr", "tau"], [0.7, 0.3])
+    fig.savefig(sweep / "importances.png")
+    plt.close(fig)
+    html = build_report([root / "exp", sweep], root / "out", snapshots=True)
+    return root, html
+
+
+def test_report_files_and_tables(report):
+    root, html = report
+    out = html.parent
+    assert (out / "report.md").is_file() and (out / "curves.csv").is_file()
+    rows = list(csv.DictReader((out / "curves.csv").open()))
+    assert {r["metric"] for r in rows} == {"task_reward", "disc_reward"}
+    assert {r["group"] for r in rows} == {"sac_amp", "ppo_amp"}
+    text = html.read_text()
+    # Self-contained: every image is an inline PNG, one per figure file written (+ the sweep's PNG).
+    srcs = re.findall(r'<img src="([^"]*)"', text)
+    figures = sorted((out / "figures").glob("*.png"))
+    assert len(srcs) == len([f for f in figures if not f.name.startswith("sweep_")]) + 1
+    assert all(s.startswith("data:image/png;base64,") for s in srcs)
+    for name in ("curve_task_reward_step.png", "curve_disc_reward_step.png", "gait_sac_amp_gait_cycle.png",
+                 "gait_sac_amp_rom_walk.png", "gait_sac_amp_rom_trot.png", "gait_sac_amp_base_velocity.png"):
+        assert (out / "figures" / name).is_file(), name
+    assert "Probability of improvement" in text and "Sweep sensitivity" in text
+    assert "<td>lr</td>" in text  # sensitivity.md table rendered as HTML
+    assert "algo.name" in text    # the config key that differs between groups
+    # The synthetic rollout's ROM is known: FL_hip swings +-0.05 rad -> 0.100 +- 0.000.
+    assert "ROM FL_hip (rad)</td><td>0.100 ± 0.000" in text
+    md = (out / "report.md").read_text()
+    for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md):
+        assert (out / link).is_file(), link
+    if "snapshots missing" not in text:
+        assert (out / "figures" / "gait_sac_amp_snapshots.png").is_file()
+
+
+@pytest.mark.skipif(chromium_binary() is None, reason="chromium not installed (apt-get install chromium)")
+def test_report_renders_in_headless_chromium(report):
+    _, html = report
+    browser = Browser(chromium_binary())
+    try:
+        session = open_page(browser, html.as_uri())
+        res = browser.send("Runtime.evaluate", {"returnByValue": True, "expression": """
+            Array.from(document.images).map(i => {const r = i.getBoundingClientRect();
+              const s = getComputedStyle(i);
+              return {ok: i.complete && i.naturalWidth > 0 && i.naturalHeight > 0,
+                      w: r.width, h: r.height, shown: s.display !== 'none' && s.visibility !== 'hidden',
+                      alt: i.alt};})"""}, session=session)
+        images = res["result"]["value"]
+        errors = page_errors(browser)
+    finally:
+        browser.close()
+    assert len(images) >= 9
+    broken = [i["alt"] for i in images if not i["ok"]]
+    assert not broken, f"broken images: {broken}"
+    hidden = [i["alt"] for i in images if not (i["shown"] and i["w"] > 50 and i["h"] > 50)]
+    assert not hidden, f"images not visible: {hidden}"
+    assert errors == []
+
+
+def test_bad_input_errors_name_the_run(tmp_path):
+    with pytest.raises(UserError, match="no runs"):
+        build_report([tmp_path], tmp_path / "out")
+    exp = tmp_path / "exp"
+    write_run(exp, "good", config("sac_amp"), metric_rows(np.arange(3) * 10.0, task_reward=np.ones(3)))
+    with pytest.raises(UserError, match=r"run exp/good: metric 'loss_actor'"):
+        build_report([exp], tmp_path / "out", metrics=["loss_actor"])
+    bad = write_run(exp, "bad", config("sac_amp", seed=1), metric_rows(np.arange(3) * 10.0, task_reward=np.ones(3)))
+    (bad / "metrics.csv").write_text("step,task_reward\n0,1.0\n10,abc\n")
+    with pytest.raises(UserError, match=r"run exp/bad: corrupt metrics.csv .*'task_reward'"):
+        build_report([exp], tmp_path / "out")
+    (bad / "metrics.csv").write_text('step,task_reward\n0,1.0\n10,2.0,3.0,4.0\n"unterminated\n')
+    with pytest.raises(UserError, match=r"run exp/bad: corrupt metrics.csv"):
+        build_report([exp], tmp_path / "out")
+    (bad / "metrics.csv").write_text("")
+    with pytest.raises(UserError, match=r"run exp/bad: metrics.csv is empty"):
+        build_report([exp], tmp_path / "out")
+
+
+def test_cli_reports_user_errors(tmp_path, capsys):
+    assert cli_main(["report", str(tmp_path / "missing")]) == 2
+    assert "not a folder" in capsys.readouterr().err
+    exp = tmp_path / "exp"
+    write_run(exp, "r0", config("sac_amp"), metric_rows(np.arange(5) * 100.0, task_reward=np.arange(5.0)))
+    assert cli_main(["report", str(exp), "--out", str(tmp_path / "o"), "--no-snapshots",
+                     "--metric", "task_reward", "--threshold", "task_reward=2.5"]) == 0
+    text = (tmp_path / "o" / "report.md").read_text()
+    # One run, values 0..4 at steps 0..400: final = mean of the last 5 = 2; crosses 2.5 at step 250 (2.5 s).
+    assert "| all runs | 1 | 2 | – (1 run) | 1/1 | 250 | 2.5 |" in text
