@@ -1,0 +1,15 @@
+# backend=mjwarp: MuJoCo Warp; needs CUDA unless backend.device=cpu (slow, tests only)
+defaults:
+  - backend_schema
+  - _self_
+
+name: mjwarp
+device: auto
+threads: 0             # mujoco: thread-pool size (0 = all cores)
+nconmax: 0             # mjwarp: contacts per world (0 = model default)
+njmax: 0
+cuda_graph: true
+iterations: 10
+ls_iterations: 20
+cone: pyramidal
+integrator: Euler
