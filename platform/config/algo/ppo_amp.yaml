@@ -1,0 +1,34 @@
+# AMP+PPO baseline with the settings of Escontrela et al. 2022 (AMP for hardware).
+defaults:
+  - ppo_schema
+  - _self_
+
+name: ppo_amp
+num_envs: 4096
+actor: {hidden: [512, 256, 128], activation: elu}
+critic: {hidden: [512, 256, 128], activation: elu}
+num_steps: 24
+epochs: 5
+minibatches: 4
+clip: 0.2
+lr: 1.0e-3
+adaptive_lr: true
+target_kl: 0.01
+gamma: 0.99
+gae_lambda: 0.95
+entropy_coef: 0.01
+value_coef: 1.0
+max_grad_norm: 1.0
+min_std: [0.05, 0.02, 0.05]       # hip, thigh, calf: units of each joint's range
+amp:
+  enabled: true
+  discriminator: {hidden: [1024, 512], activation: relu}
+  weight_decay_trunk: 1.0e-3
+  weight_decay_head: 1.0e-1
+  batch_size: 8192
+  grad_penalty: 10.0
+  reward_coef: 2.0
+  style_weight: 0.6
+  task_weight: 0.4
+  policy_buffer_size: 1000000
+  expert_transitions: 2000000

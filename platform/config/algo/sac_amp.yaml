@@ -1,0 +1,33 @@
+# AMP+SAC with the paper's settings (Lessa et al., Tables I and II).
+defaults:
+  - sac_schema
+  - _self_
+
+name: sac_amp
+num_envs: 4096
+actor: {hidden: [1024, 512], activation: gelu}
+critic: {hidden: [1024, 512], activation: gelu}
+actor_lr: 1.0e-3
+critic_lr: 1.0e-3
+alpha_lr: 1.0e-3
+gamma: 0.99
+n_step: 3
+tau: 0.05
+batch_size: 16384
+updates_per_step: 8
+warmup_steps: 100
+min_std: [0.01, 0.01, 0.01]       # hip, thigh, calf: units of each joint's range
+amp:
+  enabled: true
+  discriminator: {hidden: [1024, 512], activation: relu}
+  batch_size: 8192
+  updates_per_iteration: 1
+  grad_penalty: 0.01
+  reward_coef: 2.0
+  style_weight: 0.6
+  task_weight: 0.4
+  lambda_amp: 0.1
+  lambda_grad: 0.01
+  coupling: actor
+  reward_timing: collect
+  expert_transitions: 20000000

@@ -1,0 +1,5 @@
+defaults:
+  - replay_schema
+  - _self_
+
+kind: uniform

@@ -1,0 +1,26 @@
+# @package _global_
+# Small AMP+SAC settings for a machine without a GPU (applied by scale=cpu): the same
+# algorithm and task, fewer worlds and smaller networks and batches, so that the default
+# `ampbench run` finishes in a few minutes on 2 cores. The paper's values: scale=paper.
+total_env_steps: 24000
+env:
+  num_envs: 16
+algo:
+  num_envs: 16
+  batch_size: 512
+  updates_per_step: 1
+  warmup_steps: 20
+  actor:
+    hidden: [256, 256]
+  critic:
+    hidden: [256, 256]
+  amp:
+    batch_size: 256
+    discriminator:
+      hidden: [256, 256]
+    expert_transitions: 50000
+replay:
+  capacity: 100000
+log:
+  interval: 25
+  checkpoint_interval: 100
