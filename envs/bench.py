@@ -1,0 +1,163 @@
+"""Throughput of the raw physics (backend.step only) against Go2Env.step under the same action sequences.
+
+Run on the GPU machine with ``python -m ampbench.envs.bench --num-envs 1024 4096`` (the lead wires it to
+``ampbench bench env``). Rates are control steps x worlds per second (one control step = 6 physics steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import time
+
+import torch
+
+from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
+from ampbench.envs.go2 import robot
+from ampbench.envs.go2_env import Go2Env
+
+ACTIONS = ("hold", "random", "reference")
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def action_sequence(kind: str, steps: int, n: int, device: torch.device, motion_lib=None,
+                    seed: int = 0) -> torch.Tensor:
+    """[steps, n, 12] actions: held default pose, uniform random, or reference-clip joint targets."""
+    gen = torch.Generator(device=device).manual_seed(seed)
+    if kind == "hold":
+        return torch.zeros(steps, n, robot.NUM_JOINTS, device=device)
+    if kind == "random":
+        return torch.rand(steps, n, robot.NUM_JOINTS, device=device, generator=gen) * 2 - 1
+    if kind == "reference":
+        if motion_lib is None:
+            raise ValueError("actions 'reference' need a motion library")
+        clip = motion_lib.sample_clips(n)
+        t0 = motion_lib.sample_times(clip)
+        default = torch.tensor(robot.DEFAULT_POSE, dtype=torch.float32, device=device)
+        out = [(motion_lib.state_at(clip, t0 + i * robot.CONTROL_DT).joint_pos.to(device) - default)
+               / robot.ACTION_SCALE for i in range(steps)]
+        return torch.stack(out).clamp(-1, 1)
+    raise ValueError(f"unknown action sequence {kind!r} (expected one of {list(ACTIONS)})")
+
+
+def _time_physics(env: Go2Env, actions: torch.Tensor) -> float:
+    """Seconds for len(actions) control steps of graph replays (targets written, nothing else)."""
+    phys, default = env.physics, env.default_pose.to(env.physics.device)
+    acts = actions.to(phys.device)
+    _sync(env.device)
+    t = time.perf_counter()
+    for a in acts:
+        phys.ctrl.copy_(default + robot.ACTION_SCALE * a)
+        phys.step()
+    _sync(env.device)
+    return time.perf_counter() - t
+
+
+def _time_env(env: Go2Env, actions: torch.Tensor) -> float:
+    """Seconds for len(actions) env steps (step_and_maybe_reset: task code, resets, everything)."""
+    td = env.reset()
+    _sync(env.device)
+    t = time.perf_counter()
+    for a in actions:
+        td["action"] = a
+        _, td = env.step_and_maybe_reset(td)
+    _sync(env.device)
+    return time.perf_counter() - t
+
+
+def bench_case(env: Go2Env, kind: str, steps: int, warmup: int, motion_lib=None, seed: int = 0) -> dict:
+    """Physics and env rates of one action sequence on one env."""
+    acts = action_sequence(kind, steps + warmup, env.n, env.device, motion_lib, seed)
+    env.reset()
+    _time_physics(env, acts[:warmup])
+    t_phys = _time_physics(env, acts[warmup:])
+    _time_env(env, acts[:warmup])
+    t_env = _time_env(env, acts[warmup:])
+    phys, rate = steps * env.n / t_phys, steps * env.n / t_env
+    return {"actions": kind, "physics_steps_per_s": phys, "env_steps_per_s": rate, "env_over_physics": rate / phys,
+            "bad_worlds": env.bad_world_count}
+
+
+def bench_env(num_envs=(256, 1024, 4096), terrains=("flat", "wave"), actions=ACTIONS, steps: int = 100,
+              warmup: int = 10, backend: BackendConfig | None = None, device=None, motion_lib="auto",
+              seed: int = 0) -> dict:
+    """Benchmark every (terrain, num_envs, action sequence); returns a JSON-ready dict with the device name."""
+    device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    backend = backend or BackendConfig()
+    if steps <= 0 or warmup < 0:
+        raise ValueError(f"steps must be > 0 and warmup >= 0, got steps={steps}, warmup={warmup}")
+    if motion_lib == "auto":
+        from ampbench.envs.motions.library import MotionLibrary
+        motion_lib = MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], device, robot.CONTROL_DT)
+    kinds = [k for k in actions if k != "reference" or motion_lib is not None]
+    results, dev_name = [], None
+    for terrain in terrains:
+        tcfg = TerrainConfig(name=terrain, in_observation=terrain == "wave", curriculum=terrain == "wave")
+        for n in num_envs:
+            env = Go2Env(EnvConfig(), tcfg, backend, int(n), device=device, motion_lib=motion_lib, seed=seed)
+            dev_name = env.physics.device_name
+            for kind in kinds:
+                row = bench_case(env, kind, steps, warmup, motion_lib, seed)
+                results.append({"terrain": terrain, "num_envs": int(n), **row})
+            del env
+    return {"device": dev_name, "backend": backend.name, "torch": torch.__version__,
+            "control_dt": robot.CONTROL_DT, "steps": steps, "results": results}
+
+
+def solver_study(num_envs: int = 4096, steps: int = 50, device=None, variants: dict | None = None) -> dict:
+    """Raw physics rate with random and held actions for solver/contact variants of the backend config."""
+    variants = variants or {
+        "default": {}, "iter4_ls8": {"iterations": 4, "ls_iterations": 8},
+        "iter2_ls4": {"iterations": 2, "ls_iterations": 4}, "iter20_ls40": {"iterations": 20, "ls_iterations": 40},
+        "elliptic": {"cone": "elliptic"}, "implicitfast": {"integrator": "implicitfast"}}
+    device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    out = {}
+    for name, over in variants.items():
+        cfg = dataclasses.replace(BackendConfig(), **over)
+        env = Go2Env(EnvConfig(reset_from_motion=False), TerrainConfig(), cfg, num_envs, device=device, seed=0)
+        row = {}
+        for kind in ("hold", "random"):
+            acts = action_sequence(kind, steps + 5, num_envs, env.device)
+            env.reset()
+            _time_physics(env, acts[:5])
+            row[kind] = steps * num_envs / _time_physics(env, acts[5:])
+        row["contacts_per_world"] = _contacts_per_world(env)
+        out[name] = row
+        del env
+    return out
+
+
+def _contacts_per_world(env: Go2Env) -> float:
+    """Mean active contacts per world after the last step (MJWarp: nacon; MuJoCo C: not tracked -> nan)."""
+    d = getattr(env.physics, "d", None)
+    if d is None:
+        return math.nan
+    return float(d.nacon.numpy()[0]) / env.n
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--num-envs", type=int, nargs="+", default=[256, 1024, 4096])
+    p.add_argument("--terrains", nargs="+", default=["flat", "wave"])
+    p.add_argument("--actions", nargs="+", default=list(ACTIONS))
+    p.add_argument("--steps", type=int, default=100)
+    p.add_argument("--backend", default="auto")
+    p.add_argument("--device", default=None)
+    p.add_argument("--solver-study", action="store_true", help="also time solver/contact variants (raw physics)")
+    a = p.parse_args(argv)
+    out = bench_env(a.num_envs, a.terrains, a.actions, a.steps, backend=BackendConfig(name=a.backend),
+                    device=a.device)
+    if a.solver_study:
+        out["solver_study"] = solver_study(max(a.num_envs), device=a.device)
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
