@@ -1,0 +1,120 @@
+"""AMP component: loss, gradient penalty, style reward and mix against hand-computed values."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from ampbench.algorithms.amp import AMPComponent
+from ampbench.algorithms.config import AMPConfig, MLPConfig
+
+# Hand-made expert batch (F = 1): raw s and s'.
+EXPERT_S = torch.tensor([[3.0], [5.0]])
+EXPERT_S_NEXT = torch.tensor([[1.0], [7.0]])
+POLICY_S = torch.tensor([[1.0], [-1.0]])
+POLICY_S_NEXT = torch.tensor([[3.0], [1.0]])
+
+
+def _tiny(grad_penalty: float = 10.0, reward_coef: float = 2.0) -> AMPComponent:
+    """D(s, s') = 0.5 * relu(x + 2 x' + 0.5) - 0.25 with x = (s - 1) / 2 (normaliser mean 1, var 4)."""
+    cfg = AMPConfig(discriminator=MLPConfig(hidden=[1], activation="relu"), grad_penalty=grad_penalty,
+                    reward_coef=reward_coef, style_weight=0.6, task_weight=0.4)
+    amp = AMPComponent(1, cfg, lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]), "cpu")
+    with torch.no_grad():
+        amp.trunk[0].weight.copy_(torch.tensor([[1.0, 2.0]]))
+        amp.trunk[0].bias.fill_(0.5)
+        amp.head.weight.fill_(0.5)
+        amp.head.bias.fill_(-0.25)
+        amp.normalizer.mean.fill_(1.0)
+        amp.normalizer.var.fill_(4.0)
+        amp.normalizer.count.fill_(100.0)
+    return amp
+
+
+def test_discriminator_output_by_hand():
+    amp = _tiny()
+    # expert: x = (1, 0) -> 0.5 * 1.5 - 0.25 = 0.5;  x = (2, 3) -> 0.5 * 8.5 - 0.25 = 4.0
+    assert torch.allclose(amp.discriminate(EXPERT_S, EXPERT_S_NEXT), torch.tensor([0.5, 4.0]))
+    # policy: x = (0, 1) -> 1.0;  x = (-1, 0) -> relu(-0.5) = 0 -> -0.25
+    assert torch.allclose(amp.discriminate(POLICY_S, POLICY_S_NEXT), torch.tensor([1.0, -0.25]))
+
+
+def test_loss_and_gradient_penalty_by_hand():
+    amp = _tiny(grad_penalty=10.0)
+    out = amp.loss(POLICY_S, POLICY_S_NEXT)
+    # E_e[(D - 1)^2] = (0.25 + 9) / 2 = 4.625;  E_p[(D + 1)^2] = (4 + 0.5625) / 2 = 2.28125
+    assert out["loss_amp"].item() == pytest.approx(6.90625)
+    # dD/dx = 0.5 * (1, 2) on both expert pairs (ReLU active): ||g||^2 = 1.25; w/2 * 1.25 = 6.25
+    assert out["loss_grad"].item() == pytest.approx(6.25)
+    assert out["d_expert"].item() == pytest.approx(2.25)
+    assert out["d_policy"].item() == pytest.approx(0.375)
+
+
+def test_gradient_penalty_scales_with_coefficient_and_backpropagates():
+    amp = _tiny(grad_penalty=0.01)
+    out = amp.loss(POLICY_S, POLICY_S_NEXT)
+    assert out["loss_grad"].item() == pytest.approx(0.005 * 1.25)
+    out["loss_grad"].backward()
+    # d/dv of 0.5 w (v^2 (a^2 + b^2)) = w v (a^2 + b^2) = 0.01 * 0.5 * 5 = 0.025
+    assert amp.head.weight.grad.item() == pytest.approx(0.025)
+    assert amp.trunk[0].weight.grad is not None
+
+
+def test_style_score_reward_and_mix_by_hand():
+    amp = _tiny(reward_coef=2.0)
+    # policy D = (1.0, -0.25): score = 1 and 1 - 0.25 * 1.5625 = 0.609375
+    score = amp.style_score(POLICY_S, POLICY_S_NEXT)
+    assert torch.allclose(score, torch.tensor([1.0, 0.609375]))
+    # expert D = (0.5, 4.0): 0.9375, and 1 - 0.25 * 9 < 0 clipped to 0
+    assert torch.allclose(amp.style_score(EXPERT_S, EXPERT_S_NEXT), torch.tensor([0.9375, 0.0]))
+    style = amp.style_reward(POLICY_S, POLICY_S_NEXT)
+    assert torch.allclose(style, torch.tensor([2.0, 1.21875]))
+    assert not style.requires_grad
+    mixed = amp.mix(torch.tensor([1.0, 2.0]), style)
+    assert torch.allclose(mixed, torch.tensor([0.6 * 2.0 + 0.4 * 1.0, 0.6 * 1.21875 + 0.4 * 2.0]))
+
+
+def test_normalizer_update_changes_inputs():
+    amp = AMPComponent(2, AMPConfig(discriminator=MLPConfig(hidden=[4], activation="relu")),
+                       lambda n: (torch.zeros(n, 2), torch.zeros(n, 2)), "cpu")
+    amp.update_normalizer(torch.tensor([[1.0, 10.0], [3.0, 10.0]]))
+    assert torch.allclose(amp.normalizer.mean, torch.tensor([2.0, 10.0]))
+    # var 1 and 0: the std of the constant feature is floored at normalizer_min_std 0.01
+    assert torch.allclose(amp.normalizer.std, torch.tensor([1.0, 0.01]))
+
+
+def test_parameter_groups_cover_discriminator_with_weight_decays():
+    cfg = AMPConfig(weight_decay_trunk=1e-3, weight_decay_head=1e-1)
+    amp = AMPComponent(5, cfg, lambda n: (torch.zeros(n, 5), torch.zeros(n, 5)), "cpu")
+    groups = amp.parameter_groups()
+    assert [g["weight_decay"] for g in groups] == [1e-3, 1e-1]
+    grouped = [p for g in groups for p in g["params"]]
+    assert len(grouped) == len(set(map(id, grouped))) == len(list(amp.parameters()))
+    assert groups[1]["params"][0].shape == (1, 512)   # the head: last hidden -> D
+    assert groups[0]["params"][0].shape == (1024, 10)  # the trunk reads [s, s'] (2 F)
+
+
+def test_discriminator_separates_expert_from_policy():
+    torch.manual_seed(0)
+    shift = torch.tensor([0.1, 0.0, -0.1])
+
+    def expert(n):
+        s = torch.randn(n, 3) * 0.3 + 1.0
+        return s, s + shift
+
+    cfg = AMPConfig(discriminator=MLPConfig(hidden=[64, 64], activation="relu"), grad_penalty=1.0)
+    amp = AMPComponent(3, cfg, expert, "cpu")
+    opt = torch.optim.Adam([{**g, "lr": 1e-3} for g in amp.parameter_groups()])
+    for _ in range(300):
+        s = torch.randn(256, 3) * 0.3 - 1.0        # the "policy": another place, moving the other way
+        s_next = s - shift
+        amp.update_normalizer(torch.cat((s, expert(256)[0])))
+        out = amp.loss(s, s_next)
+        opt.zero_grad()
+        (out["loss_amp"] + out["loss_grad"]).backward()
+        opt.step()
+    assert out["d_expert"].item() > 0.5 and out["d_policy"].item() < -0.5
+    e_s, e_n = expert(512)
+    p_s = torch.randn(512, 3) * 0.3 - 1.0
+    assert amp.style_score(e_s, e_n).mean().item() > 0.8
+    assert amp.style_score(p_s, p_s - shift).mean().item() < 0.2

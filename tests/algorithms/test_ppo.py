@@ -1,0 +1,200 @@
+"""PPO learner: KL rule, std floor, optimiser layout, checkpoints, and AMP+PPO on a point-mass env."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.envs import Compose, EnvBase, RewardSum, StepCounter, TransformedEnv
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ampbench.algorithms.amp import AMPComponent
+from ampbench.algorithms.config import AMPConfig, MLPConfig, PPOConfig
+from ampbench.algorithms.ppo import PPOLearner, adapt_lr, gaussian_kl
+
+SMALL = MLPConfig(hidden=[32, 32], activation="elu")
+
+
+class PointMassEnv(EnvBase):
+    """x' = x + 0.1 a (``dim`` dimensions), batched. Observation [x, v], ``amp_obs`` = v = x - x_prev.
+
+    Task reward -|v - 0.05|^2 (a small pull towards the expert's speed); no termination,
+    the time limit comes from ``StepCounter(max_steps)``.
+    """
+
+    def __init__(self, num_envs: int, dim: int = 1, joint_meta: bool = False) -> None:
+        super().__init__(device="cpu", batch_size=[num_envs])
+        self.dim = dim
+        self.observation_spec = Composite(observation=Unbounded((num_envs, 2 * dim)),
+                                          amp_obs=Unbounded((num_envs, dim)), shape=(num_envs,))
+        self.action_spec = Bounded(-1.0, 1.0, (num_envs, dim))
+        self.reward_spec = Unbounded((num_envs, 1))
+        self.x = torch.zeros(num_envs, dim)
+        self.v = torch.zeros(num_envs, dim)
+        if joint_meta:   # per-dimension metadata, as the Go2 env exposes (docs: std floors)
+            self.action_joint_range = torch.tensor([4.0, 8.0, 2.0])
+            self.action_joint_type = torch.tensor([0, 1, 2])
+
+    def _obs(self) -> TensorDict:
+        n = self.batch_size[0]
+        false = torch.zeros(n, 1, dtype=torch.bool)
+        return TensorDict(observation=torch.cat((self.x, self.v), -1), amp_obs=self.v.clone(),
+                          done=false, terminated=false.clone(), batch_size=self.batch_size)
+
+    def _reset(self, td):
+        mask = torch.ones(self.batch_size[0], 1, dtype=torch.bool)
+        if td is not None and "_reset" in td.keys():
+            mask = td["_reset"].reshape(-1, 1)
+        self.x = torch.where(mask, torch.rand_like(self.x) * 2 - 1, self.x)
+        self.v = torch.where(mask, torch.zeros_like(self.v), self.v)
+        return self._obs()
+
+    def _step(self, td):
+        self.v = 0.1 * td["action"]
+        self.x = self.x + self.v
+        out = self._obs()
+        out["reward"] = -(self.v - 0.05).square().sum(-1, keepdim=True)
+        return out
+
+    def _set_seed(self, seed):
+        torch.manual_seed(seed)
+
+
+def make_env(num_envs: int = 8, dim: int = 1, joint_meta: bool = False, max_steps: int = 50):
+    return TransformedEnv(PointMassEnv(num_envs, dim, joint_meta), Compose(RewardSum(), StepCounter(max_steps)))
+
+
+def expert_speed(n: int):
+    """Expert pairs (v, v'): a steady walk at 0.03-0.07 per step."""
+    v = 0.03 + 0.04 * torch.rand(n, 1)
+    return v, v + 0.005 * torch.randn(n, 1)
+
+
+def test_gaussian_kl_by_hand():
+    # dim 1: log 2 + (1 + 1) / 8 - 0.5;  dim 2: log 0.5 + 4 / 2 - 0.5  -> sum 1.25
+    kl = gaussian_kl(torch.tensor([0.0, 1.0]), torch.tensor([1.0, 2.0]),
+                     torch.tensor([1.0, 1.0]), torch.tensor([2.0, 1.0]))
+    assert kl.item() == pytest.approx(1.25, abs=1e-6)
+
+
+@pytest.mark.parametrize("lr, kl, expected", [
+    (1e-3, 0.05, 1e-3 / 1.5), (1e-3, 0.001, 1.5e-3), (1e-3, 0.01, 1e-3), (1e-3, 0.0, 1e-3),
+    (8e-3, 0.001, 1e-2), (1.2e-5, 0.5, 1e-5)])
+def test_adaptive_lr_rule(lr, kl, expected):
+    out = adapt_lr(torch.tensor(lr), torch.tensor(kl), target_kl=0.01)
+    assert out.item() == pytest.approx(expected, rel=1e-6)
+
+
+def test_std_floor_per_joint_type():
+    env = make_env(4, dim=3, joint_meta=True)
+    learner = PPOLearner(env, PPOConfig(actor=SMALL, critic=SMALL, min_std=[0.05, 0.02, 0.05]), None, 0)
+    with torch.no_grad():
+        learner.actor_net.head.log_std.fill_(-10.0)
+    td = env.reset()
+    learner.policy()(td)
+    # floors = min_std[type] * range = 0.05*4, 0.02*8, 0.05*2
+    assert torch.allclose(td["scale"], torch.tensor([0.2, 0.16, 0.1]).expand(4, 3))
+
+
+def test_iterate_counters_metrics_and_clamped_actions():
+    env = make_env(8)
+    cfg = PPOConfig(actor=SMALL, critic=SMALL, num_steps=12, epochs=2, minibatches=3)
+    learner = PPOLearner(env, cfg, None, 0)
+    for _ in range(5):   # 60 steps: episodes of 50 end inside the run
+        learner.iterate()
+    assert learner.step == 60 and learner.steps_per_iteration == 12
+    row = learner.metrics.pop()
+    for key in ("task_reward", "reward", "loss_objective", "loss_critic", "loss_entropy", "kl", "lr",
+                "episode_return", "episode_length"):
+        assert key in row, key
+    assert row["episode_length"] == pytest.approx(50.0)
+    assert 1e-5 <= row["lr"] <= 1e-2
+    ro = learner._rollout
+    assert ro.shape == (8, 12)
+    assert ro["raw_action"].abs().max() > 1.0        # the Gaussian sample is not clipped...
+    assert learner.optim.param_groups[0]["lr"] is learner.lr
+
+
+def _save_load(state):
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    buf.seek(0)
+    return torch.load(buf, weights_only=True)
+
+
+def test_state_dict_round_trip_all_and_actor():
+    env = make_env(4)
+    amp_cfg = AMPConfig(enabled=True, discriminator=MLPConfig([16], "relu"), batch_size=32,
+                        policy_buffer_size=1000)
+    cfg = PPOConfig(actor=SMALL, critic=SMALL, num_steps=8, epochs=1, minibatches=2, amp=amp_cfg)
+    a = PPOLearner(env, cfg, AMPComponent(1, amp_cfg, expert_speed, "cpu"), 0)
+    for _ in range(3):
+        a.iterate()
+    state = _save_load(a.state_dict())
+    b = PPOLearner(make_env(4), cfg, AMPComponent(1, amp_cfg, expert_speed, "cpu"), 1)
+    b.load_state_dict(state)
+    assert b.step == a.step == 24 and b.iteration == 3
+    assert b.lr.item() == pytest.approx(a.lr.item()) and b.optim.param_groups[2]["lr"] is b.lr
+    obs = TensorDict(observation=torch.randn(4, 2), batch_size=[4])
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        act_a = a.policy()(obs.clone())["action"]
+        act_b = b.policy()(obs.clone())["action"]
+    assert torch.equal(act_a, act_b)
+    for pa, pb in zip(a.critic_net.parameters(), b.critic_net.parameters()):
+        assert torch.equal(pa, pb)
+    for pa, pb in zip(a.amp.parameters(), b.amp.parameters()):
+        assert torch.equal(pa, pb)
+    sa, sb = a.optim.state_dict()["state"], b.optim.state_dict()["state"]
+    assert all(torch.equal(sa[k]["exp_avg"], sb[k]["exp_avg"]) for k in sa)
+    b.iterate()   # and it goes on learning
+    c = PPOLearner(make_env(4), cfg, None, 2)
+    c.load_state_dict(state, parts="actor")
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        assert torch.equal(c.policy()(obs.clone())["action"], act_a)
+    assert c.step == 0
+    assert not torch.equal(next(c.critic_net.parameters()), next(a.critic_net.parameters()))
+
+
+def test_amp_shares_adam_with_its_weight_decays():
+    amp_cfg = AMPConfig(enabled=True, discriminator=MLPConfig([16], "relu"), weight_decay_trunk=1e-3,
+                        weight_decay_head=1e-1)
+    cfg = PPOConfig(actor=SMALL, critic=SMALL, amp=amp_cfg)
+    learner = PPOLearner(make_env(4), cfg, AMPComponent(1, amp_cfg, expert_speed, "cpu"), 0)
+    groups = learner.optim.param_groups
+    assert [g["name"] for g in groups] == ["actor_critic", "disc_trunk", "disc_head"]
+    assert [g["weight_decay"] for g in groups] == [0.0, 1e-3, 1e-1]
+    assert all(g["lr"] is learner.lr for g in groups)
+
+
+def test_amp_ppo_imitates_expert_speed():
+    """The style reward alone (task weight 0) drives the policy to the expert's speed."""
+    torch.manual_seed(0)
+    amp_cfg = AMPConfig(enabled=True, discriminator=MLPConfig([64, 64], "relu"), batch_size=256,
+                        updates_per_iteration=8, grad_penalty=1.0, reward_coef=2.0, style_weight=1.0,
+                        task_weight=0.0, policy_buffer_size=20_000)
+    cfg = PPOConfig(actor=SMALL, critic=SMALL, num_steps=24, epochs=4, minibatches=2, init_std=0.3,
+                    entropy_coef=0.0, amp=amp_cfg)
+    amp = AMPComponent(1, amp_cfg, expert_speed, "cpu")
+    learner = PPOLearner(make_env(16), cfg, amp, 0)
+    rows = []
+    for _ in range(40):
+        learner.iterate()
+        rows.append(learner.metrics.pop())
+    score = [r["style_score"] for r in rows]
+    # a fresh D (about 0) scores everything 0.75; once it has learned to separate, the policy's
+    # score drops, then rises as the policy's transitions come to look like the expert's
+    trough = min(score[:10])
+    last = sum(score[-5:]) / 5
+    assert rows[4]["d_expert"] > 0.3 and rows[4]["d_policy"] < -0.3   # it separates early
+    for key in ("disc_reward", "loss_amp", "loss_grad", "d_expert", "d_policy", "reward", "task_reward"):
+        assert key in rows[-1], key
+    assert last >= trough + 0.2, (trough, last)
+    # the squared distance to the expert's speed (the task reward here, weighted 0) shrinks
+    assert rows[-1]["task_reward"] > 0.3 * rows[0]["task_reward"]
+    # the policy's mean action is now near the expert's 0.5 (v = 0.1 a in 0.03..0.07)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = learner.policy()(TensorDict(observation=torch.tensor([[0.0, 0.05]]), batch_size=[1]))
+    assert 0.2 < td["action"].item() < 0.8
