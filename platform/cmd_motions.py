@@ -46,8 +46,11 @@ def _show(args) -> int:
     from ampbench.envs.motions.library import load_clip
     from ampbench.envs.motions.show import show
 
-    for path in show(load_clip(args.clip), args.out, rrd=not args.no_rrd):
+    paths = show(load_clip(args.clip), args.out, rrd=not args.no_rrd)
+    for path in paths:
         print(path)
+    if not args.no_rrd and not any(p.suffix == ".rrd" for p in paths):
+        print("no .rrd written: rerun-sdk is not installed or RERUN=off disables it")
     return 0
 
 

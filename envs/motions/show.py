@@ -31,6 +31,8 @@ def plot_joints(clip: MotionClip, path: Path) -> Path:
         for leg, name in enumerate(robot.LEGS):
             ax.plot(t, q[:, leg, j], color=_LEG_COLORS[leg], label=name)
         lo, hi = q[:, :, j].min(), q[:, :, j].max()
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(min(lo, mid - 0.05) - 0.02, max(hi, mid + 0.05) + 0.02)   # keep near-constant joints readable
         ax.set_ylabel(f"{jt} (rad)")
         ax.set_title(f"{jt}: range {lo:.2f} .. {hi:.2f} rad", fontsize=9)
         ax.grid(alpha=0.3)
@@ -70,11 +72,13 @@ def plot_contacts(clip: MotionClip, path: Path) -> Path:
     return path
 
 
-def record_rerun(clip: MotionClip, path: Path) -> Path:
-    """``.rrd`` of the Go2 skeleton following the clip kinematically, with joint-angle scalars."""
+def record_rerun(clip: MotionClip, path: Path) -> Path | None:
+    """``.rrd`` of the Go2 skeleton following the clip kinematically; None if RERUN=off disables it."""
     import rerun as rr
 
     rec = rr.RecordingStream(f"ampbench_motion_{clip.name}")
+    if not rec.is_enabled():
+        return None
     rec.save(path)
     half = np.array([0.1881, 0.04675, 0.057])          # trunk box half-sizes (go2_facts)
     rec.log("world/go2/base", rr.Boxes3D(half_sizes=[half], colors=[(160, 160, 160)]), static=True)
@@ -111,5 +115,7 @@ def show(clip: MotionClip, out_dir: str | Path, rrd: bool = True) -> list[Path]:
             import rerun  # noqa: F401  (optional dependency: the viz extra)
         except ImportError:
             return paths
-        paths.append(record_rerun(clip, out / f"{clip.name}.rrd"))
+        rrd_path = record_rerun(clip, out / f"{clip.name}.rrd")
+        if rrd_path is not None:
+            paths.append(rrd_path)
     return paths
