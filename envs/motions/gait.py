@@ -65,7 +65,7 @@ def trot_config() -> GaitConfig:
     """The shipped trot: 40 frames (0.819 s), diagonal pairs."""
     return GaitConfig(name="trot", frames=40, duty_factor=0.45, stride_length=1.1, swing_height=0.10,
                       footfalls=list(TROT_FOOTFALLS), bob_amplitude=0.015, pitch_amplitude=0.03,
-                      roll_amplitude=0.0)
+                      roll_amplitude=0.015)
 
 
 GAITS = {"walk": walk_config, "trot": trot_config}
