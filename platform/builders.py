@@ -82,6 +82,10 @@ def build_env(cfg: DictConfig, device: torch.device, motion_lib=None, n: int | N
                       motion_lib=motion_lib, seed=seed)
     else:
         raise UserError(f"unknown env {cfg.env.name!r}: choose go2 or gym")
+    if isinstance(base, TransformedEnv):  # e.g. gym envs with their own dtype transforms
+        base.append_transform(RewardSum())
+        base.append_transform(StepCounter())
+        return base
     return TransformedEnv(base, Compose(RewardSum(), StepCounter()))
 
 

@@ -10,11 +10,13 @@ from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
 from ampbench import schema
+from ampbench.compose import CONFIG_DIR
 
 schema.register()
 
 
-@hydra.main(config_path="config", config_name="config", version_base=None)
+# An absolute path: relative paths would make Hydra look for a module ampbench.config.
+@hydra.main(config_path=str(CONFIG_DIR), config_name="config", version_base=None)
 def main(cfg: DictConfig) -> str:
     """Train one job into runs/<experiment>/<override_dirname>; returns its final status."""
     from ampbench.launchers import job_device
