@@ -133,10 +133,10 @@ class MotionLibrary:
         span = torch.where(self._loop[clip], dur, dur - margin)
         return torch.rand(clip.shape, device=self.device, generator=generator) * span
 
-    def sample_reset_states(self, n: int) -> MotionState:
+    def sample_reset_states(self, n: int, generator: torch.Generator | None = None) -> MotionState:
         """Reference states for resets: random clip (by weight), random phase."""
-        clip = self.sample_clips(n)
-        return self.state_at(clip, self.sample_times(clip))
+        clip = self.sample_clips(n, generator)
+        return self.state_at(clip, self.sample_times(clip, 0.0, generator))
 
     def features(self, state: MotionState) -> torch.Tensor:
         """AMP features [n, F] of states (base height = root z above flat ground)."""

@@ -104,6 +104,8 @@ def test_reset_state_shapes_and_weights():
     assert abs((st.clip == 0).float().mean().item() - 0.75) < 0.01
     # phases are uniform within each clip
     assert abs(st.phase[st.clip == 1].mean().item() - 0.5) < 0.02
+    g = [torch.Generator().manual_seed(5) for _ in range(2)]
+    torch.testing.assert_close(lib.sample_reset_states(8, g[0]).joint_pos, lib.sample_reset_states(8, g[1]).joint_pos)
 
 
 def test_amp_transitions_are_dt_apart(lib):
