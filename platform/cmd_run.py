@@ -29,7 +29,8 @@ Runs go to runs/<experiment>/<swept overrides>/ (runs_dir=, experiment=)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("overrides", nargs="*", help="Hydra overrides (key=value, group=option, key=a,b, seed=A..B)")
+    # REMAINDER so that --quiet may stand anywhere among the overrides (taken out in main).
+    p.add_argument("overrides", nargs=argparse.REMAINDER, help="Hydra overrides (key=value, group=option, key=a,b, seed=A..B)")
     p.add_argument("--quiet", action="store_true", help="no progress bar: one log line per metrics row")
 
 
@@ -113,7 +114,8 @@ def main(args: argparse.Namespace) -> int:
     from ampbench.launchers import launch
     from ampbench.runstore import RunStore
 
-    overrides = list(args.overrides) + (["log.progress=false"] if args.quiet else [])
+    quiet = args.quiet or "--quiet" in args.overrides
+    overrides = [o for o in args.overrides if o != "--quiet"] + (["log.progress=false"] if quiet else [])
     p = plan(overrides)
     print(f"ampbench: {len(p.jobs)} run(s) in {p.experiment_dir}")
     launch(p.sweep, p.fixed_keys, p.configs[0], n_jobs=len(p.jobs))

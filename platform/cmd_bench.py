@@ -1,0 +1,77 @@
+"""`ampbench bench env|train`: throughput benchmarks, printed as JSON with the device name."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+NAME = "bench"
+HELP = "benchmarks (JSON): `bench env` physics vs env step rates, `bench train [overrides]` learner rates"
+DESCRIPTION = """Throughput benchmarks; results are printed as JSON (and written with --out).
+
+  ampbench bench env --num-envs 1024 4096 --terrain flat wave
+      raw physics (captured graph replays only) vs Go2Env.step under the same actions
+      (held default pose, uniform random, reference-clip joint targets)
+  ampbench bench train algo=sac_amp --seconds 60
+      env steps/s, gradient updates/s and phase timings (collect, sample, update) of a learner
+      built from the same config as `ampbench run`"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="what", metavar="{env,train}", required=True)
+    e = sub.add_parser("env", help="physics and env step rates of the Go2 env")
+    e.add_argument("--num-envs", type=int, nargs="+", default=[256, 1024, 4096])
+    e.add_argument("--terrain", nargs="+", default=["flat", "wave"], choices=["flat", "wave"])
+    e.add_argument("--actions", nargs="+", default=["hold", "random", "reference"],
+                   choices=["hold", "random", "reference"])
+    e.add_argument("--steps", type=int, default=100, help="timed control steps per case")
+    e.add_argument("--backend", default="auto", choices=["auto", "mujoco", "mjwarp"])
+    e.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: cuda when present)")
+    e.add_argument("--out", type=Path, default=None)
+    t = sub.add_parser("train", help="learner throughput under `ampbench run` overrides")
+    t.add_argument("overrides", nargs="*")
+    t.add_argument("--seconds", type=float, default=30.0, help="timed seconds after warm-up")
+    t.add_argument("--out", type=Path, default=None)
+
+
+def _bench_env(args: argparse.Namespace) -> dict:
+    import torch
+
+    from ampbench.envs.bench import bench_env
+    from ampbench.envs.config import BackendConfig
+    from ampbench.errors import UserError
+
+    if any(n <= 0 for n in args.num_envs) or args.steps <= 0:
+        raise UserError(f"--num-envs {args.num_envs} and --steps {args.steps} must be positive")
+    cuda = torch.cuda.is_available()
+    name = args.backend if args.backend != "auto" else ("mjwarp" if cuda else "mujoco")
+    device = args.device or ("cuda" if name == "mjwarp" and cuda else "cpu")
+    if name == "mjwarp" and not cuda and device != "cpu":
+        raise UserError("--backend mjwarp needs CUDA (or --device cpu for MuJoCo Warp's slow CPU device)")
+    return bench_env(num_envs=args.num_envs, terrains=args.terrain, actions=args.actions, steps=args.steps,
+                     backend=BackendConfig(name=name, device=device), device=device)
+
+
+def _bench_train(args: argparse.Namespace) -> dict:
+    from ampbench.algorithms.bench import bench_learner
+    from ampbench.builders import build_run
+    from ampbench.cmd_run import _with_scale
+    from ampbench.compose import compose_run
+    from ampbench.provenance import device_name
+
+    cfg = compose_run(_with_scale(list(args.overrides)))
+    objs = build_run(cfg)
+    result = bench_learner(objs.learner, seconds=args.seconds)
+    return {"algo": cfg.algo.name, "env": cfg.env.name, "num_envs": objs.learner.num_envs,
+            "device": device_name(str(objs.device)), "overrides": list(args.overrides), **result}
+
+
+def main(args: argparse.Namespace) -> int:
+    result = _bench_env(args) if args.what == "env" else _bench_train(args)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+    return 0

@@ -1,0 +1,37 @@
+"""`ampbench bench` prints JSON a user can rely on (rates positive, device named)."""
+
+import json
+
+import pytest
+
+
+def test_bench_env_json_on_cpu(cli, tmp_path):
+    out = cli("bench", "env", "--num-envs", "2", "--terrain", "flat", "--actions", "hold", "random",
+              "--steps", "5", "--backend", "mujoco", "--out", str(tmp_path / "b.json"), cwd=tmp_path).stdout
+    result = json.loads(out[out.index("{"):])
+    assert result == json.loads((tmp_path / "b.json").read_text())
+    assert result["device"] and result["backend"] == "mujoco"
+    cases = {(r["terrain"], r["num_envs"], r["actions"] if "actions" in r else r.get("kind")) for r in result["results"]}
+    assert len(cases) == 2
+    for r in result["results"]:
+        rates = [v for k, v in r.items() if k.endswith("_per_s")]
+        assert rates and all(v > 0 for v in rates)
+
+
+def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
+    args = [a for a in pendulum_sac if a != "--quiet" and not a.startswith(("total_env_steps", "log."))]
+    out = cli("bench", "train", *args, "--seconds", "2", cwd=tmp_path).stdout
+    result = json.loads(out[out.index("{"):])
+    assert result["algo"] == "sac" and result["num_envs"] == 2 and result["device"].startswith("cpu")
+    assert result["env_steps_per_s"] > 0 and result["updates_per_s"] > 0
+
+
+@pytest.mark.parametrize("args, needle", [(["--num-envs", "0"], "--num-envs"),
+                                          (["--backend", "mjwarp"], "CUDA")])
+def test_bench_env_bad_input(cli, tmp_path, args, needle):
+    import torch
+
+    if needle == "CUDA" and torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    proc = cli("bench", "env", *args, cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and needle in proc.stderr
