@@ -11,6 +11,7 @@ from torchrl.envs import EnvBase
 from ampbench.envs import rotations as rot
 from ampbench.envs import terms as T
 from ampbench.envs.backends.base import make_backend
+from ampbench.envs.backends.graph import TorchGraph
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.features import AMP_LAYOUT
 from ampbench.envs.go2 import model as M
@@ -72,6 +73,12 @@ class Go2Env(EnvBase):
             self.scales["dof_pos_limits"] = terrain.dof_pos_limits_scale
         self._alloc_buffers(f32)
         self._make_specs()
+        self._step_graph = self._obs_graph = None
+        if device.type == "cuda" and self.physics.device == device and backend.cuda_graph:
+            bufs = [self.last_action, self.last_joint_vel, self.episode_steps, self.tracking_sum, self._bad_worlds]
+            self._step_graph = TorchGraph(self._post_step, bufs)
+            self._obs_graph = TorchGraph(lambda: dict(zip(("observation", "amp_obs"),
+                                                          self._observe(self._read_state()))), [])
         self._set_seed(seed)
 
     # ----- setup -----
@@ -110,6 +117,10 @@ class Go2Env(EnvBase):
                      "friction": torch.full((n,), M.GROUND_FRICTION, **f32)}
         self.levels = torch.zeros(n, dtype=torch.long, device=self.device)
         self.columns = torch.zeros(n, dtype=torch.long, device=self.device)
+        self._action = torch.zeros(n, j, **f32)
+        if self.device.type == "cuda":
+            self._finite_host = torch.ones((), dtype=torch.bool).pin_memory()
+            self._finite_event = torch.cuda.Event()
         self._first_reset = True
 
     def _obs_dim(self) -> int:
@@ -201,16 +212,42 @@ class Go2Env(EnvBase):
 
     # ----- step -----
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
+        """Validated action in [-1, 1]; on CUDA the NaN check is read back after the physics is queued."""
         if action.shape != (self.n, robot.NUM_JOINTS):
             raise ValueError(f"action must have shape {(self.n, robot.NUM_JOINTS)}, got {tuple(action.shape)}")
-        if not bool(torch.isfinite(action).all()):
+        action = action.to(self.device, torch.float32)
+        finite = torch.isfinite(action).all()
+        if self.device.type == "cuda":
+            # Reading the flag right away would stall the GPU queue each step; copy it to pinned memory and
+            # check it once the physics is launched (the NaNs themselves are zeroed, never simulated).
+            self._finite_host.copy_(finite, non_blocking=True)
+            self._finite_event.record()
+        elif not bool(finite):
             raise ValueError("action contains NaN or inf")
-        return action.to(self.device, torch.float32).clamp(-1.0, 1.0)
+        return torch.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0).clamp(-1.0, 1.0)
+
+    def _raise_if_not_finite(self) -> None:
+        if self.device.type == "cuda":
+            self._finite_event.synchronize()
+            if not bool(self._finite_host):
+                raise ValueError("action contains NaN or inf")
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
-        action = self._check_action(tensordict["action"])
-        self.physics.ctrl.copy_(self.default_pose + robot.ACTION_SCALE * action)
+        self._action.copy_(self._check_action(tensordict["action"]))
+        self.physics.ctrl.copy_(self.default_pose + robot.ACTION_SCALE * self._action)
         self.physics.step()
+        out = self._post_step() if self._step_graph is None else self._step_graph()
+        self._raise_if_not_finite()
+        if self._step_graph is None:
+            return self._pack(out)
+        return self._pack(out).clone()    # graph outputs are overwritten by the next replay
+
+    def _pack(self, out: dict) -> TensorDict:
+        out = dict(out, reward_terms=TensorDict(out["reward_terms"], batch_size=[self.n], device=self.device))
+        return TensorDict(out, batch_size=[self.n], device=self.device)
+
+    def _post_step(self) -> dict:
+        """Task code after the physics: rewards, terminations, observations; in-place buffer updates only."""
         st = self._read_state()
         bad = ~(torch.isfinite(st["qpos"]).all(-1) & torch.isfinite(st["qvel"]).all(-1)) \
             | (st["qvel"].abs().amax(-1) > self.cfg.explode_velocity) | self.physics.diverged.to(self.device)
@@ -226,7 +263,7 @@ class Go2Env(EnvBase):
         terms = T.compute_terms(task, self.term_params, self.scales, self.control_dt)
         reward = torch.stack(list(terms.values()), 0).sum(0) if terms else torch.zeros(self.n, device=self.device)
         tracking = T.tracking_lin_vel_x(task, self.term_params)
-        self.last_action.copy_(action)
+        self.last_action.copy_(self._action)
         self.last_joint_vel.copy_(st["joint_vel"])
         self.episode_steps += 1
         self.tracking_sum += tracking
@@ -234,11 +271,9 @@ class Go2Env(EnvBase):
         truncated = (self.episode_steps >= self.cfg.max_episode_steps) & ~terminated
         obs, amp = self._observe(st)
         reward = torch.where(bad, torch.zeros_like(reward), reward)
-        return TensorDict({
-            "observation": obs, "amp_obs": amp, "reward": reward[:, None],
-            "done": (terminated | truncated)[:, None], "terminated": terminated[:, None],
-            "truncated": truncated[:, None], "tracking_ratio": tracking,
-            "reward_terms": TensorDict(terms, batch_size=[self.n])}, batch_size=[self.n], device=self.device)
+        return {"observation": obs, "amp_obs": amp, "reward": reward[:, None],
+                "done": (terminated | truncated)[:, None], "terminated": terminated[:, None],
+                "truncated": truncated[:, None], "tracking_ratio": tracking, "reward_terms": terms}
 
     def _terminated(self, st: dict, sensor: torch.Tensor) -> torch.Tensor:
         """Base or thigh contact, base too low, or body too tilted."""
@@ -258,7 +293,11 @@ class Go2Env(EnvBase):
         if ids.numel():
             self._reset_worlds(ids)
         self._first_reset = False
-        obs, amp = self._observe(self._read_state())
+        if self._obs_graph is None:
+            obs, amp = self._observe(self._read_state())
+        else:
+            out = self._obs_graph()
+            obs, amp = out["observation"].clone(), out["amp_obs"].clone()
         zeros = torch.zeros(self.n, device=self.device)
         terms = {k: zeros.clone() for k in self.observation_spec["reward_terms"].keys()}
         return TensorDict({"observation": obs, "amp_obs": amp, "tracking_ratio": zeros.clone(),

@@ -94,7 +94,7 @@ def test_backend_selection(monkeypatch):
 
 def _open_loop(backend, terrain, seconds=1.0):
     """Base positions and joint angles after the same smooth open-loop actions from the same standing state."""
-    cfg = EnvConfig(randomization=RandomizationConfig(enabled=False))
+    cfg = EnvConfig(randomization=RandomizationConfig(enabled=False), reset_noise=0.0)
     env = Go2Env(cfg, TerrainConfig(name=terrain, tile_size=4.0), BackendConfig(name=backend, device="cpu", threads=1),
                  2, seed=3)
     td = env.reset()
@@ -130,3 +130,59 @@ def test_check_env_specs_mjwarp_cpu():
     env = Go2Env(EnvConfig(), TerrainConfig(), BackendConfig(name="mjwarp", device="cpu"), 2, seed=0)
     check_env_specs(env)
     assert env.physics.device_name.startswith("cpu")
+
+
+cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+
+
+def _rollout_cuda(cuda_graph, steps=15):
+    env = Go2Env(EnvConfig(), TerrainConfig(), BackendConfig(name="mjwarp", cuda_graph=cuda_graph), 64,
+                 device="cuda", seed=5)
+    td = env.reset()
+    gen = torch.Generator(device="cuda").manual_seed(0)
+    outs = []
+    for _ in range(steps):
+        td["action"] = 0.3 * (torch.rand(64, 12, device="cuda", generator=gen) * 2 - 1)
+        full, td = env.step_and_maybe_reset(td)
+        outs.append(full["next"].select("observation", "reward", "done"))
+    return outs
+
+
+@pytest.mark.gpu
+@cuda
+def test_cuda_graph_step_matches_eager():
+    a, b = _rollout_cuda(True), _rollout_cuda(False)
+    for x, y in zip(a, b):   # every step's output kept (graph outputs are cloned, not aliased)
+        torch.testing.assert_close(x["observation"], y["observation"], atol=1e-3, rtol=1e-3)
+        torch.testing.assert_close(x["reward"], y["reward"], atol=1e-3, rtol=1e-3)
+    assert not torch.equal(a[0]["observation"], a[-1]["observation"])
+
+
+@pytest.mark.gpu
+@cuda
+def test_check_env_specs_mjwarp_cuda():
+    env = Go2Env(EnvConfig(), TerrainConfig(name="wave", in_observation=True), BackendConfig(name="mjwarp"), 8,
+                 device="cuda", seed=0)
+    check_env_specs(env)
+    with pytest.raises(ValueError, match="NaN"):
+        td = env.reset()
+        td["action"] = torch.full((8, 12), float("nan"), device="cuda")
+        env.step(td)
+
+
+@pytest.mark.gpu
+@cuda
+def test_parity_mujoco_vs_mjwarp_cuda_flat():
+    p0, q0 = _open_loop("mujoco", "flat")
+    cfg = EnvConfig(randomization=RandomizationConfig(enabled=False), reset_noise=0.0)
+    env = Go2Env(cfg, TerrainConfig(), BackendConfig(name="mjwarp"), 2, device="cuda", seed=3)
+    td = env.reset()
+    for i in range(int(round(1.0 / env.control_dt))):
+        ph = 2 * math.pi * 2.0 * i * env.control_dt
+        a = torch.zeros(2, 12, device="cuda")
+        a[:, 1::3], a[:, 2::3] = 0.8 * math.sin(ph), -0.5 * math.sin(ph)
+        td["action"] = a
+        _, td = env.step_and_maybe_reset(td)
+    s = env.inspect()
+    assert (p0 - s["base_pos"].cpu()).abs().max() < 2e-3
+    assert (q0 - s["joint_pos"].cpu()).abs().max() < 0.01

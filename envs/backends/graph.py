@@ -1,0 +1,42 @@
+"""Replay of torch task code as one CUDA graph (the per-step torch ops would otherwise cost a launch each)."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+
+
+class TorchGraph:
+    """Captures ``fn()`` into a torch CUDA graph on first call; later calls replay it.
+
+    ``fn`` must read only tensors with fixed addresses (the simulator's zero-copy views, env buffers
+    updated in place) and return a (nested) dict of tensors: those become the graph's static outputs,
+    overwritten by each replay, so callers clone what they keep. ``fn``'s in-place updates of
+    ``buffers`` run during the warm-up too; they are undone before capture so each replay applies them once.
+    """
+
+    def __init__(self, fn: Callable[[], dict], buffers: list[torch.Tensor], warmup: int = 2):
+        self.fn, self.buffers, self.warmup = fn, buffers, warmup
+        self.graph: torch.cuda.CUDAGraph | None = None
+        self.outputs = None
+
+    def _capture(self) -> None:
+        saved = [b.clone() for b in self.buffers]
+        side = torch.cuda.Stream()
+        side.wait_stream(torch.cuda.current_stream())
+        with torch.cuda.stream(side):
+            for _ in range(self.warmup):   # compile lazy kernels and settle the allocator before capture
+                self.fn()
+            for b, s in zip(self.buffers, saved):
+                b.copy_(s)
+        torch.cuda.current_stream().wait_stream(side)
+        self.graph = torch.cuda.CUDAGraph()
+        with torch.cuda.graph(self.graph):
+            self.outputs = self.fn()
+
+    def __call__(self) -> dict:
+        if self.graph is None:
+            self._capture()
+        self.graph.replay()
+        return self.outputs
