@@ -11,6 +11,7 @@ from __future__ import annotations
 import io
 import zipfile
 from dataclasses import dataclass, field, fields
+from typing import ClassVar
 from pathlib import Path
 
 import numpy as np
@@ -132,8 +133,8 @@ class MotionClip:
     ik_clamped: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), bool))  # [T, 4] bool
     source: str = "<memory>"
 
-    _ARRAYS = ("root_pos", "root_quat", "joint_pos", "joint_vel", "foot_pos", "base_lin_vel",
-               "base_ang_vel", "foot_contact", "ik_clamped")
+    ARRAYS: ClassVar[tuple[str, ...]] = ("root_pos", "root_quat", "joint_pos", "joint_vel", "foot_pos",
+                                         "base_lin_vel", "base_ang_vel", "foot_contact", "ik_clamped")
 
     def __post_init__(self):
         self.fps = _check_fps(self.source, self.fps)
@@ -146,7 +147,7 @@ class MotionClip:
         if self.ik_clamped.size == 0:
             self.ik_clamped = np.zeros((len(self.root_pos), 4), bool)
         self.ik_clamped = np.asarray(self.ik_clamped, dtype=bool)
-        counts = {name: len(getattr(self, name)) for name in self._ARRAYS}
+        counts = {name: len(getattr(self, name)) for name in self.ARRAYS}
         if len(set(counts.values())) != 1:
             raise ValueError(f"{self.source}: arrays have different frame counts {counts}")
 
@@ -174,7 +175,7 @@ class MotionClip:
         return float(self.base_lin_vel[: self.period_frames, 0].mean())
 
     def save(self, path: str | Path) -> None:
-        arrays = {name: getattr(self, name) for name in self._ARRAYS}
+        arrays = {name: getattr(self, name) for name in self.ARRAYS}
         arrays.update(name=np.str_(self.name), fps=np.float64(self.fps), loop=np.bool_(self.loop),
                       mean_forward_speed=np.float64(self.mean_forward_speed))
         write_npz(path, arrays)

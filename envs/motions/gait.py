@@ -140,8 +140,7 @@ def generate(cfg: GaitConfig) -> KeypointClip:
     R = Rotation.from_quat(root_quat, scalar_first=True)
     offsets = _hip_offsets(cfg)
     hips = root_pos[:, None, :] + np.stack([R.apply(offsets[leg]) for leg in range(4)], axis=1)
-    hips0 = np.array([0.0, 0.0, 0.0]) + offsets           # neutral hip position at t = 0, yaw 0
-    paws = _paws(cfg, t, period, hips0)
+    paws = _paws(cfg, t, period, offsets)                  # root starts at x = y = 0, heading +x
     limbs = np.array([cfg.front_limb] * 2 + [cfg.hind_limb] * 2, dtype=np.float64)
     # elbows point back (knee behind the hip-paw line), stifles forward
     bend = np.array([-1.0, -1.0, 1.0, 1.0])

@@ -68,12 +68,10 @@ class IKResult:
 
 
 def inverse_kinematics(foot: np.ndarray) -> IKResult:
-    """Closed-form joint angles putting each foot centre at ``foot`` [..., 4, 3] (base frame).
-
-    The knee-backward, foot-below-hip branch is used (the Go2's working posture). Targets out
-    of reach are pulled onto the nearest reachable distance and angles are clipped to the joint
-    ranges; both are reported so callers can count them.
-    """
+    """Closed-form joint angles putting each foot centre at ``foot`` [..., 4, 3] (base frame)."""
+    # The knee-backward, foot-below-hip branch (the Go2's working posture). Targets out of
+    # reach are pulled onto the nearest reachable distance and angles clipped to the joint
+    # ranges; both are reported so callers can count them.
     foot = np.asarray(foot, dtype=np.float64)
     p = foot - robot.HIP_OFFSET
     side = robot.LEG_SIDE

@@ -81,9 +81,12 @@ class MotionLibrary:
 
     def _build_tensors(self, clips: Sequence[MotionClip], w: np.ndarray) -> None:
         dev, f32 = self.device, torch.float32
-        cat = lambda name, shape: torch.as_tensor(
-            np.concatenate([getattr(c, name).reshape(c.num_frames, *shape) for c in clips]), dtype=f32, device=dev)
-        self._frames = {name: cat(name, (-1,)) for name in _LERP_FIELDS + ("root_pos", "root_quat")}
+
+        def frames(name: str) -> torch.Tensor:
+            x = np.concatenate([getattr(c, name).reshape(c.num_frames, -1) for c in clips])
+            return torch.as_tensor(x, dtype=f32, device=dev)
+
+        self._frames = {name: frames(name) for name in _LERP_FIELDS + ("root_pos", "root_quat")}
         counts = np.array([c.num_frames for c in clips])
         self._start = torch.as_tensor(np.concatenate(([0], np.cumsum(counts)[:-1])), dtype=torch.long, device=dev)
         self._num_frames = torch.as_tensor(counts, dtype=torch.long, device=dev)

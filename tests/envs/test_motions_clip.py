@@ -154,7 +154,7 @@ def test_motion_clip_round_trip(tmp_path):
     clip = build_clip("trot")
     clip.save(tmp_path / "trot.npz")
     back = MotionClip.load(tmp_path / "trot.npz")
-    for name in MotionClip._ARRAYS:
+    for name in MotionClip.ARRAYS:
         np.testing.assert_array_equal(getattr(back, name), getattr(clip, name))
     assert back.name == "trot" and back.loop and back.fps == clip.fps
     assert float(np.load(tmp_path / "trot.npz")["mean_forward_speed"]) == clip.mean_forward_speed
@@ -167,6 +167,6 @@ def test_build_is_deterministic_and_matches_shipped_clips(tmp_path):
         assert pa.read_bytes() == pb.read_bytes()
         shipped = MotionClip.load(CLIP_DIR / pa.name)
         fresh = MotionClip.load(pa)
-        for name in MotionClip._ARRAYS:
+        for name in MotionClip.ARRAYS:
             np.testing.assert_allclose(getattr(shipped, name), getattr(fresh, name), atol=1e-12)
     assert sorted(p.name for p in a) == ["trot.npz", "walk.npz"]

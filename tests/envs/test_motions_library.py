@@ -79,7 +79,7 @@ def test_loop_has_no_seam(lib, clips, c):
 def test_non_looping_clip_clamps_and_keeps_pairs_inside(clips):
     src = clips[0]
     n = 20
-    arrays = {name: getattr(src, name)[:n] for name in MotionClip._ARRAYS}
+    arrays = {name: getattr(src, name)[:n] for name in MotionClip.ARRAYS}
     clip = MotionClip(name="part", fps=src.fps, loop=False, **arrays)
     lib = MotionLibrary([clip], [1.0], "cpu", DT)
     st = lib.state_at(torch.zeros(2, dtype=torch.long), torch.tensor([-1.0, 10.0]))
