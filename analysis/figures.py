@@ -33,7 +33,9 @@ def plot_curves(cs: list[Curve], path: Path, title: str) -> Path:
         ok = c.n > 0
         col = COLORS[i % len(COLORS)]
         nmax = int(c.n.max()) if c.n.size else 0
-        ax.plot(c.x[ok], c.mean[ok], color=col, label=f"{c.group} (n={nmax} seeds)")
+        # Markers when the grid is coarse, so that a short run's few points stay visible.
+        ax.plot(c.x[ok], c.mean[ok], color=col, marker="o" if ok.sum() < 30 else None, ms=3,
+                label=f"{c.group} (n={nmax} seeds)")
         ax.fill_between(c.x[ok], (c.mean - c.std)[ok], (c.mean + c.std)[ok], color=col, alpha=0.25, lw=0)
     ax.set_xlabel(X_LABELS.get(cs[0].x_key, cs[0].x_key))
     norm = "normalised (global min-max) " if cs[0].normalised else ""
@@ -69,7 +71,7 @@ def _contact_axis(ax, stats: GaitStats, reference: GaitStats | None) -> None:
     ax.set_xlim(0, 100)
     ax.set_xlabel("gait cycle (%), from front-left touchdown")
     ax.set_title("foot contacts (stance)")
-    ax.legend(loc="upper right", fontsize=7)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)  # outside: bars fill the axes
 
 
 def plot_gait_cycle(gaits: list[tuple[GaitStats, GaitStats | None]], path: Path, title: str) -> Path:
@@ -79,7 +81,8 @@ def plot_gait_cycle(gaits: list[tuple[GaitStats, GaitStats | None]], path: Path,
         phase = np.linspace(0, 100, st.fl_mean.shape[0])
         for row, joint in enumerate(("hip", "thigh", "calf")):
             ax = axes[row, col]
-            ax.plot(phase, st.fl_mean[:, row], color="tab:blue", label=f"policy ({st.n_cycles} cycles)")
+            cycles = f"{st.n_cycles} cycle" + ("s" if st.n_cycles != 1 else "")
+            ax.plot(phase, st.fl_mean[:, row], color="tab:blue", label=f"policy ({cycles})")
             ax.fill_between(phase, st.fl_mean[:, row] - st.fl_std[:, row], st.fl_mean[:, row] + st.fl_std[:, row],
                             color="tab:blue", alpha=0.25, lw=0)
             if ref is not None:

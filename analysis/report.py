@@ -96,9 +96,9 @@ def stats_table(metric: str, groups: list[Group], cfg: AnalysisConfig) -> tuple[
 
 
 def config_table(groups: list[Group], keys: list[str]) -> dict:
-    """The config values that differ between groups, one row per group."""
-    return {"keys": keys, "rows": [{"group": g.label, "n": len(g.runs),
-                                    "values": [str(g.values.get(k)) for k in keys]} for g in groups]}
+    """The config values that differ between groups: one row per key, one column per group."""
+    return {"keys": keys, "groups": [g.label for g in groups], "n": [len(g.runs) for g in groups],
+            "rows": [{"key": k, "values": [str(g.values.get(k)) for g in groups]} for k in keys]}
 
 
 def runs_table(groups: list[Group]) -> list[dict]:
@@ -123,12 +123,16 @@ def sweep_section(folder: Path) -> dict:
             "figures": [{"title": p.stem.replace("_", " "), "path": p} for p in pngs]}
 
 
-def _curve_sections(metrics, cfg: AnalysisConfig, fig_dir: Path, out: Path) -> tuple[list[dict], Path]:
+def _curve_sections(metrics, cfg: AnalysisConfig, fig_dir: Path, out: Path,
+                    notes: list[str]) -> tuple[list[dict], Path]:
     """A figure and a statistics table per metric, and curves.csv with every curve."""
     sections, everything = [], []
     for metric, groups in metrics:
         cs = curves(groups, metric, cfg.x, cfg.grid_step, cfg.normalise)
         everything += cs
+        if len(cs[0].x) < 5:
+            notes.append(f"{metric}: only {len(cs[0].x)} grid points at this grid step; "
+                         "short runs need a finer --grid-step")
         title = f"{TITLES.get(metric, metric)} (mean ± std over seeds)"
         path = figures.plot_curves(cs, fig_dir / f"curve_{slugify(metric)}_{cfg.x}.png", title)
         rows, thr, poi = stats_table(metric, groups, cfg)
@@ -150,11 +154,12 @@ def build_report(folders: list[Path | str], out: Path | str, metrics: list[str] 
     ctx = {"title": "ampbench report", "folders": [str(f) for f in folders], "notes": notes,
            "generated": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "cfg": cfg,
            "sweeps": [sweep_section(s) for s in sweeps], "metrics": [], "gait": [], "runs": [],
-           "config": {"keys": [], "rows": []}, "csv": None}
+           "config": {"keys": [], "groups": [], "n": [], "rows": []}, "csv": None}
     if runs:
         groups, keys = group_runs(runs, cfg.ignore_keys)
         ctx["runs"], ctx["config"] = runs_table(groups), config_table(groups, keys)
-        ctx["metrics"], csv_path = _curve_sections(choose_metrics(groups, metrics, notes), cfg, fig_dir, out)
+        ctx["metrics"], csv_path = _curve_sections(choose_metrics(groups, metrics, notes), cfg, fig_dir,
+                                                    out, notes)
         ctx["csv"] = csv_path.name
         ctx["gait"] = [gait_section(g, cfg, fig_dir, f"gait_{slugify(g.label)}", snapshots) for g in groups]
     write_markdown(ctx, out / "report.md")

@@ -24,8 +24,9 @@ figcaption { font-size: 0.85em; color: #555; }
 {% for n in notes %}<p class="note">{{ n }}</p>{% endfor %}
 {% if runs %}
 <h2>Groups and the configs that differ between them</h2>
-{% if config["keys"] %}<table><tr><th>group</th><th>runs</th>{% for k in config["keys"] %}<th>{{ k }}</th>{% endfor %}</tr>
-{% for r in config["rows"] %}<tr><td>{{ r.group }}</td><td>{{ r.n }}</td>{% for v in r["values"] %}<td>{{ v }}</td>{% endfor %}</tr>{% endfor %}</table>
+{% if config["keys"] %}<table><tr><th>config key</th>{% for g in config["groups"] %}<th>{{ g }}</th>{% endfor %}</tr>
+<tr><td><i>runs (seeds)</i></td>{% for n in config["n"] %}<td>{{ n }}</td>{% endfor %}</tr>
+{% for r in config["rows"] %}<tr><td>{{ r.key }}</td>{% for v in r["values"] %}<td>{{ v }}</td>{% endfor %}</tr>{% endfor %}</table>
 {% else %}<p>All runs share one configuration (seeds are the replicates).</p>{% endif %}
 <h2>Learning curves</h2>
 <p>The paper's metric: each seed's curve is linearly interpolated onto a common grid (x = {{ cfg.x }}{% if cfg.grid_step %}, every {{ cfg.grid_step }}{% endif %}),
@@ -71,9 +72,10 @@ Generated {{ generated }} from {{ folders | join(", ") }}.
 {% if runs %}
 ## Groups and the configs that differ between them
 {% if config["keys"] %}
-| group | runs |{% for k in config["keys"] %} {{ k }} |{% endfor %}
-|---|---|{% for k in config["keys"] %}---|{% endfor %}
-{% for r in config["rows"] %}| {{ r.group }} | {{ r.n }} |{% for v in r["values"] %} {{ v }} |{% endfor %}
+| config key |{% for g in config["groups"] %} {{ g }} |{% endfor %}
+|---|{% for g in config["groups"] %}---|{% endfor %}
+| *runs (seeds)* |{% for n in config["n"] %} {{ n }} |{% endfor %}
+{% for r in config["rows"] %}| {{ r.key }} |{% for v in r["values"] %} {{ v }} |{% endfor %}
 {% endfor %}{% else %}
 All runs share one configuration (seeds are the replicates).
 {% endif %}

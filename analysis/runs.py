@@ -179,11 +179,31 @@ def differing_keys(runs: list[Run], ignore: Iterable[str] = ("seed",)) -> list[s
     return out
 
 
-def _label(values: dict[str, Any]) -> str:
+def label_keys(runs: list[Run], keys: list[str]) -> list[str]:
+    """Keys worth naming a group by: those not already implied by a differing `*.name` key.
+
+    SAC and PPO configs differ in dozens of algo.* values; `algo.name` says it all, so any key
+    whose value is a function of the `*.name` values is left out of the label (not the table).
+    """
+    names = [k for k in keys if k.endswith(".name")]
+    if not names:
+        return keys
+    out = list(names)
+    for key in keys:
+        if key in names:
+            continue
+        seen: dict[tuple, str] = {}
+        for r in runs:
+            sig = tuple(repr(r.flat.get(n, ABSENT)) for n in names)
+            if seen.setdefault(sig, repr(r.flat.get(key, ABSENT))) != repr(r.flat.get(key, ABSENT)):
+                out.append(key)
+                break
+    return out  # the names first: "sac_amp · algo.lr=0.001"
+
+
+def _label(values: dict[str, Any], keys: list[str]) -> str:
     """A readable group name: values of `*.name` keys alone, others as key=value."""
-    parts = []
-    for key, value in values.items():
-        parts.append(str(value) if key.endswith(".name") or key == "name" else f"{key}={value}")
+    parts = [str(values[k]) if k.endswith(".name") else f"{k}={values[k]}" for k in keys]
     return " · ".join(parts) if parts else "all runs"
 
 
@@ -196,11 +216,12 @@ def group_runs(runs: list[Run], ignore: Iterable[str] = ("seed",)) -> tuple[list
     for run in runs:
         sig = tuple(repr(run.flat.get(k, ABSENT)) for k in keys)
         buckets.setdefault(sig, []).append(run)
+    shown = label_keys(runs, keys)
     groups = []
     for members in buckets.values():
         values = {k: members[0].flat.get(k, ABSENT) for k in keys}
         members.sort(key=lambda r: (str(r.seed), r.name))
-        groups.append(Group(label=_label(values), values=values, runs=members))
+        groups.append(Group(label=_label(values, shown), values=values, runs=members))
     groups.sort(key=lambda g: g.label)
     labels = [g.label for g in groups]
     if len(set(labels)) < len(labels):  # two groups whose names render alike: fall back to key=value

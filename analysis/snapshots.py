@@ -87,8 +87,12 @@ def _render(eval_path: str, out: str, frames: list[int]) -> None:
         cam.lookat[:] = ev["base_pos"][f]
         renderer.update_scene(data, camera=cam, scene_option=opt)
         images.append(renderer.render())
-    fig, axes = plt.subplots(1, len(images), figsize=(2.6 * len(images), 2.3), squeeze=False)
-    for ax, img, f in zip(axes[0], images, frames):
+    cols = min(4, len(images))  # one row per command plateau (pick_frames takes 4 from each)
+    rows = -(-len(images) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.8 * cols, 2.3 * rows), squeeze=False)
+    for ax in axes.flat[len(images):]:
+        ax.axis("off")
+    for ax, img, f in zip(axes.flat, images, frames):
         ax.imshow(img)
         ax.set_title(f"t = {float(ev['time'][f]):.2f} s, cmd {float(ev['command'][f]):.2f} m/s", fontsize=7)
         ax.axis("off")

@@ -96,3 +96,19 @@ def test_missing_metric_names_run(experiment):
     groups, _ = group_runs(load_runs([experiment])[0])
     with pytest.raises(UserError, match=r"run exp/ppo_s0: metric 'disc_reward'"):
         curves(groups, "disc_reward")
+
+
+def test_grouping_labels_skip_keys_implied_by_names(tmp_path):
+    exp = tmp_path / "exp"
+    rows = metric_rows(np.array([0, 100]), task_reward=np.array([0.0, 1.0]))
+    # SAC and PPO configs differ in algo-specific keys; two SAC learning rates are a real split.
+    for seed in (0, 1):
+        write_run(exp, f"sac_lr1_s{seed}", {**config("sac_amp", seed=seed, lr=1e-3), "tau": 0.05}, rows)
+        write_run(exp, f"sac_lr3_s{seed}", {**config("sac_amp", seed=seed, lr=3e-4), "tau": 0.05}, rows)
+        write_run(exp, f"ppo_s{seed}", {**config("ppo_amp", seed=seed, lr=1e-3), "clip": 0.2}, rows)
+    groups, keys = group_runs(load_runs([exp])[0])
+    assert keys == ["algo.lr", "algo.name", "clip", "tau"]
+    assert [g.label for g in groups] == ["ppo_amp · algo.lr=0.001", "sac_amp · algo.lr=0.0003",
+                                         "sac_amp · algo.lr=0.001"]
+    assert [len(g.runs) for g in groups] == [2, 2, 2]
+    assert [r.seed for r in groups[1].runs] == [0, 1]
