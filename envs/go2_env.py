@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import torch
 from tensordict import TensorDict
@@ -52,8 +54,12 @@ class Go2Env(EnvBase):
                  device="cpu", motion_lib=None, seed: int = 0):
         _check_config(cfg, num_envs)
         device = torch.device(device)
+        if device.type == "cuda" and device.index is None:
+            device = torch.device("cuda", torch.cuda.current_device())
         self.cfg, self.terrain_cfg, self.motion_lib = cfg, terrain, motion_lib
         self.model, self.terrain = build_scene(terrain, backend, device)
+        if backend.device == "auto" and device.type == "cuda":
+            backend = dataclasses.replace(backend, device=str(device))   # physics on the env's GPU
         self.physics = make_backend(backend, self.model, num_envs, robot.DECIMATION)
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.n = num_envs
@@ -205,7 +211,7 @@ class Go2Env(EnvBase):
         if self._terrain_obs:
             parts.append(self.terrain.params_at(st["base_pos"][:, :2]))
         foot_base = self.legs.feet(st["joint_pos"]).reshape(self.n, -1)
-        amp = AMP_LAYOUT.build(base_height=st["base_height"], base_lin_vel=st["base_lin_vel"],
+        amp = AMP_LAYOUT.build(base_height=st["base_height"][:, None], base_lin_vel=st["base_lin_vel"],
                                base_ang_vel=st["base_ang_vel"], joint_pos=st["joint_pos"],
                                joint_vel=st["joint_vel"], foot_pos=foot_base)
         return torch.cat(parts, dim=-1), amp

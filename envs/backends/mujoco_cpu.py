@@ -47,6 +47,8 @@ class MujocoBackend(PhysicsBackend):
         self._out_state = np.empty((num_envs, nsub, nstate))
         self._out_sensor = np.empty((num_envs, nsub, model.nsensordata))
         self._ctrl = np.tile(data.ctrl, (num_envs, 1))
+        self._ctrl_seq = np.empty((num_envs, nsub, model.nu))
+        self._shared = [model] * num_envs
         self._sensor = np.zeros((num_envs, model.nsensordata))
         self._models: list[mujoco.MjModel] | None = None
         self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
@@ -72,9 +74,12 @@ class MujocoBackend(PhysicsBackend):
         return f"cpu (MuJoCo C, {self.nthread} threads)"
 
     def step(self) -> None:
-        models = self._models if self._models is not None else self.model
-        self._pool.rollout(models, self._datas, self._state, self._ctrl[:, None, :], nstep=self.nsub,
-                           state=self._out_state, sensordata=self._out_sensor)
+        models = self._models if self._models is not None else self._shared
+        self._ctrl_seq[:] = self._ctrl[:, None, :]
+        # Every buffer is preallocated with exact shapes: skip the wrapper's per-call checks and tiling.
+        self._pool.rollout(models, self._datas, self._state, self._ctrl_seq, nstep=self.nsub,
+                           state=self._out_state, sensordata=self._out_sensor, skip_checks=True,
+                           chunk_size=max(1, self.num_envs // (self.nthread * 10)))
         # MuJoCo C resets a diverging world (mj_checkPos/Vel/Acc) to qpos0 and time 0: spot it by its clock.
         t0 = self._state[:, 0].copy()
         self._state[:] = self._out_state[:, -1]

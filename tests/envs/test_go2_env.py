@@ -195,3 +195,27 @@ def test_bad_actions():
     td["action"][0, 3] = float("nan")
     with pytest.raises(ValueError, match="NaN"):
         env.step(td)
+
+
+def test_termination_rules_on_constructed_state():
+    env = make(4)
+    sensor = torch.zeros(4, env.model.nsensordata)
+    sensor[1, 12] = 50.0           # base touch
+    sensor[2, 5] = 3.0             # FR thigh touch
+    st = {"base_height": torch.tensor([0.30, 0.30, 0.30, 0.10]),
+          "gravity": torch.tensor([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0], [0.0, 0.0, -1.0], [0.0, 0.0, -1.0]])}
+    assert env._terminated(st, sensor).tolist() == [False, True, True, True]
+    st["base_height"][3] = 0.3
+    st["gravity"][0] = torch.tensor([0.0, -0.85, -0.53])     # rolled ~58 degrees
+    assert env._terminated(st, sensor).tolist() == [True, True, True, False]
+
+
+def test_upside_down_robot_touches_with_base_and_terminates():
+    env = make(1, randomization=RandomizationConfig(enabled=False))
+    td = env.reset()
+    env.physics.qpos[0, 2] = 0.055     # trunk (half height 0.057) resting on the ground
+    env.physics.qpos[0, 3:7] = torch.tensor([0.0, 1.0, 0.0, 0.0], dtype=torch.float64)   # 180 deg about x
+    td["action"] = torch.zeros(1, 12)
+    out = env.step(td)["next"]
+    assert env.physics.sensordata[0, 12] > 10.0
+    assert out["terminated"].item() and not out["truncated"].item()
