@@ -161,6 +161,10 @@ def build_report(folders: list[Path | str], out: Path | str, metrics: list[str] 
         ctx["metrics"], csv_path = _curve_sections(choose_metrics(groups, metrics, notes), cfg, fig_dir,
                                                     out, notes)
         ctx["csv"] = csv_path.name
-        ctx["gait"] = [gait_section(g, cfg, fig_dir, f"gait_{slugify(g.label)}", snapshots) for g in groups]
+        todo = groups
+        if progress:  # gait figures and snapshot rendering are the slow part of a report
+            from rich.progress import track
+            todo = track(groups, description="gait analysis", transient=True)
+        ctx["gait"] = [gait_section(g, cfg, fig_dir, f"gait_{slugify(g.label)}", snapshots) for g in todo]
     write_markdown(ctx, out / "report.md")
     return write_html(ctx, out / "report.html")

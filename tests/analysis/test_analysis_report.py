@@ -123,3 +123,13 @@ def test_cli_reports_user_errors(tmp_path, capsys):
     text = (tmp_path / "o" / "report.md").read_text()
     # One run, values 0..4 at steps 0..400: final = mean of the last 5 = 2; crosses 2.5 at step 250 (2.5 s).
     assert "| all runs | 1 | 2 | – (1 run) | 1/1 | 250 | 2.5 |" in text
+
+
+def test_sweep_folder_alone(tmp_path):
+    sweep = tmp_path / "sweeps" / "s"
+    sweep.mkdir(parents=True)
+    (sweep / "sensitivity.md").write_text("## Best trials\n\n| trial | value |\n|---|---|\n| 3 | 0.9 |\n")
+    html = build_report([sweep], tmp_path / "out")
+    text = html.read_text()
+    assert "Sweep sensitivity" in text and "<td>0.9</td>" in text and "<img" not in text
+    assert "| 3 | 0.9 |" in (tmp_path / "out" / "report.md").read_text()
