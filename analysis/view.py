@@ -81,31 +81,38 @@ def _rotate(q_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
     return Rotation.from_quat(_xyzw(q_wxyz)).apply(v)
 
 
-def ghost_poses(ev: dict, model, clips: dict, cfg: AnalysisConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Body poses [T,B,3], [T,B,4] of the reference clip matching each frame's command.
+def ghost_frames(ev: dict, clips: dict, cfg: AnalysisConfig) -> list[tuple[str, int]]:
+    """(clip name, clip frame) per rollout frame: the clip nearest the command, kept in step.
 
     The clip's phase restarts at its own front-left touchdown whenever the robot's front-left
-    foot touches down, so ghost and robot stay in step; it walks beside the robot's base.
+    foot touches down, so ghost and robot stay in step however fast the policy strides.
     """
-    import mujoco
-    data = mujoco.MjData(model)
-    names = [str(n) for n in ev["body_names"]]
-    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in names]
     speeds = {n: c.mean_forward_speed for n, c in clips.items()}
     ref_td = {}
     for n, c in clips.items():
         seg = reference_segment(c, cfg, repeats=2)
         ref_td[n] = seg.cycles[0][0] % c.period_frames if seg.cycles else 0
     robot_td = set(touchdowns(stance_from_force(ev["foot_contact_force"], cfg.contact_force_threshold)[:, 0]).tolist())
-    T = len(ev["time"])
-    pos, quat = np.zeros((T, len(names), 3)), np.zeros((T, len(names), 4))
-    last_td = 0
-    for t in range(T):
+    out, last_td = [], 0
+    for t in range(len(ev["time"])):
         if t in robot_td:
             last_td = t
         key = nearest_clip(float(ev["command"][t]), speeds)
         clip = clips[key]
-        f = int(round(ref_td[key] + (t - last_td) * ev["dt"] / clip.dt)) % clip.period_frames
+        out.append((key, int(round(ref_td[key] + (t - last_td) * ev["dt"] / clip.dt)) % clip.period_frames))
+    return out
+
+
+def ghost_poses(ev: dict, model, clips: dict, cfg: AnalysisConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Body poses [T,B,3], [T,B,4] of the reference ghost, walking beside the robot's base."""
+    import mujoco
+    data = mujoco.MjData(model)
+    names = [str(n) for n in ev["body_names"]]
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in names]
+    T = len(ev["time"])
+    pos, quat = np.zeros((T, len(names), 3)), np.zeros((T, len(names), 4))
+    for t, (key, f) in enumerate(ghost_frames(ev, clips, cfg)):
+        clip = clips[key]
         data.qpos[:3] = np.r_[ev["base_pos"][t, :2], clip.root_pos[f, 2]] + GHOST_OFFSET
         data.qpos[3:7] = clip.root_quat[f]
         data.qpos[7:19] = clip.joint_pos[f]

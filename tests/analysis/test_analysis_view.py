@@ -94,3 +94,26 @@ def test_view_bad_input(tmp_path, capsys):
                     eval_npz=ev)
     assert cli_main(["view", str(run)]) == 2
     assert "run exp/r1: eval.npz lacks body_pos" in capsys.readouterr().err
+
+
+def test_ghost_stays_in_step_with_front_left_touchdowns():
+    from ampbench.analysis.config import AnalysisConfig
+    from ampbench.analysis.sources import load_clips, reference_segment
+    from ampbench.analysis.view import ghost_frames
+
+    clips, why = load_clips(["walk", "trot"])
+    if why:
+        pytest.skip(why)
+    cfg = AnalysisConfig()
+    ev = synthetic_rollout(period=20, cycles=6, command=np.r_[np.full(60, 0.0), np.full(60, 10.0)])
+    frames = ghost_frames(ev, clips, cfg)
+    slow = min(clips, key=lambda k: clips[k].mean_forward_speed)
+    fast = max(clips, key=lambda k: clips[k].mean_forward_speed)
+    assert [k for k, _ in frames] == [slow] * 60 + [fast] * 60
+    for t in (20, 40, 60, 80, 100):  # the robot's FL touchdowns
+        key, f = frames[t]
+        td = reference_segment(clips[key], cfg, repeats=2).cycles[0][0] % clips[key].period_frames
+        assert f == td
+        # Between touchdowns the clip advances at its own rate: 5 control steps of 0.03 s later.
+        key5, f5 = frames[t + 5]
+        assert f5 == round(td + 5 * 0.03 / clips[key].dt) % clips[key].period_frames
