@@ -155,6 +155,10 @@ def build_report(folders: list[Path | str], out: Path | str, metrics: list[str] 
            "generated": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "cfg": cfg,
            "sweeps": [sweep_section(s) for s in sweeps], "metrics": [], "gait": [], "runs": [],
            "config": {"keys": [], "groups": [], "n": [], "rows": []}, "csv": None}
+    unfinished = [f"{r.name} ({r.meta.get('status', 'no meta.json')})" for r in runs
+                  if r.meta.get("status") != "completed"]
+    if unfinished:
+        notes.append("not completed, their curves stop where they stopped: " + ", ".join(unfinished))
     if runs:
         groups, keys = group_runs(runs, cfg.ignore_keys)
         ctx["runs"], ctx["config"] = runs_table(groups), config_table(groups, keys)

@@ -133,3 +133,12 @@ def test_sweep_folder_alone(tmp_path):
     text = html.read_text()
     assert "Sweep sensitivity" in text and "<td>0.9</td>" in text and "<img" not in text
     assert "| 3 | 0.9 |" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_unfinished_runs_are_named(tmp_path):
+    exp = tmp_path / "exp"
+    rows = metric_rows(np.arange(4) * 100.0, task_reward=np.arange(4.0))
+    write_run(exp, "done", config("sac_amp"), rows)
+    write_run(exp, "crashed", config("sac_amp", seed=1), rows, status="failed")
+    md = (build_report([exp], tmp_path / "out", snapshots=False).parent / "report.md").read_text()
+    assert "not completed" in md and "exp/crashed (failed)" in md and "exp/done (" not in md
