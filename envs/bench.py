@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import time
 
 import torch
@@ -110,35 +109,60 @@ def bench_env(num_envs=(256, 1024, 4096), terrains=("flat", "wave"), actions=ACT
             "control_dt": robot.CONTROL_DT, "steps": steps, "results": results}
 
 
-def solver_study(num_envs: int = 4096, steps: int = 50, device=None, variants: dict | None = None) -> dict:
-    """Raw physics rate with random and held actions for solver/contact variants of the backend config."""
-    variants = variants or {
-        "default": {}, "iter4_ls8": {"iterations": 4, "ls_iterations": 8},
-        "iter2_ls4": {"iterations": 2, "ls_iterations": 4}, "iter20_ls40": {"iterations": 20, "ls_iterations": 40},
-        "elliptic": {"cone": "elliptic"}, "implicitfast": {"integrator": "implicitfast"}}
-    device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+SOLVER_VARIANTS = {
+    "default": {}, "iter4_ls8": {"iterations": 4, "ls_iterations": 8}, "iter20_ls40": {"iterations": 20, "ls_iterations": 40},
+    "elliptic": {"cone": "elliptic"}, "feet_only": {"feet_only": True}}
+WAVE_VARIANTS = {"default": {}, "njmax256": {"njmax": 256}}
+
+
+def solver_study(num_envs: int = 4096, steps: int = 50, backend: BackendConfig | None = None,
+                 variants: dict | None = None, terrain: str = "flat") -> dict:
+    """Raw physics rate (held and random targets, from the home pose) for solver and contact variants.
+
+    ``feet_only`` removes every ground contact but the feet's (trunk/thigh/calf conaffinity 0), to
+    measure what the termination/collision geoms cost; the others change one solver option.
+    """
+    from ampbench.envs.backends.base import make_backend
+    from ampbench.envs.go2_env import build_scene
+    backend = backend or BackendConfig()
     out = {}
-    for name, over in variants.items():
-        cfg = dataclasses.replace(BackendConfig(), **over)
-        env = Go2Env(EnvConfig(reset_from_motion=False), TerrainConfig(), cfg, num_envs, device=device, seed=0)
+    for name, over in (variants or SOLVER_VARIANTS).items():
+        over = dict(over)
+        feet_only = over.pop("feet_only", False)
+        cfg = dataclasses.replace(backend, **over)
+        model, _ = build_scene(TerrainConfig(name=terrain), cfg, torch.device("cpu"))
+        if feet_only:
+            feet = {model.geom(f).id for f in robot.FOOT_NAMES}
+            for g in range(model.ngeom):
+                if model.geom_bodyid[g] > 0 and g not in feet:
+                    model.geom_conaffinity[g] = 0
+        phys = make_backend(cfg, model, num_envs, robot.DECIMATION)
+        home = torch.tensor(robot.HOME_POSE, dtype=phys.ctrl.dtype, device=phys.device)
         row = {}
         for kind in ("hold", "random"):
-            acts = action_sequence(kind, steps + 5, num_envs, env.device)
-            env.reset()
-            _time_physics(env, acts[:5])
-            row[kind] = steps * num_envs / _time_physics(env, acts[5:])
-        row["contacts_per_world"] = _contacts_per_world(env)
+            acts = action_sequence(kind, steps + 5, num_envs, phys.device).to(phys.ctrl.dtype)
+            phys.qpos[:] = torch.as_tensor(model.key_qpos[0], dtype=phys.qpos.dtype, device=phys.device)
+            phys.qvel.zero_()
+            for i, a in enumerate(acts):
+                if i == 5:
+                    _sync(phys.device)
+                    t = time.perf_counter()
+                phys.ctrl.copy_(home + robot.ACTION_SCALE * a)
+                phys.step()
+            _sync(phys.device)
+            row[kind] = steps * num_envs / (time.perf_counter() - t)
+        row["contacts_per_world"] = _contacts_per_world(phys, num_envs)
         out[name] = row
-        del env
+        del phys
     return out
 
 
-def _contacts_per_world(env: Go2Env) -> float:
-    """Mean active contacts per world after the last step (MJWarp: nacon; MuJoCo C: not tracked -> nan)."""
-    d = getattr(env.physics, "d", None)
+def _contacts_per_world(phys, n: int) -> float | None:
+    """Mean active contacts per world after the last step (MJWarp: nacon; MuJoCo C: not tracked, None)."""
+    d = getattr(phys, "d", None)
     if d is None:
-        return math.nan
-    return float(d.nacon.numpy()[0]) / env.n
+        return None
+    return float(d.nacon.numpy()[0]) / n
 
 
 def main(argv=None) -> int:
@@ -154,7 +178,9 @@ def main(argv=None) -> int:
     out = bench_env(a.num_envs, a.terrains, a.actions, a.steps, backend=BackendConfig(name=a.backend),
                     device=a.device)
     if a.solver_study:
-        out["solver_study"] = solver_study(max(a.num_envs), device=a.device)
+        be = BackendConfig(name=a.backend)
+        out["solver_study"] = solver_study(max(a.num_envs), backend=be)
+        out["solver_study_wave"] = solver_study(max(a.num_envs), backend=be, variants=WAVE_VARIANTS, terrain="wave")
     print(json.dumps(out, indent=2))
     return 0
 

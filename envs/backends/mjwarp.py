@@ -45,6 +45,10 @@ class MjwarpBackend(PhysicsBackend):
         with wp.ScopedDevice(self._wp_device):
             self.m = mjw.put_model(model, batch_sizes={f: num_envs for f in BATCHED_FIELDS})
             self.d = mjw.put_data(model, data, nworld=num_envs, nconmax=nconmax or None, njmax=njmax or None)
+        # Solver and line-search iterations are capped on purpose (speed, guarded by the parity test): a
+        # device printf per world per sub-step would flood the log. Size overflows still print.
+        quiet = mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS
+        self.m.opt.warn_overflow = int(mjw.OverflowType.ALL & ~quiet)
         # Zero-copy views: torch tensors aliasing warp arrays.
         self.qpos, self.qvel = wp.to_torch(self.d.qpos), wp.to_torch(self.d.qvel)
         self.ctrl, self.sensordata = wp.to_torch(self.d.ctrl), wp.to_torch(self.d.sensordata)
