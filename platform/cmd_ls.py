@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -52,7 +53,8 @@ def main(args: argparse.Namespace) -> int:
         table.add_row(str(run.relative_to(root)) if run != root else run.name, meta.get("status", "?"),
                       _fmt(last.get("step")), _fmt(last.get("env_steps")), *(_fmt(last.get(m)) for m in _METRICS),
                       time.strftime("%Y-%m-%d %H:%M", time.localtime(updated)))
-    Console().print(table)
+    # piped output (scripts, tests) gets a wide table rather than rich's 80-column default
+    Console(width=None if sys.stdout.isatty() else 200).print(table)
     if not runs:
         print(f"no runs under {root}")
     return 0

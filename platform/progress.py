@@ -15,7 +15,8 @@ class TrainProgress:
 
     def __init__(self, total_steps: int, num_envs: int, enabled: bool) -> None:
         self.enabled = enabled and sys.stderr.isatty()
-        self.console = Console(stderr=True)
+        # a log file or pipe gets whole lines, not rich's 80-column wrapping
+        self.console = Console(stderr=True, width=None if sys.stderr.isatty() else 240)
         self.total = total_steps
         self._bar = None
         if self.enabled:

@@ -20,7 +20,6 @@ def _private_dirs(tmp_path_factory):
         os.environ[var] = str(home / var.lower())
     os.environ["MPLCONFIGDIR"] = str(home / "mpl")
     os.environ.setdefault("WARP_CACHE_PATH", str(REPO / ".warp_cache"))
-    os.environ["RERUN"] = "off"  # no viewer spawning in tests
     yield
 
 
