@@ -1,0 +1,280 @@
+"""SAC on batched TorchRL envs: TorchRL's SACLoss (twin Q, tanh-Gaussian actor, automatic alpha),
+n-step returns from a rolling device window, device replay, optional AMP coupling (issue 10)."""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.objectives import SACLoss, SoftUpdate
+
+from ampbench.algorithms.base import Learner, MetricAccumulator
+from ampbench.algorithms.config import ReplayConfig, SACConfig
+from ampbench.algorithms.networks import (
+    NORM_OBS_KEY, action_std_floor, load_widened, make_obs_norm, make_qvalue, make_sac_actor,
+    policy_with_norm)
+from ampbench.algorithms.nstep import NStepWindow, nstep_return
+from ampbench.algorithms.replay import WEIGHT_KEY, Replay
+
+_LOSS_METRICS = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
+_AMP_METRICS = ("loss_amp", "loss_grad", "d_expert", "d_policy")
+
+
+def _action_bounds(env: EnvBase) -> tuple[torch.Tensor, torch.Tensor]:
+    spec = env.action_spec
+    act_dim = spec.shape[-1]
+    return spec.space.low.reshape(-1, act_dim)[0], spec.space.high.reshape(-1, act_dim)[0]
+
+
+class SACLearner(Learner):
+    """Soft actor-critic with the paper's extensions; one :meth:`iterate` = one vectorised env step."""
+
+    def __init__(self, env: EnvBase, cfg: SACConfig, replay: ReplayConfig, amp: Any = None,
+                 seed: int = 0) -> None:
+        torch.manual_seed(seed)
+        self.env, self.cfg, self.amp = env, cfg, amp
+        self.device = env.device if env.device is not None else torch.device("cpu")
+        self.metrics, self.step, self.updates, self._credit = MetricAccumulator(), 0, 0, 0.0
+        self.obs_dim = env.observation_spec["observation"].shape[-1]
+        self.act_dim = env.action_spec.shape[-1]
+        self.amp_cfg = cfg.amp
+        if amp is not None and self.amp_cfg.coupling not in ("actor", "separate"):
+            raise ValueError(f"amp.coupling must be actor | separate, got {self.amp_cfg.coupling!r}")
+        if amp is not None and self.amp_cfg.reward_timing not in ("collect", "sample"):
+            raise ValueError(f"amp.reward_timing must be collect | sample, got {self.amp_cfg.reward_timing!r}")
+        self.sample_timing = amp is not None and self.amp_cfg.reward_timing == "sample"
+        self._build_networks()
+        self._build_optimisers()
+        self.replay = Replay(replay, cfg.batch_size, self.device)
+        self.window = NStepWindow(cfg.n_step, cfg.gamma, self.num_envs, self.device,
+                                  keep_sequence=("task_reward", "amp_obs", "amp_next") if self.sample_timing else ())
+        self._losses_fn = self._losses
+        if cfg.compile:
+            self._losses_fn = torch.compile(self._losses, backend=cfg.compile_backend, mode=cfg.compile_mode)
+        if cfg.matmul_precision not in ("highest", "high", "bf16"):
+            raise ValueError(f"matmul_precision must be highest | high | bf16, got {cfg.matmul_precision!r}")
+        if cfg.matmul_precision == "high":
+            torch.backends.cuda.matmul.allow_tf32 = True   # TF32 matmuls (GPU); numerics tested
+            torch.backends.cudnn.allow_tf32 = True
+        self._td = env.reset()
+
+    # --- construction --------------------------------------------------------------------------
+    def _build_networks(self) -> None:
+        cfg, dev = self.cfg, self.device
+        low, high = _action_bounds(self.env)
+        self.norm = make_obs_norm(self.obs_dim, cfg.obs_norm).to(dev)
+        floor = action_std_floor(self.env, cfg.min_std, self.act_dim)
+        self.actor = make_sac_actor(self.obs_dim, self.act_dim, cfg.actor, floor, cfg.max_std,
+                                    low.to(dev), high.to(dev)).to(dev)
+        qvalue = make_qvalue(self.obs_dim, self.act_dim, cfg.critic).to(dev)
+        target_entropy = float(-self.act_dim if cfg.target_entropy is None else cfg.target_entropy)
+        # reduction="none": we reduce ourselves, so importance weights apply to the critic loss
+        # only and the same code runs on TorchRL 0.13 and 0.14 (no reliance on its auto-weights)
+        self.loss = SACLoss(self.actor, qvalue, num_qvalue_nets=2, loss_function="l2",
+                            alpha_init=cfg.init_alpha, target_entropy=target_entropy,
+                            reduction="none", scalar_output_mode="exclude", use_prioritized_weights=False)
+        self.loss.make_value_estimator(gamma=cfg.gamma)
+        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+        self._policy = policy_with_norm(self.norm, self.actor)
+
+    def _build_optimisers(self) -> None:
+        cfg = self.cfg
+        actor_params = [p for p in self.loss.actor_network_params.values(True, True) if p.requires_grad]
+        critic_params = [p for p in self.loss.qvalue_network_params.values(True, True) if p.requires_grad]
+        groups = [{"params": actor_params, "lr": cfg.actor_lr, "weight_decay": cfg.weight_decay, "name": "actor"}]
+        self.opt_disc = None
+        if self.amp is not None:
+            disc_groups = [dict(g, lr=self.amp_cfg.lr) for g in self.amp.parameter_groups()]
+            if self.amp_cfg.coupling == "actor":
+                # one AdamW, separate groups; a group whose grads are None is not stepped at all
+                groups += disc_groups
+            else:
+                self.opt_disc = torch.optim.AdamW(disc_groups)
+        self.opt_actor = torch.optim.AdamW(groups)
+        self.opt_critic = torch.optim.AdamW(critic_params, lr=cfg.critic_lr, weight_decay=cfg.weight_decay)
+        # no weight decay on log(alpha): it would pull alpha towards 1 regardless of the entropy
+        self.opt_alpha = torch.optim.AdamW([self.loss.log_alpha], lr=cfg.alpha_lr, weight_decay=0.0)
+        self._optimisers = {"opt_actor": self.opt_actor, "opt_critic": self.opt_critic, "opt_alpha": self.opt_alpha}
+        if self.opt_disc is not None:
+            self._optimisers["opt_disc"] = self.opt_disc
+        self._clip_groups = (actor_params, critic_params)
+
+    # --- Learner contract ----------------------------------------------------------------------
+    @property
+    def steps_per_iteration(self) -> int:
+        return 1
+
+    def policy(self) -> TensorDictModule:
+        return self._policy
+
+    def iterate(self) -> None:
+        self.collect()
+        self.step += 1
+        self.replay.set_progress(self.step)
+        if self.step < self.cfg.warmup_steps or len(self.replay) == 0:
+            return
+        self._credit += self.cfg.updates_per_step
+        n = int(self._credit)
+        self._credit -= n
+        for i in range(n):
+            disc = self.amp is not None and i < self.amp_cfg.updates_per_iteration
+            self.train_step(self.replay.sample(), disc)
+
+    # --- collection ----------------------------------------------------------------------------
+    @torch.no_grad()
+    def collect(self) -> None:
+        """One vectorised env step into the n-step window (and replay once the window is full)."""
+        td = self._td
+        if self.step < self.cfg.warmup_steps:
+            td["action"] = self.env.action_spec.rand()   # uniform exploration before learning
+        else:
+            with set_exploration_type(ExplorationType.RANDOM):
+                self._policy(td)
+        out, self._td = self.env.step_and_maybe_reset(td)
+        nxt = out["next"]
+        self.norm.update(out["observation"])
+        task = nxt["reward"].reshape(-1)
+        step = TensorDict({
+            "observation": out["observation"], "action": out["action"],
+            "done": nxt["done"].reshape(-1), "terminated": nxt["terminated"].reshape(-1),
+            "next_observation": nxt["observation"], "task_reward": task,
+        }, batch_size=[self.num_envs], device=self.device)
+        reward = task
+        if self.amp is not None:
+            reward = self._amp_collect(out, step, task)
+        step["reward"] = reward
+        transition = self.window.push(step)
+        if transition is not None:
+            self.replay.extend(transition)
+        self._record_env(nxt, task, reward)
+
+    def _amp_collect(self, out: TensorDictBase, step: TensorDict, task: torch.Tensor) -> torch.Tensor:
+        """Store the 1-step AMP pair; style reward with the current discriminator (stored if collect)."""
+        s, s_next = out["amp_obs"], out["next", "amp_obs"]
+        step["amp_obs"], step["amp_next"] = s, s_next
+        self.amp.update_normalizer(s)
+        style = self.amp.style_reward(s, s_next)
+        self.metrics.add("disc_reward", style.mean())
+        self.metrics.add("style_score", style.mean() / self.amp_cfg.reward_coef)
+        return task if self.sample_timing else self.amp.mix(task, style)
+
+    def _record_env(self, nxt: TensorDictBase, task: torch.Tensor, reward: torch.Tensor) -> None:
+        m = self.metrics
+        m.add("task_reward", task.mean())
+        if not self.sample_timing:      # with sample timing the optimised reward exists only at sampling
+            m.add("reward", reward.mean())
+        done = nxt["done"].reshape(-1).float()
+        keys = nxt.keys()
+        if "episode_reward" in keys:
+            m.add_weighted("episode_return", (nxt["episode_reward"].reshape(-1) * done).sum(), done.sum())
+        if "step_count" in keys:
+            m.add_weighted("episode_length", (nxt["step_count"].reshape(-1).float() * done).sum(), done.sum())
+        if "reward_terms" in keys:
+            for name, value in nxt["reward_terms"].items():
+                m.add(f"rew_{name}", value.mean())
+        if "tracking_ratio" in keys:
+            m.add("tracking_ratio", nxt["tracking_ratio"].mean())
+
+    # --- update --------------------------------------------------------------------------------
+    def prepare(self, batch: TensorDictBase) -> TensorDictBase:
+        """Normalised observations and, for ``reward_timing=sample``, the n-step AMP-mixed reward."""
+        td = batch.clone(False)
+        td[NORM_OBS_KEY] = self.norm(td["observation"])
+        td["next", NORM_OBS_KEY] = self.norm(td["next", "observation"])
+        if self.sample_timing:
+            b, n = td["task_reward_seq"].shape
+            style = self.amp.style_reward(td["amp_obs_seq"].flatten(0, 1), td["amp_next_seq"].flatten(0, 1))
+            mixed = self.amp.mix(td["task_reward_seq"], style.view(b, n))
+            td["next", "reward"] = nstep_return(mixed, td["alive_seq"], self.cfg.gamma).unsqueeze(-1)
+            self.metrics.add("reward", mixed[:, 0].mean())
+        return td
+
+    def _precision(self) -> contextlib.AbstractContextManager:
+        if self.cfg.matmul_precision == "bf16":
+            return torch.autocast(self.device.type, dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+    def _losses(self, td: TensorDictBase, disc: bool) -> dict[str, torch.Tensor]:
+        """SAC losses (critic IS-weighted) and, on discriminator updates, the AMP terms."""
+        with self._precision():
+            q_loss, q_meta = self.loss.qvalue_v2_loss(td)
+            a_loss, a_meta = self.loss.actor_loss(td)
+        weight = td.get(WEIGHT_KEY, None)
+        q_loss = q_loss.float() if weight is None else q_loss.float() * weight
+        log_prob = a_meta["log_prob"].float()
+        out = {"loss_qvalue": q_loss.mean(), "loss_actor": a_loss.float().mean(),
+               "loss_alpha": self.loss._alpha_loss(log_prob).mean(), "alpha": self.loss._alpha,
+               "entropy": -log_prob.mean(), "td_error": q_meta["td_error"].float()}
+        total = out["loss_qvalue"] + out["loss_actor"] + out["loss_alpha"]
+        if disc:
+            amp_out = self.amp.loss(td["amp_obs"][: self.amp_cfg.batch_size],
+                                    td["amp_next"][: self.amp_cfg.batch_size])
+            out.update({k: amp_out[k] for k in _AMP_METRICS})
+            if self.amp_cfg.coupling == "actor":   # the paper's actor objective
+                total = total + self.amp_cfg.lambda_amp * out["loss_amp"] + self.amp_cfg.lambda_grad * out["loss_grad"]
+            else:
+                total = total + out["loss_amp"] + out["loss_grad"]
+        out["total"] = total
+        return out
+
+    def train_step(self, batch: TensorDictBase, disc: bool = False) -> dict[str, torch.Tensor]:
+        """One gradient update of critic, actor, alpha (and discriminator); returns the losses."""
+        td = self.prepare(batch)
+        for opt in self._optimisers.values():
+            opt.zero_grad(set_to_none=True)   # None grads: the discriminator group skips its step
+        out = self._losses_fn(td, disc)
+        out["total"].backward()
+        if self.cfg.grad_clip > 0:
+            for params in self._clip_groups:
+                torch.nn.utils.clip_grad_norm_(params, self.cfg.grad_clip)
+        for opt in self._optimisers.values():
+            opt.step()
+        self.target_updater.step()
+        if self.replay.prioritized:
+            self.replay.update_priority(td["index"], out["td_error"])
+        self.updates += 1
+        for k in _LOSS_METRICS + (_AMP_METRICS if disc else ()):
+            self.metrics.add(k, out[k])
+        return out
+
+    # --- checkpoints ---------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        state = {
+            "step": self.step, "updates": self.updates, "credit": self._credit,
+            "actor": self.actor.state_dict(), "norm": self.norm.state_dict(),
+            "loss": self.loss.state_dict(), "window": self.window.state_dict(),
+            "replay": self.replay.state_dict(self.replay.cfg.save_in_checkpoint),
+            "rng": torch.get_rng_state(),
+        }
+        state.update({k: opt.state_dict() for k, opt in self._optimisers.items()})
+        if self.amp is not None:
+            state["amp"] = self.amp.state_dict()
+        if self.device.type == "cuda":
+            state["cuda_rng"] = torch.cuda.get_rng_state(self.device)
+        return state
+
+    def load_state_dict(self, state: dict[str, Any], parts: str = "all") -> None:
+        if parts not in ("all", "actor"):
+            raise ValueError(f"parts must be 'all' or 'actor', got {parts!r}")
+        if parts == "actor":
+            # the actor's parameters are the loss module's actor params: in-place copies reach both
+            load_widened(self.actor, state["actor"])
+            load_widened(self.norm, state["norm"])
+            return
+        self.loss.load_state_dict(state["loss"])
+        self.norm.load_state_dict(state["norm"])
+        for k, opt in self._optimisers.items():
+            opt.load_state_dict(state[k])
+        if self.amp is not None:
+            self.amp.load_state_dict(state["amp"])
+        self.window.load_state_dict(state["window"])
+        self.replay.load_state_dict(state["replay"])
+        self.step, self.updates, self._credit = int(state["step"]), int(state["updates"]), float(state["credit"])
+        torch.set_rng_state(state["rng"])
+        if "cuda_rng" in state and self.device.type == "cuda":
+            torch.cuda.set_rng_state(state["cuda_rng"], self.device)
