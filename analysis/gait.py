@@ -149,10 +149,10 @@ def summarise(label: str, segments: list[GaitSegment], points: int = 101) -> Gai
 
 
 def dtw_to_reference(segment: GaitSegment, reference: GaitSegment,
-                     joints: tuple[int, ...] = tuple(range(12))) -> tuple[float, float]:
-    """Mean and std over the segment's cycles of the per-step DTW cost to the reference cycle (rad)."""
+                     joints: tuple[int, ...] = tuple(range(12))) -> list[float]:
+    """Per cycle of the segment: DTW cost to the reference cycle per warping step (rad)."""
     if not reference.cycles or not segment.cycles:
-        return float("nan"), float("nan")
+        return []
     ra, rb = reference.cycles[0]
     # Resample the reference cycle at the rollout's rate so warping compares equal time steps.
     n_ref = max(2, int(round((rb - ra) * reference.dt / segment.dt)) + 1)
@@ -161,4 +161,4 @@ def dtw_to_reference(segment: GaitSegment, reference: GaitSegment,
     for a, b in segment.cycles:
         total, length = dtw(segment.joint_pos[a:b + 1, joints], ref)
         costs.append(total / length)
-    return float(np.mean(costs)), float(np.std(costs))
+    return costs

@@ -77,8 +77,8 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
             continue
         ref_seg = refs.get(label)
         ref = summarise(ref_seg.label, [ref_seg], cfg.cycle_points) if ref_seg and ref_seg.cycles else None
-        dtws = [dtw_to_reference(s, ref_seg) for s in segs if s.cycles] if ref_seg else []
-        dtw = (float(np.mean([d[0] for d in dtws])), float(np.mean([d[1] for d in dtws]))) if dtws else (np.nan, np.nan)
+        costs = [c for s in segs for c in dtw_to_reference(s, ref_seg)] if ref_seg else []
+        dtw = (float(np.mean(costs)), float(np.std(costs))) if costs else (np.nan, np.nan)
         gaits.append((st, ref))
         out["rows"] += gait_rows(label, st, ref, dtw)
         rom_path = figures.plot_rom(st, ref, fig_dir / f"{slug}_rom_{label.replace(' ', '_')}.png",

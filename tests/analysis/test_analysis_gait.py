@@ -67,3 +67,22 @@ def test_dtw_hand_computed():
     assert dtw(np.array([0.0, 2.0]), np.array([1.0])) == (2.0, 2)
     # 2-D Euclidean frame cost: [(0,0)] vs [(3,4)] = 5.
     assert dtw(np.array([[0.0, 0.0]]), np.array([[3.0, 4.0]])) == (5.0, 1)
+
+
+def test_dtw_to_reference_per_cycle():
+    from ampbench.analysis.gait import GaitSegment, dtw_to_reference
+    ev = synthetic_rollout(period=20, cycles=6)
+    (seg,) = rollout_segments(ev, AnalysisConfig(settle_time=0.0), speeds={})
+    # The reference is the same gait: every rollout cycle warps onto it at zero cost.
+    same = GaitSegment("ref", seg.dt, seg.joint_pos, seg.stance, [(20, 40)])
+    np.testing.assert_allclose(dtw_to_reference(seg, same), 0.0, atol=1e-12)
+    # A still pose against the same pose 0.1 rad higher on all 12 joints: whatever the warp,
+    # every matched frame pair costs sqrt(12 * 0.1^2).
+    still = GaitSegment("still", seg.dt, np.full_like(seg.joint_pos, 0.3), seg.stance, seg.cycles)
+    shifted = GaitSegment("ref", seg.dt, np.full_like(seg.joint_pos, 0.4), seg.stance, [(20, 40)])
+    costs = dtw_to_reference(still, shifted)
+    assert len(costs) == 4
+    np.testing.assert_allclose(costs, np.sqrt(12 * 0.1 ** 2), rtol=1e-9)
+    # A sine against its copy 0.1 rad higher: warping can only lower the cost below that.
+    up = GaitSegment("ref", seg.dt, seg.joint_pos + 0.1, seg.stance, [(20, 40)])
+    assert all(0.0 < c <= np.sqrt(12 * 0.1 ** 2) + 1e-12 for c in dtw_to_reference(seg, up))
