@@ -59,14 +59,14 @@ class MjwarpBackend(PhysicsBackend):
         self._bias = wp.to_torch(self.m.actuator_biasprm)
         self._ground = torch.as_tensor(ground_geom_ids(model), device=self.qpos.device)
         self._graph = None
-        self._use_graph = cuda_graph and self._wp_device.startswith("cuda")
-        if self._use_graph:
+        if self._wp_device.startswith("cuda"):
             self._stream = wp.get_stream(self._wp_device)
-            self._torch_stream = wp.stream_from_torch(torch.cuda.current_stream(self.qpos.device))
+        if cuda_graph and self._wp_device.startswith("cuda"):
             self._substeps()          # compile and warm up outside the capture
             with wp.ScopedCapture(self._wp_device) as cap:
                 self._substeps()
             self._graph = cap.graph
+        wp.synchronize_device(self._wp_device)   # uploads and warm-up done before torch touches the views
 
     def _substeps(self) -> None:
         with self._wp.ScopedDevice(self._wp_device):
@@ -84,13 +84,18 @@ class MjwarpBackend(PhysicsBackend):
         return "cpu (MuJoCo Warp, CPU device)"
 
     def step(self) -> None:
-        if self._graph is None:
+        if not self._wp_device.startswith("cuda"):
             self._substeps()
             return
-        # Torch writes ctrl/qpos on its current stream, warp replays on its own: order them with events.
-        self._stream.wait_stream(self._torch_stream)
-        self._wp.capture_launch(self._graph, stream=self._stream)
-        self._torch_stream.wait_stream(self._stream)
+        # Torch writes ctrl/qpos on its current stream, warp runs on its own: order them with events.
+        torch_stream = self._wp.stream_from_torch(torch.cuda.current_stream(self.qpos.device))
+        self._stream.wait_stream(torch_stream)
+        if self._graph is not None:
+            self._wp.capture_launch(self._graph, stream=self._stream)
+        else:
+            with self._wp.ScopedStream(self._stream):
+                self._substeps()
+        torch_stream.wait_stream(self._stream)
 
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
         ids = ids.to(self.device)
