@@ -60,6 +60,7 @@ class SACConfig:
     updates_per_step: float = 1.0          # gradient updates per vectorised env step
     warmup_steps: int = 100                # vectorised env steps before the first update
     num_envs: int = 1                      # vectorised envs (when the env config leaves it)
+    replay_capacity: int = 1_000_000       # the replay yamls' default capacity (sac_amp: paper 1e7)
     min_std: list[float] = field(default_factory=lambda: [0.0])  # per joint type, units of joint range
     max_std: float = 1.0
     obs_norm: bool = True

@@ -1,15 +1,19 @@
-# AMP+SAC with the paper's settings (Lessa et al., Tables I and II).
+# AMP+SAC with the paper's settings (Lessa et al., Tables I and II). num_envs 4096 is the GPU
+# scale; scale=cpu (scale_overrides/cpu_sac_amp.yaml) shrinks it for machines without a GPU.
 defaults:
   - sac_schema
   - _self_
 
 name: sac_amp
 num_envs: 4096
+replay_capacity: 10000000         # paper table 1e7 (its text says 1e6); replay.capacity reads it
 actor: {hidden: [1024, 512], activation: gelu}
 critic: {hidden: [1024, 512], activation: gelu}
 actor_lr: 1.0e-3
 critic_lr: 1.0e-3
 alpha_lr: 1.0e-3
+weight_decay: 0.0                 # AdamW (actor, critic); alpha never decays
+init_alpha: 1.0
 gamma: 0.99
 n_step: 3
 tau: 0.05
@@ -17,11 +21,12 @@ batch_size: 16384
 updates_per_step: 8
 warmup_steps: 100
 min_std: [0.01, 0.01, 0.01]       # hip, thigh, calf: units of each joint's range
+obs_norm: true
 amp:
   enabled: true
   discriminator: {hidden: [1024, 512], activation: relu}
   batch_size: 8192
-  updates_per_iteration: 1
+  updates_per_iteration: 1        # 4 on terrain runs
   grad_penalty: 0.01
   reward_coef: 2.0
   style_weight: 0.6
