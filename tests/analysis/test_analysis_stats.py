@@ -39,8 +39,15 @@ def test_stratified_bootstrap_resamples_within_strata():
     ref = stats.bootstrap((a, b), lambda x, y, axis: stats.trim_mean(np.concatenate([x, y], axis), 0.25, axis=axis),
                           n_resamples=2000, method="percentile", vectorized=True, random_state=rng)
     assert (est.low, est.high) == pytest.approx((ref.confidence_interval.low, ref.confidence_interval.high))
-    # Within-stratum resampling keeps the strata's 4:5 mix, so the interval is narrow around the mix.
-    assert est.high - est.low < 0.6
+    # An independent stratified bootstrap by hand (numpy): resample 4 from a and 5 from b.
+    rng = np.random.default_rng(11)
+    boots = [stats.trim_mean(np.r_[rng.choice(a, a.size), rng.choice(b, b.size)], 0.25) for _ in range(4000)]
+    lo, hi = np.percentile(boots, [2.5, 97.5])
+    assert est.low == pytest.approx(lo, abs=0.03) and est.high == pytest.approx(hi, abs=0.03)
+    # Unstratified resampling of the pooled 9 runs would mix 0..9 runs of b and spread far wider.
+    pooled = np.r_[a, b]
+    wide = [stats.trim_mean(rng.choice(pooled, pooled.size), 0.25) for _ in range(4000)]
+    assert np.percentile(wide, 97.5) - np.percentile(wide, 2.5) > 1.5 * (hi - lo)
 
 
 def test_single_run_has_no_interval():
