@@ -174,13 +174,17 @@ def main(argv=None) -> int:
     p.add_argument("--backend", default="auto")
     p.add_argument("--device", default=None)
     p.add_argument("--solver-study", action="store_true", help="also time solver/contact variants (raw physics)")
+    p.add_argument("--skip-env", action="store_true", help="skip the physics-vs-env comparison")
     a = p.parse_args(argv)
-    out = bench_env(a.num_envs, a.terrains, a.actions, a.steps, backend=BackendConfig(name=a.backend),
-                    device=a.device)
+    out = {"device": None}
+    if not a.skip_env:
+        out = bench_env(a.num_envs, a.terrains, a.actions, a.steps, backend=BackendConfig(name=a.backend),
+                        device=a.device)
     if a.solver_study:
         be = BackendConfig(name=a.backend)
         out["solver_study"] = solver_study(max(a.num_envs), backend=be)
         out["solver_study_wave"] = solver_study(max(a.num_envs), backend=be, variants=WAVE_VARIANTS, terrain="wave")
+        out["device"] = out["device"] or (torch.cuda.get_device_name() if torch.cuda.is_available() else "cpu")
     print(json.dumps(out, indent=2))
     return 0
 
