@@ -1,0 +1,137 @@
+"""Throughput benchmarks: a learner's env steps/s and updates/s with phase timings, and replay samplers."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any, Callable
+
+import torch
+from tensordict import TensorDict
+
+from ampbench.algorithms.base import Learner
+from ampbench.algorithms.config import ReplayConfig
+from ampbench.algorithms.replay import Replay
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def _device_name(device: torch.device) -> str:
+    return torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
+
+
+def _has_phases(learner: Learner) -> bool:
+    return all(hasattr(learner, a) for a in ("collect", "replay", "train_step"))
+
+
+def _timed(fn: Callable[[], Any], device: torch.device) -> float:
+    """Seconds ``fn`` takes, synchronised at both ends (the phase boundaries)."""
+    _sync(device)
+    start = time.perf_counter()
+    fn()
+    _sync(device)
+    return time.perf_counter() - start
+
+
+def _phase_iteration(learner: Any, phases: dict[str, float]) -> int:
+    """One SAC-style iteration split into collect / sample / update; returns updates done."""
+    dev = learner.device
+    phases["collect"] += _timed(learner.collect, dev)
+    learner.step += 1
+    learner.replay.set_progress(learner.step)
+    learner._credit += learner.cfg.updates_per_step
+    n = int(learner._credit)
+    learner._credit -= n
+    for i in range(n):
+        disc = learner.amp is not None and i < learner.amp_cfg.updates_per_iteration
+        box: dict[str, Any] = {}
+        phases["sample"] += _timed(lambda: box.setdefault("b", learner.replay.sample()), dev)
+        phases["update"] += _timed(lambda: learner.train_step(box["b"], disc), dev)
+    return n
+
+
+def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
+    """Env steps/s and updates/s over ``seconds`` (after warm-up), then phase timings.
+
+    The first half runs ``iterate()`` untouched (one sync at each end: the honest throughput);
+    the second half, for learners with collect/replay/train_step phases, synchronises at every
+    phase boundary to attribute time (this removes overlap, so its total is a bit slower).
+    """
+    device = getattr(learner, "device", None) or learner.env.device or torch.device("cpu")
+    warmup = int(getattr(getattr(learner, "cfg", None), "warmup_steps", 0))
+    while learner.step <= warmup + 1:   # fill replay and trigger any compilation first
+        learner.iterate()
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
+    updates0, step0 = getattr(learner, "updates", 0), learner.step
+    _sync(device)
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds / 2:
+        learner.iterate()
+    _sync(device)
+    wall = time.perf_counter() - start
+    steps = learner.step - step0
+    result: dict[str, Any] = {
+        "device": _device_name(device), "num_envs": learner.num_envs, "seconds": wall,
+        "iterations": steps, "env_steps_per_s": steps * learner.num_envs / wall,
+        "updates_per_s": (getattr(learner, "updates", 0) - updates0) / wall,
+    }
+    if _has_phases(learner):
+        phases, n_updates, n_iters = {"collect": 0.0, "sample": 0.0, "update": 0.0}, 0, 0
+        start = time.perf_counter()
+        while time.perf_counter() - start < seconds / 2:
+            n_updates += _phase_iteration(learner, phases)
+            n_iters += 1
+        total = sum(phases.values())
+        result["phase_s_per_iteration"] = {k: v / max(1, n_iters) for k, v in phases.items()}
+        result["phase_share"] = {k: v / total for k, v in phases.items()} if total > 0 else {}
+        result["update_ms"] = 1e3 * phases["update"] / max(1, n_updates)
+        result["sample_ms"] = 1e3 * phases["sample"] / max(1, n_updates)
+    if device.type == "cuda":
+        result["peak_memory_gib"] = torch.cuda.max_memory_allocated(device) / 2 ** 30
+    return result
+
+
+def _synthetic_transitions(n: int, obs_dim: int, act_dim: int, device: torch.device) -> TensorDict:
+    return TensorDict({
+        "observation": torch.randn(n, obs_dim, device=device), "action": torch.rand(n, act_dim, device=device),
+        "steps_to_next_obs": torch.ones(n, 1, device=device),
+        "next": {"observation": torch.randn(n, obs_dim, device=device), "reward": torch.randn(n, 1, device=device),
+                 "done": torch.zeros(n, 1, dtype=torch.bool, device=device),
+                 "terminated": torch.zeros(n, 1, dtype=torch.bool, device=device)},
+    }, batch_size=[n], device=device)
+
+
+def bench_replay(cfg: ReplayConfig, batch_size: int, device: torch.device | str, seconds: float = 5.0,
+                 obs_dim: int = 48, act_dim: int = 12, fill_chunk: int = 4096) -> dict[str, Any]:
+    """Sample + priority-update time per batch of a replay filled to capacity (one sync per phase)."""
+    device = torch.device(device)
+    replay = Replay(cfg, batch_size, device)
+    chunk = _synthetic_transitions(min(fill_chunk, cfg.capacity), obs_dim, act_dim, device)
+    while len(replay) < cfg.capacity:
+        replay.extend(chunk[: cfg.capacity - len(replay)])
+    sample_s = update_s = 0.0
+    n = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds or n < 3:
+        box: dict[str, Any] = {}
+        sample_s += _timed(lambda: box.setdefault("b", replay.sample()), device)
+        td_error = torch.rand(batch_size, device=device)
+        if replay.prioritized:
+            update_s += _timed(lambda: replay.update_priority(box["b"]["index"], td_error), device)
+        n += 1
+    return {"device": _device_name(device), "kind": cfg.kind, "sampler": cfg.sampler if replay.prioritized else "",
+            "capacity": cfg.capacity, "batch_size": batch_size, "batches": n,
+            "sample_ms": 1e3 * sample_s / n, "update_priority_ms": 1e3 * update_s / n}
+
+
+def compare_prioritized(capacity: int, batch_size: int, device: torch.device | str,
+                        seconds: float = 5.0) -> list[dict[str, Any]]:
+    """Uniform vs prioritized (torch-native tree) vs prioritized (TorchRL's CPU tree), same sizes."""
+    base = ReplayConfig(capacity=capacity)
+    cfgs = [base, dataclasses.replace(base, kind="prioritized", sampler="torch"),
+            dataclasses.replace(base, kind="prioritized", sampler="torchrl")]
+    return [bench_replay(c, batch_size, device, seconds) for c in cfgs]
