@@ -31,7 +31,8 @@ def make_gym_env(cfg: EnvConfig, num_envs: int, device: torch.device | str, seed
         raise NotImplementedError(f"{cfg.id}: only Box observation and action spaces are supported")
     vec = gym.vector.SyncVectorEnv([_make_single(cfg.id)] * int(num_envs),
                                    autoreset_mode=gym.vector.AutoresetMode.DISABLED)
-    base = GymWrapper(vec, device=device)
-    env = TransformedEnv(base, DoubleToFloat())  # MuJoCo tasks emit float64
+    env: EnvBase = GymWrapper(vec, device=device)
+    if env.observation_spec["observation"].dtype == torch.float64:
+        env = TransformedEnv(env, DoubleToFloat())  # MuJoCo tasks emit float64
     env.set_seed(int(seed))
     return env
