@@ -162,7 +162,12 @@ class PPOLearner(Learner):
         return self._policy
 
     def iterate(self) -> None:
-        rollout = self._collect()
+        self._learn(self._collect())
+        self.step += self.steps_per_iteration
+        self.iteration += 1
+
+    def _learn(self, rollout: TensorDictBase) -> None:
+        """Everything after collection: rewards, GAE, minibatch updates, normaliser updates."""
         self._log_rollout(rollout)
         if self.amp is not None:
             self._apply_style_reward(rollout)
@@ -175,8 +180,6 @@ class PPOLearner(Learner):
         self.obs_norm.update(rollout.get("observation"))
         if self.amp is not None:
             self._update_amp_normalizer(rollout)
-        self.step += self.steps_per_iteration
-        self.iteration += 1
 
     # --- collection ----------------------------------------------------------------------------
     @torch.no_grad()
@@ -240,7 +243,7 @@ class PPOLearner(Learner):
         self.metrics.add("disc_reward", style.mean())
         self.metrics.add("reward", reward.mean())
         self._amp_buffer.extend(TensorDict(s=s.flatten(0, 1), s_next=s_next.flatten(0, 1),
-                                           batch_size=[s.shape[0] * s.shape[1]]))
+                                           batch_size=[s.shape[0] * s.shape[1]], device=self.device))
 
     def _update_amp_normalizer(self, ro: TensorDictBase) -> None:
         """Policy and expert states both shape the discriminator's feature statistics."""
@@ -288,7 +291,7 @@ class PPOLearner(Learner):
             self.metrics.add("loss_entropy", out["loss_entropy"].detach())
             self.metrics.add("entropy", out["entropy"])
         self.metrics.add("kl", kl)
-        self.metrics.add("lr", self.lr)
+        self.metrics.add("lr", self.lr.clone())   # a copy: the accumulator must not alias the live lr
 
     # --- checkpoints ---------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

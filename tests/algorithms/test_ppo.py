@@ -18,6 +18,15 @@ from ampbench.algorithms.ppo import PPOLearner, adapt_lr, gaussian_kl
 SMALL = MLPConfig(hidden=[32, 32], activation="elu")
 
 
+@pytest.fixture(autouse=True)
+def one_thread():
+    """One intra-op thread: the nets are tiny, and on a busy 2-core machine threads only contend."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 class PointMassEnv(EnvBase):
     """x' = x + 0.1 a (``dim`` dimensions), batched. Observation [x, v], ``amp_obs`` = v = x - x_prev.
 
@@ -25,27 +34,27 @@ class PointMassEnv(EnvBase):
     the time limit comes from ``StepCounter(max_steps)``.
     """
 
-    def __init__(self, num_envs: int, dim: int = 1, joint_meta: bool = False) -> None:
-        super().__init__(device="cpu", batch_size=[num_envs])
+    def __init__(self, num_envs: int, dim: int = 1, joint_meta: bool = False, device: str = "cpu") -> None:
+        super().__init__(device=device, batch_size=[num_envs])
         self.dim = dim
         self.observation_spec = Composite(observation=Unbounded((num_envs, 2 * dim)),
                                           amp_obs=Unbounded((num_envs, dim)), shape=(num_envs,))
         self.action_spec = Bounded(-1.0, 1.0, (num_envs, dim))
         self.reward_spec = Unbounded((num_envs, 1))
-        self.x = torch.zeros(num_envs, dim)
-        self.v = torch.zeros(num_envs, dim)
+        self.x = torch.zeros(num_envs, dim, device=device)
+        self.v = torch.zeros(num_envs, dim, device=device)
         if joint_meta:   # per-dimension metadata, as the Go2 env exposes (docs: std floors)
             self.action_joint_range = torch.tensor([4.0, 8.0, 2.0])
             self.action_joint_type = torch.tensor([0, 1, 2])
 
     def _obs(self) -> TensorDict:
         n = self.batch_size[0]
-        false = torch.zeros(n, 1, dtype=torch.bool)
+        false = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         return TensorDict(observation=torch.cat((self.x, self.v), -1), amp_obs=self.v.clone(),
                           done=false, terminated=false.clone(), batch_size=self.batch_size)
 
     def _reset(self, td):
-        mask = torch.ones(self.batch_size[0], 1, dtype=torch.bool)
+        mask = torch.ones(self.batch_size[0], 1, dtype=torch.bool, device=self.device)
         if td is not None and "_reset" in td.keys():
             mask = td["_reset"].reshape(-1, 1)
         self.x = torch.where(mask, torch.rand_like(self.x) * 2 - 1, self.x)
@@ -63,14 +72,16 @@ class PointMassEnv(EnvBase):
         torch.manual_seed(seed)
 
 
-def make_env(num_envs: int = 8, dim: int = 1, joint_meta: bool = False, max_steps: int = 50):
-    return TransformedEnv(PointMassEnv(num_envs, dim, joint_meta), Compose(RewardSum(), StepCounter(max_steps)))
+def make_env(num_envs: int = 8, dim: int = 1, joint_meta: bool = False, max_steps: int = 50,
+             device: str = "cpu"):
+    return TransformedEnv(PointMassEnv(num_envs, dim, joint_meta, device),
+                          Compose(RewardSum(), StepCounter(max_steps)))
 
 
-def expert_speed(n: int):
+def expert_speed(n: int, device: str = "cpu"):
     """Expert pairs (v, v'): a steady walk at 0.03-0.07 per step."""
-    v = 0.03 + 0.04 * torch.rand(n, 1)
-    return v, v + 0.005 * torch.randn(n, 1)
+    v = 0.03 + 0.04 * torch.rand(n, 1, device=device)
+    return v, v + 0.005 * torch.randn(n, 1, device=device)
 
 
 def test_gaussian_kl_by_hand():
@@ -198,3 +209,24 @@ def test_amp_ppo_imitates_expert_speed():
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         td = learner.policy()(TensorDict(observation=torch.tensor([[0.0, 0.05]]), batch_size=[1]))
     assert 0.2 < td["action"].item() < 0.8
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_update_has_no_host_sync_on_cuda():
+    """Style reward, GAE, minibatch updates (PPO + discriminator, KL rule) and normaliser updates
+    run with CUDA's sync debug mode set to error (the env's own stepping is left out)."""
+    amp_cfg = AMPConfig(enabled=True, discriminator=MLPConfig([64, 64], "relu"), batch_size=0,
+                        updates_per_iteration=20, policy_buffer_size=10_000)
+    cfg = PPOConfig(actor=SMALL, critic=SMALL, amp=amp_cfg)
+    amp = AMPComponent(1, amp_cfg, lambda n: expert_speed(n, "cuda"), "cuda")
+    learner = PPOLearner(make_env(64, device="cuda"), cfg, amp, 0)
+    learner.iterate()   # first iteration: allocations, lazy storage initialisation
+    ro = learner._collect()
+    torch.cuda.synchronize()
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        learner._learn(ro)
+    finally:
+        torch.cuda.set_sync_debug_mode("default")
+    assert set(learner.metrics.pop()) >= {"loss_amp", "kl", "lr", "style_score"}

@@ -25,7 +25,11 @@ amp:
   discriminator: {hidden: [1024, 512], activation: relu}
   weight_decay_trunk: 1.0e-3
   weight_decay_head: 1.0e-1
-  batch_size: 8192
+  # Escontrela et al. step the discriminator on every PPO minibatch (5 epochs x 4 minibatches),
+  # each with as many policy (and expert) pairs as the PPO minibatch: batch_size 0 means that size
+  # (24 x 4096 / 4 = 24576 at the paper's scale)
+  updates_per_iteration: 20
+  batch_size: 0
   grad_penalty: 10.0
   reward_coef: 2.0
   style_weight: 0.6
