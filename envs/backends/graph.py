@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Callable
 
 import torch
@@ -20,6 +21,7 @@ class TorchGraph:
         self.fn, self.buffers, self.warmup = fn, buffers, warmup
         self.graph: torch.cuda.CUDAGraph | None = None
         self.outputs = None
+        self.eager = False
 
     def _capture(self) -> None:
         saved = [b.clone() for b in self.buffers]
@@ -36,7 +38,14 @@ class TorchGraph:
             self.outputs = self.fn()
 
     def __call__(self) -> dict:
+        if self.eager:
+            return self.fn()
         if self.graph is None:
-            self._capture()
+            try:
+                self._capture()
+            except RuntimeError as err:   # e.g. an op that syncs or is not capturable on this torch/driver
+                warnings.warn(f"CUDA graph capture of the env's task code failed ({err}); running it eagerly")
+                self.eager, self.graph = True, None
+                return self.fn()
         self.graph.replay()
         return self.outputs
