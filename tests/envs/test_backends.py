@@ -145,6 +145,8 @@ def _rollout_cuda(cuda_graph, steps=15):
         td["action"] = 0.3 * (torch.rand(64, 12, device="cuda", generator=gen) * 2 - 1)
         full, td = env.step_and_maybe_reset(td)
         outs.append(full["next"].select("observation", "reward", "done"))
+    if cuda_graph:
+        assert env._step_graph.graph is not None and env.physics._graph is not None   # really captured
     return outs
 
 
