@@ -97,6 +97,7 @@ def stats_table(metric: str, groups: list[Group], cfg: AnalysisConfig) -> tuple[
 
 def config_table(groups: list[Group], keys: list[str]) -> dict:
     """The config values that differ between groups: one row per key, one column per group."""
+    keys = sorted(keys, key=lambda k: (not k.endswith(".name"), k))  # the choices first, then details
     return {"keys": keys, "groups": [g.label for g in groups], "n": [len(g.runs) for g in groups],
             "rows": [{"key": k, "values": [str(g.values.get(k)) for g in groups]} for k in keys]}
 
