@@ -1,0 +1,147 @@
+"""The worked extension examples of docs/extending.md (docs/examples/), run through ampbench itself."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+
+import pytest
+import torch
+
+from ampbench import builders
+from ampbench.compose import compose_run
+from ampbench.runstore import RunStore
+from ampbench.train import train_run
+from tests.conftest import REPO
+
+EXAMPLES = REPO / "docs" / "examples"
+TD3_DIR = EXAMPLES / "td3_amp"
+TD3_SEARCHPATH = f"hydra.searchpath=[file://{TD3_DIR}]"
+GO2_TINY = ["algo.num_envs=2", "env.num_envs=2", "algo.amp.batch_size=32", "algo.amp.expert_transitions=1000",
+            "algo.amp.discriminator.hidden=[32,32]", "log.progress=false"]
+
+
+def _td3():
+    """Import docs/examples/td3_amp/td3_amp.py as a third-party module would be imported."""
+    if "td3_amp" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("td3_amp", TD3_DIR / "td3_amp.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules["td3_amp"] = mod
+        spec.loader.exec_module(mod)
+    mod = sys.modules["td3_amp"]
+    mod.register()
+    return mod
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Tiny networks on a shared 2-core machine: one intra-op thread is many times faster."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+@pytest.fixture
+def td3_wired(monkeypatch):
+    """TD3 reachable from ampbench's builders: through the registration hook when the platform
+    has one, else by wrapping build_learner (what the hook is asked to replace)."""
+    mod = _td3()
+    if hasattr(builders, "register_learner"):
+        builders.register_learner(mod.TD3Config, mod.build)
+    else:
+        original = builders.build_learner
+
+        def build_learner(cfg, env, amp):
+            algo = builders.typed(cfg.algo)
+            if isinstance(algo, mod.TD3Config):
+                return mod.build(env, algo, amp, cfg.seed)
+            return original(cfg, env, amp)
+        monkeypatch.setattr(builders, "build_learner", build_learner)
+    return mod
+
+
+def _pendulum(extra=()):
+    return compose_run([TD3_SEARCHPATH, "algo=td3_amp", "algo.amp.enabled=false", "env=gym", "env.id=Pendulum-v1",
+                        "algo.num_envs=2", "algo.batch_size=128", "algo.warmup_steps=100",
+                        "algo.actor.hidden=[64,64]", "algo.critic.hidden=[64,64]", "log.progress=false",
+                        "experiment=td3", *extra])
+
+
+def test_td3_config_is_typed_by_its_schema():
+    _td3()
+    cfg = _pendulum()
+    algo = builders.typed(cfg.algo)
+    assert type(algo).__name__ == "TD3Config" and algo.policy_delay == 2 and algo.batch_size == 128
+    with pytest.raises(Exception, match="policy_dely"):
+        _pendulum(["algo.policy_dely=3"])
+
+
+def _mean_return(env, policy, episodes: int = 4) -> float:
+    from ampbench.evaluate import mean_episode_return
+
+    return mean_episode_return(env, policy, episodes, 200)
+
+
+@pytest.mark.slow
+def test_td3_learns_pendulum_through_the_builders_and_trainer(td3_wired, tmp_path):
+    cfg = _pendulum(["total_env_steps=7000", "algo.updates_per_step=2", "log.interval=250",
+                     "log.checkpoint_interval=1000", f"runs_dir={tmp_path}"])
+    torch.manual_seed(0)
+    eval_env = builders.build_env(cfg, torch.device("cpu"), n=4, seed=123)
+    before = _mean_return(eval_env, builders.build_run(cfg).learner.policy())
+    run_dir = tmp_path / "td3" / "seed=0"
+    train_run(cfg, run_dir)
+    store = RunStore(run_dir)
+    assert store.meta()["status"] == "completed"
+    rows = store.metrics()
+    assert [r["step"] for r in rows][-1] == 3500 and len(rows) == 14
+    assert all(math.isfinite(rows[-1][k]) for k in ("loss_qvalue", "loss_actor", "task_reward"))
+    state = store.load_checkpoint()  # weights_only=True
+    learner = builders.build_run(cfg).learner
+    learner.load_state_dict(state["learner"])
+    after = _mean_return(eval_env, learner.policy())
+    # An untrained policy scores about -1200 to -1500 per 200-step episode; after 7000
+    # transitions (two updates each) TD3 swings the pendulum up from most starts.
+    assert after > before + 300 and after > -600, (before, after)
+
+
+def test_td3_checkpoint_resumes_without_losing_rows(td3_wired, tmp_path):
+    cfg = _pendulum(["total_env_steps=400", "log.interval=20", "log.checkpoint_interval=40",
+                     f"runs_dir={tmp_path}", "algo.warmup_steps=20"])
+    run_dir = tmp_path / "td3" / "seed=0"
+    train_run(cfg, run_dir)
+    first = RunStore(run_dir).metrics()
+    more = _pendulum(["total_env_steps=600", "log.interval=20", "log.checkpoint_interval=40",
+                      f"runs_dir={tmp_path}", "algo.warmup_steps=20", "resume=true"])
+    train_run(more, run_dir)
+    rows = RunStore(run_dir).metrics()
+    assert [r["step"] for r in rows] == list(range(20, 301, 20))
+    assert rows[: len(first)] == first
+
+
+def test_td3_with_amp_on_the_go2(td3_wired, tmp_path):
+    cfg = compose_run([TD3_SEARCHPATH, "algo=td3_amp", "scale=cpu", "algo.batch_size=32", "algo.warmup_steps=4",
+                       "algo.capacity=1000", "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]",
+                       "total_env_steps=48", "log.interval=8", "log.checkpoint_interval=16",
+                       f"runs_dir={tmp_path}", "experiment=td3_go2", *GO2_TINY])
+    run_dir = tmp_path / "td3_go2" / "seed=0"
+    train_run(cfg, run_dir)
+    rows = RunStore(run_dir).metrics()
+    assert RunStore(run_dir).meta()["status"] == "completed" and rows[-1]["step"] == 24
+    last = rows[-1]
+    for key in ("disc_reward", "loss_amp", "loss_grad", "d_expert", "d_policy", "loss_qvalue"):
+        assert math.isfinite(last[key]), key
+    assert 0.0 <= last["disc_reward"] <= 2.0  # reward_coef * a score in [0, 1]
+
+
+@pytest.mark.xfail(not hasattr(builders, "register_learner"), strict=True,
+                   reason="platform/builders.py has no register_learner hook yet (docs/extending.md)")
+def test_td3_runs_from_the_cli_through_the_registration_hook(cli, tmp_path, monkeypatch):
+    """`ampbench run` with a learner registered from a plugin module (the hook the docs ask for)."""
+    monkeypatch.setenv("AMPBENCH_PLUGINS", str(TD3_DIR / "td3_amp.py"))
+    cli("run", TD3_SEARCHPATH, "algo=td3_amp", "algo.amp.enabled=false", "env=gym", "env.id=Pendulum-v1",
+        "algo.num_envs=2", "algo.batch_size=32", "algo.warmup_steps=10", "total_env_steps=200",
+        "log.interval=20", "experiment=td3cli", "--quiet", cwd=tmp_path)
+    assert RunStore(tmp_path / "runs/td3cli/seed=0").meta()["status"] == "completed"
