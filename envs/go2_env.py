@@ -31,6 +31,10 @@ def _check_config(cfg: EnvConfig, num_envs: int) -> None:
         raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
     if cfg.max_episode_steps <= 0:
         raise ValueError(f"env.max_episode_steps must be positive, got {cfg.max_episode_steps}")
+    for name in ("added_base_mass", "pd_gain_factor", "friction"):
+        lo, hi = getattr(cfg.randomization, name)
+        if not lo <= hi:
+            raise ValueError(f"env.randomization.{name} must be [low, high] with low <= high, got {[lo, hi]}")
     unknown = [k for k in cfg.obs_extra if k not in OBS_EXTRA]
     if unknown:
         raise ValueError(f"unknown env.obs_extra entries {unknown} (expected some of {list(OBS_EXTRA)})")
@@ -79,12 +83,13 @@ class Go2Env(EnvBase):
             self.scales["dof_pos_limits"] = terrain.dof_pos_limits_scale
         self._alloc_buffers(f32)
         self._make_specs()
-        self._step_graph = self._obs_graph = None
+        self._step_graph = self._reset_graph = None
         if device.type == "cuda" and self.physics.device == device and backend.cuda_graph:
             bufs = [self.last_action, self.last_joint_vel, self.episode_steps, self.tracking_sum, self._bad_worlds]
             self._step_graph = TorchGraph(self._post_step, bufs)
-            self._obs_graph = TorchGraph(lambda: dict(zip(("observation", "amp_obs"),
-                                                          self._observe(self._read_state()))), [])
+            state = [self.physics.qpos, self.physics.qvel, *self.physics.param_tensors(), self.command,
+                     self.levels, *bufs[:4], *self.rand.values()]
+            self._reset_graph = TorchGraph(self._reset_masked, state, generators=[self.rng])
         self._set_seed(seed)
 
     # ----- setup -----
@@ -113,7 +118,6 @@ class Go2Env(EnvBase):
     def _alloc_buffers(self, f32) -> None:
         n, j = self.n, robot.NUM_JOINTS
         self.command = torch.zeros(n, **f32)
-        self._fixed_command: float | None = None
         self.last_action = torch.zeros(n, j, **f32)
         self.last_joint_vel = torch.zeros(n, j, **f32)
         self.episode_steps = torch.zeros(n, dtype=torch.long, device=self.device)
@@ -124,6 +128,9 @@ class Go2Env(EnvBase):
         self.levels = torch.zeros(n, dtype=torch.long, device=self.device)
         self.columns = torch.zeros(n, dtype=torch.long, device=self.device)
         self._action = torch.zeros(n, j, **f32)
+        self._reset_mask = torch.ones(n, dtype=torch.bool, device=self.device)
+        self._cmd_fixed = torch.zeros((), dtype=torch.bool, device=self.device)
+        self._cmd_value = torch.zeros((), **f32)
         if self.device.type == "cuda":
             self._finite_host = torch.ones((), dtype=torch.bool).pin_memory()
             self._finite_event = torch.cuda.Event()
@@ -161,7 +168,8 @@ class Go2Env(EnvBase):
         """Fix the forward-velocity command of every world (None: back to per-episode sampling)."""
         if vx is not None and not np.isfinite(vx):
             raise ValueError(f"command must be finite, got {vx}")
-        self._fixed_command = None if vx is None else float(vx)
+        self._cmd_fixed.fill_(vx is not None)
+        self._cmd_value.fill_(0.0 if vx is None else float(vx))
         if vx is not None:
             self.command.fill_(float(vx))
 
@@ -293,63 +301,66 @@ class Go2Env(EnvBase):
     def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
         mask = None if tensordict is None else tensordict.get("_reset", None)
         if mask is None or self._first_reset:
-            ids = torch.arange(self.n, device=self.device)
+            self._reset_mask.fill_(True)
         else:
-            ids = mask.reshape(self.n).nonzero().squeeze(-1)
-        if ids.numel():
-            self._reset_worlds(ids)
+            self._reset_mask.copy_(mask.reshape(self.n))
+        if self._reset_graph is None or self._first_reset:
+            out = self._reset_masked()
+        else:
+            out = {k: v.clone() for k, v in self._reset_graph().items()}   # replay outputs are reused
         self._first_reset = False
-        if self._obs_graph is None:
-            obs, amp = self._observe(self._read_state())
-        else:
-            out = self._obs_graph()
-            obs, amp = out["observation"].clone(), out["amp_obs"].clone()
         zeros = torch.zeros(self.n, device=self.device)
         terms = {k: zeros.clone() for k in self.observation_spec["reward_terms"].keys()}
-        return TensorDict({"observation": obs, "amp_obs": amp, "tracking_ratio": zeros.clone(),
-                           "reward_terms": TensorDict(terms, batch_size=[self.n])},
+        return TensorDict({**out, "tracking_ratio": zeros.clone(), "reward_terms": TensorDict(terms, batch_size=[self.n])},
                           batch_size=[self.n], device=self.device)
 
-    def _reset_worlds(self, ids: torch.Tensor) -> None:
-        k = ids.numel()
-        if self.terrain is not None:
-            self._update_curriculum(ids)
-        qpos, qvel = self._sample_states(ids)
-        self.physics.qpos[ids.to(self.physics.device)] = qpos.to(self.physics.device, self.physics.qpos.dtype)
-        self.physics.qvel[ids.to(self.physics.device)] = qvel.to(self.physics.device, self.physics.qvel.dtype)
-        self.physics.reset_warmstart(ids)
-        self._randomize(ids)
-        lo, hi = self.command_range
-        cmd = self._uniform(k, lo, hi) if self._fixed_command is None else torch.full((k,), self._fixed_command,
-                                                                                         device=self.device)
-        self.command[ids] = cmd
-        self.last_action[ids] = 0.0
-        self.last_joint_vel[ids] = qvel[:, 6:]
-        self.episode_steps[ids] = 0
-        self.tracking_sum[ids] = 0.0
+    def _reset_masked(self) -> dict:
+        """Reset the worlds flagged in ``_reset_mask``: candidates for every world, kept where flagged.
 
-    def _update_curriculum(self, ids: torch.Tensor) -> None:
-        """Move worlds between levels by their episode's tracking score; first reset places them."""
-        t = self.terrain
+        Fixed shapes and no host syncs, so that on CUDA the whole reset replays as one graph.
+        """
+        m = self._reset_mask
+        where = lambda new, old: torch.where(m.view(-1, *[1] * (old.dim() - 1)), new.to(old.dtype), old)
+        if self.terrain is not None:
+            self._update_curriculum(where)
+        qpos, qvel = self._sample_states()
+        dev = self.physics.device
+        self.physics.qpos.copy_(where(qpos.to(dev), self.physics.qpos))
+        self.physics.qvel.copy_(where(qvel.to(dev), self.physics.qvel))
+        self.physics.reset_warmstart_masked(m.to(dev))
+        self._randomize(where)
+        lo, hi = self.command_range
+        cmd = torch.where(self._cmd_fixed, self._cmd_value, self._uniform(self.n, lo, hi))
+        self.command.copy_(where(cmd, self.command))
+        self.last_action.copy_(where(torch.zeros_like(self.last_action), self.last_action))
+        self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
+        self.episode_steps.copy_(where(torch.zeros_like(self.episode_steps), self.episode_steps))
+        self.tracking_sum.copy_(where(torch.zeros_like(self.tracking_sum), self.tracking_sum))
+        obs, amp = self._observe(self._read_state())
+        return {"observation": obs, "amp_obs": amp}
+
+    def _update_curriculum(self, where) -> None:
+        """Move worlds between levels by their episode's tracking score; the first reset places them."""
+        t, n = self.terrain, self.n
         if self._first_reset:
             if self.terrain_cfg.curriculum:
-                self.levels[ids] = 0
+                self.levels.zero_()
             else:
-                self.levels[ids] = torch.randint(0, t.levels, (ids.numel(),), generator=self.rng, device=self.device)
-            self.columns[ids] = torch.randint(0, t.columns, (ids.numel(),), generator=self.rng, device=self.device)
-            return
-        if self.terrain_cfg.curriculum:
-            score = self.tracking_sum[ids] / self.cfg.max_episode_steps
-            self.levels[ids] = update_levels(self.levels[ids], score, self.terrain_cfg.promote_threshold,
-                                             self.terrain_cfg.demote_threshold, t.levels)
+                self.levels.copy_(torch.randint(0, t.levels, (n,), generator=self.rng, device=self.device))
+            self.columns.copy_(torch.randint(0, t.columns, (n,), generator=self.rng, device=self.device))
+        elif self.terrain_cfg.curriculum:
+            score = self.tracking_sum / self.cfg.max_episode_steps
+            new = update_levels(self.levels, score, self.terrain_cfg.promote_threshold,
+                                self.terrain_cfg.demote_threshold, t.levels)
+            self.levels.copy_(where(new, self.levels))
 
-    def _sample_states(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _sample_states(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Reference-state initialisation from the motion library, else the default pose with noise."""
-        k = ids.numel()
-        qpos = torch.zeros(k, self.model.nq, device=self.device)
-        qvel = torch.zeros(k, self.model.nv, device=self.device)
+        n = self.n
+        qpos = torch.zeros(n, self.model.nq, device=self.device)
+        qvel = torch.zeros(n, self.model.nv, device=self.device)
         if self.motion_lib is not None and self.cfg.reset_from_motion:
-            s = self.motion_lib.sample_reset_states(k)
+            s = self.motion_lib.sample_reset_states(n)
             quat = rot.quat_normalize(s.root_quat.to(self.device, torch.float32))
             qpos[:, 2], qpos[:, 3:7] = s.root_pos[:, 2].to(self.device), quat
             qpos[:, 7:], qvel[:, 6:] = s.joint_pos.to(self.device), s.joint_vel.to(self.device)
@@ -359,25 +370,22 @@ class Go2Env(EnvBase):
             noise = self.cfg.reset_noise
             qpos[:, 2] = self.term_params.base_height_target + 0.01
             qpos[:, 3] = 1.0
-            qpos[:, 7:] = self.default_pose + (torch.rand(k, 12, generator=self.rng, device=self.device) * 2 - 1) * noise
+            qpos[:, 7:] = self.default_pose + (torch.rand(n, 12, generator=self.rng, device=self.device) * 2 - 1) * noise
         if self.terrain is not None:
-            xy = self.terrain.origin(self.levels[ids], self.columns[ids])
+            xy = self.terrain.origin(self.levels, self.columns)
             j = self.terrain_cfg.spawn_jitter
-            xy = xy + (torch.rand(k, 2, generator=self.rng, device=self.device) * 2 - 1) * j
+            xy = xy + (torch.rand(n, 2, generator=self.rng, device=self.device) * 2 - 1) * j
             qpos[:, :2] = xy
             qpos[:, 2] += self.terrain.height_at(xy) + 0.01
         return qpos, qvel
 
-    def _randomize(self, ids: torch.Tensor) -> None:
-        """Per-world base mass, PD gain factor and ground friction for this episode."""
-        r, k = self.cfg.randomization, ids.numel()
-        if r.enabled:
-            for name in ("added_base_mass", "pd_gain_factor", "friction"):
-                lo, hi = getattr(r, name)
-                if not lo <= hi:
-                    raise ValueError(f"env.randomization.{name} must be [low, high], got {[lo, hi]}")
-                self.rand[name][ids] = self._uniform(k, lo, hi)
-        else:
+    def _randomize(self, where) -> None:
+        """Per-world base mass, PD gain factor and ground friction for the new episodes."""
+        r = self.cfg.randomization
+        if not r.enabled:
             return   # nominal model values stay in place
-        self.physics.set_world_params(ids, robot.BASE_MASS + self.rand["added_base_mass"][ids],
-                                      self.rand["pd_gain_factor"][ids], self.rand["friction"][ids])
+        for name in ("added_base_mass", "pd_gain_factor", "friction"):
+            lo, hi = getattr(r, name)
+            self.rand[name].copy_(where(self._uniform(self.n, lo, hi), self.rand[name]))
+        self.physics.set_world_params_masked(self._reset_mask, robot.BASE_MASS + self.rand["added_base_mass"],
+                                             self.rand["pd_gain_factor"], self.rand["friction"])

@@ -55,8 +55,18 @@ class PhysicsBackend(abc.ABC):
         """[N] bool: worlds the simulator itself reset during the last step (NaN checks cover the rest)."""
         return torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
 
-    def reset_warmstart(self, ids: torch.Tensor) -> None:
-        """Forget solver warm-start data of worlds ``ids`` (after a reset); no-op where none is kept."""
+    def set_world_params_masked(self, mask: torch.Tensor, base_mass: torch.Tensor, gain_factor: torch.Tensor,
+                                friction: torch.Tensor) -> None:
+        """Like set_world_params for the worlds where ``mask`` [N] is set; arguments hold all N worlds."""
+        ids = mask.nonzero().squeeze(-1)
+        self.set_world_params(ids, base_mass[ids], gain_factor[ids], friction[ids])
+
+    def reset_warmstart_masked(self, mask: torch.Tensor) -> None:
+        """Forget solver warm-start data of the worlds where ``mask`` [N] is set; no-op where none is kept."""
+
+    def param_tensors(self) -> list[torch.Tensor]:
+        """Tensors (besides qpos/qvel) that resets write in place: per-world model fields, warm-start."""
+        return []
 
 
 def pd_params(model: mujoco.MjModel, gain_factor: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -17,8 +17,9 @@ class TorchGraph:
     ``buffers`` run during the warm-up too; they are undone before capture so each replay applies them once.
     """
 
-    def __init__(self, fn: Callable[[], dict], buffers: list[torch.Tensor], warmup: int = 2):
-        self.fn, self.buffers, self.warmup = fn, buffers, warmup
+    def __init__(self, fn: Callable[[], dict], buffers: list[torch.Tensor], warmup: int = 2,
+                 generators: tuple = ()):
+        self.fn, self.buffers, self.warmup, self.generators = fn, buffers, warmup, generators
         self.graph: torch.cuda.CUDAGraph | None = None
         self.outputs = None
         self.eager = False
@@ -34,6 +35,8 @@ class TorchGraph:
                 b.copy_(s)
         torch.cuda.current_stream().wait_stream(side)
         self.graph = torch.cuda.CUDAGraph()
+        for g in self.generators:      # non-default generators advance on each replay only if registered
+            self.graph.register_generator_state(g)
         with torch.cuda.graph(self.graph):
             self.outputs = self.fn()
 

@@ -98,14 +98,25 @@ class MjwarpBackend(PhysicsBackend):
         torch_stream.wait_stream(self._stream)
 
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
-        ids = ids.to(self.device)
-        kp, bias = pd_params(self.model, gain_factor.to(self.device, self._gain.dtype))
-        self._mass[ids, 1] = base_mass.to(self.device, self._mass.dtype)
-        self._gain[ids, :, 0] = kp
-        self._bias[ids, :, 1:3] = bias
-        fr = self._friction[ids]
-        fr[:, self._ground, 0] = friction.to(self.device, fr.dtype)[:, None]
-        self._friction[ids] = fr
+        mask = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        mask[ids.to(self.device)] = True
+        full = lambda x, like: torch.zeros(self.num_envs, dtype=like.dtype, device=self.device).index_put_(
+            (ids.to(self.device),), x.to(self.device, like.dtype))
+        self.set_world_params_masked(mask, full(base_mass, self._mass), full(gain_factor, self._gain),
+                                     full(friction, self._friction))
 
-    def reset_warmstart(self, ids: torch.Tensor) -> None:
-        self._warm[ids.to(self.device)] = 0.0
+    def set_world_params_masked(self, mask, base_mass, gain_factor, friction) -> None:
+        # torch.where on the zero-copy views: fixed shapes, no host sync, so resets can be graph-captured.
+        m = mask.to(self.device)
+        kp, bias = pd_params(self.model, gain_factor.to(self.device, self._gain.dtype))
+        self._mass[:, 1] = torch.where(m, base_mass.to(self.device, self._mass.dtype), self._mass[:, 1])
+        self._gain[:, :, 0] = torch.where(m[:, None], kp, self._gain[:, :, 0])
+        self._bias[:, :, 1:3] = torch.where(m[:, None, None], bias, self._bias[:, :, 1:3])
+        fr = friction.to(self.device, self._friction.dtype)[:, None]
+        self._friction[:, self._ground, 0] = torch.where(m[:, None], fr, self._friction[:, self._ground, 0])
+
+    def reset_warmstart_masked(self, mask: torch.Tensor) -> None:
+        self._warm.masked_fill_(mask.to(self.device)[:, None], 0.0)
+
+    def param_tensors(self) -> list[torch.Tensor]:
+        return [self._mass, self._gain, self._bias, self._friction, self._warm]

@@ -130,6 +130,13 @@ def test_check_env_specs_mjwarp_cpu():
     env = Go2Env(EnvConfig(), TerrainConfig(), BackendConfig(name="mjwarp", device="cpu"), 2, seed=0)
     check_env_specs(env)
     assert env.physics.device_name.startswith("cpu")
+    env.reset()
+    ph, r = env.physics, env.rand
+    torch.testing.assert_close(ph._mass[:, 1], robot.BASE_MASS + r["added_base_mass"])
+    torch.testing.assert_close(ph._gain[:, 0, 0], robot.KP * r["pd_gain_factor"])
+    torch.testing.assert_close(ph._bias[:, 2, 2], -robot.KD * r["pd_gain_factor"])
+    torch.testing.assert_close(ph._friction[:, 0, 0], r["friction"])
+    assert r["friction"][0] != r["friction"][1]
 
 
 cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")

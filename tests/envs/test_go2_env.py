@@ -219,3 +219,24 @@ def test_upside_down_robot_touches_with_base_and_terminates():
     out = env.step(td)["next"]
     assert env.physics.sensordata[0, 12] > 10.0
     assert out["terminated"].item() and not out["truncated"].item()
+
+
+def test_partial_reset_touches_only_flagged_worlds():
+    env = make(4, max_episode_steps=50)
+    td = env.reset()
+    td["action"] = torch.full((4, 12), 0.2)
+    for _ in range(3):
+        env.step(td)
+    qpos, cmd = env.physics.qpos.clone(), env.command.clone()
+    rand = {k: v.clone() for k, v in env.rand.items()}
+    steps = env.episode_steps.clone()
+    mask = torch.tensor([[False], [True], [False], [False]])
+    env.reset(TensorDict({"_reset": mask}, batch_size=[4]))
+    keep = torch.tensor([0, 2, 3])
+    torch.testing.assert_close(env.physics.qpos[keep], qpos[keep], atol=0, rtol=0)
+    torch.testing.assert_close(env.command[keep], cmd[keep], atol=0, rtol=0)
+    assert env.episode_steps.tolist() == [int(steps[0]), 0, int(steps[2]), int(steps[3])]
+    assert not torch.equal(env.physics.qpos[1], qpos[1])
+    for k in rand:
+        assert torch.equal(env.rand[k][keep], rand[k][keep]) and not torch.equal(env.rand[k][1], rand[k][1])
+    assert env.physics._models[1].body_mass[1] == pytest.approx(robot.BASE_MASS + float(env.rand["added_base_mass"][1]))
