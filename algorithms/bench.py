@@ -54,12 +54,10 @@ def _phase_iteration(learner: Any, phases: dict[str, float]) -> int:
 
 
 def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
-    """Env steps/s and updates/s over ``seconds`` (after warm-up), then phase timings.
-
-    The first half runs ``iterate()`` untouched (one sync at each end: the honest throughput);
-    the second half, for learners with collect/replay/train_step phases, synchronises at every
-    phase boundary to attribute time (this removes overlap, so its total is a bit slower).
-    """
+    """Env steps/s and updates/s over ``seconds`` (after warm-up), then phase timings."""
+    # The first half runs iterate() untouched (one sync at each end: the honest throughput); the
+    # second half, for learners with collect/replay/train_step phases, synchronises at every
+    # phase boundary to attribute time (this removes overlap, so its total is a bit slower).
     device = getattr(learner, "device", None) or learner.env.device or torch.device("cpu")
     warmup = int(getattr(getattr(learner, "cfg", None), "warmup_steps", 0))
     while learner.step <= warmup + 1:   # fill replay and trigger any compilation first

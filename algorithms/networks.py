@@ -98,11 +98,10 @@ def action_std_floor(env: Any, min_std: Sequence[float], act_dim: int) -> torch.
 
 
 class GaussianHead(nn.Module):
-    """Maps an MLP output to ``(loc, scale)``, ``scale`` in ``[floor, max_std]`` per action dimension.
+    """Maps an MLP output to ``(loc, scale)``, ``scale`` in ``[floor, max_std]`` per action dimension."""
 
-    ``state_dependent=True`` (SAC): the network outputs ``2 * act_dim`` values, the second half
-    the std before a softplus. ``False`` (PPO): one learned log-std parameter per dimension.
-    """
+    # state_dependent=True (SAC): the network outputs 2 * act_dim values, the second half the std
+    # before a softplus. False (PPO): one learned log-std parameter per dimension.
 
     def __init__(self, act_dim: int, floor: torch.Tensor, max_std: float = 1.0,
                  state_dependent: bool = True, init_std: float = 1.0) -> None:
@@ -176,12 +175,10 @@ def policy_with_norm(norm: nn.Module, actor: TensorDictModule) -> TensorDictSequ
 
 @torch.no_grad()
 def load_widened(module: nn.Module, state: dict[str, torch.Tensor]) -> None:
-    """Load ``state`` into ``module`` where the module's inputs may be wider than the saved ones.
-
-    A 2-D weight that grew along its input dimension gets the saved columns first and zeros in the
-    new columns (new inputs start with no influence); a 1-D buffer that grew (normaliser mean/var)
-    keeps its fresh values beyond the saved prefix. Any other shape mismatch is an error.
-    """
+    """Load ``state`` into ``module`` whose inputs may be wider than the saved ones (new columns zero)."""
+    # A 2-D weight that grew along its input dimension gets the saved columns first and zeros in
+    # the new columns (new inputs start with no influence); a 1-D buffer that grew (normaliser
+    # mean/var) keeps its fresh values beyond the saved prefix. Other mismatches are errors.
     own = module.state_dict()
     missing = [k for k in own if k not in state]
     if missing:

@@ -16,15 +16,14 @@ WEIGHT_KEY = "priority_weight"     # where TorchRL (0.13/0.14) puts importance w
 
 
 class TorchPrioritizedSampler(Sampler):
-    """Proportional prioritized sampling whose sum and min trees are device tensors.
+    """Proportional prioritized sampling whose sum and min trees are device tensors."""
 
-    Why: TorchRL's ``PrioritizedSampler`` keeps its segment trees in C++ on the CPU (PyPI wheels
-    carry no CUDA tree), so every batch and every priority update crosses the host-device
-    boundary. Here the trees are flat ``float64`` arrays (leaves at ``[P, 2P)``), sampled by a
-    vectorised descent and updated by recomputing each touched parent from its two children
-    (exact, no drift), so nothing leaves the device. Semantics match TorchRL's: stored value
-    ``(p + eps) ** alpha``, new items get the max priority seen, weight ``(p_i / p_min) ** -beta``.
-    """
+    # Why: TorchRL's PrioritizedSampler keeps its segment trees in C++ on the CPU (PyPI wheels
+    # carry no CUDA tree), so every batch and every priority update crosses the host-device
+    # boundary. Here the trees are flat float64 arrays (leaves at [P, 2P)), sampled by a
+    # vectorised descent and updated by recomputing each touched parent from its two children
+    # (exact, no drift), so nothing leaves the device. Semantics match TorchRL's: stored value
+    # (p + eps) ** alpha, new items get the max priority seen, weight (p_i / p_min) ** -beta.
 
     def __init__(self, max_capacity: int, alpha: float, beta: float, eps: float = 1e-8,
                  device: torch.device | str | None = None) -> None:

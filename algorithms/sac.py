@@ -238,8 +238,11 @@ class SACLearner(Learner):
         if self.replay.prioritized:
             self.replay.update_priority(td["index"], out["td_error"])
         self.updates += 1
-        for k in _LOSS_METRICS + (_AMP_METRICS if disc else ()):
-            self.metrics.add(k, out[k])
+        names = _LOSS_METRICS + (_AMP_METRICS if disc else ())
+        # one stacked copy: compiled (CUDA-graph) outputs are overwritten by the next replay
+        values = torch.stack([out[k].detach().float().reshape(()) for k in names])
+        for i, k in enumerate(names):
+            self.metrics.add(k, values[i])
         return out
 
     # --- checkpoints ---------------------------------------------------------------------------

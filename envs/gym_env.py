@@ -15,13 +15,12 @@ def _make_single(env_id: str):
 
 
 def make_gym_env(cfg: EnvConfig, num_envs: int, device: torch.device | str, seed: int) -> EnvBase:
-    """A TorchRL env over ``num_envs`` copies of ``cfg.id``: batch ``[num_envs]``, float32 ``observation``.
-
-    The vector env is synchronous (one process): on few cores, worker processes cost more than they
-    save for cheap classic-control / MuJoCo tasks. ``AutoresetMode.DISABLED`` lets TorchRL reset
-    only the finished sub-envs through ``step_and_maybe_reset``, so the final observation of an
-    episode is kept in ``("next", "observation")`` and ``truncated`` stays apart from ``terminated``.
-    """
+    """A TorchRL env over ``num_envs`` copies of ``cfg.id``: batch ``[num_envs]``, float32 ``observation``."""
+    # The vector env is synchronous (one process): on few cores, worker processes cost more than
+    # they save for cheap classic-control / MuJoCo tasks. AutoresetMode.DISABLED lets TorchRL reset
+    # only the finished sub-envs through step_and_maybe_reset, so the final observation of an
+    # episode is kept in ("next", "observation") and truncated stays apart from terminated.
+    # The registered time limit of the gymnasium id is used (env.max_episode_steps is Go2's).
     if not cfg.id:
         raise ValueError("env=gym needs env.id (a gymnasium id such as Pendulum-v1)")
     probe = gym.make(cfg.id)
