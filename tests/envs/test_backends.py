@@ -195,3 +195,28 @@ def test_parity_mujoco_vs_mjwarp_cuda_flat():
     s = env.inspect()
     assert (p0 - s["base_pos"].cpu()).abs().max() < 2e-3
     assert (q0 - s["joint_pos"].cpu()).abs().max() < 0.01
+
+
+@pytest.mark.gpu
+@cuda
+def test_cuda_graph_partial_reset():
+    env = Go2Env(EnvConfig(), TerrainConfig(name="wave", curriculum=True), BackendConfig(name="mjwarp"), 8,
+                 device="cuda", seed=1)
+    td = env.reset()
+    td["action"] = torch.full((8, 12), 0.2, device="cuda")
+    for _ in range(3):
+        env.step(td)
+    from tensordict import TensorDict
+    for flagged in (1, 5):           # first partial reset captures the graph, the second replays it
+        qpos, steps = env.physics.qpos.clone(), env.episode_steps.clone()
+        mask = torch.zeros(8, 1, dtype=torch.bool, device="cuda")
+        mask[flagged] = True
+        out = env.reset(TensorDict({"_reset": mask}, batch_size=[8], device="cuda"))
+        keep = torch.arange(8, device="cuda") != flagged
+        assert torch.equal(env.physics.qpos[keep], qpos[keep])
+        assert not torch.equal(env.physics.qpos[flagged], qpos[flagged])
+        assert int(env.episode_steps[flagged]) == 0 and torch.equal(env.episode_steps[keep], steps[keep])
+        obs, amp = env._observe(env._read_state())
+        torch.testing.assert_close(out["observation"], obs)
+        torch.testing.assert_close(out["amp_obs"], amp)
+    assert env._reset_graph.graph is not None
