@@ -133,12 +133,17 @@ class Replay:
 
     def _make_sampler(self) -> Sampler:
         c = self.cfg
-        if c.sampler == "torch":
+        sampler = c.sampler
+        if sampler == "auto":
+            # measured (algorithms/bench.py): TorchRL's C++ tree wins on the CPU, the device tree
+            # wins where the storage is on a GPU (no host round trip per batch)
+            sampler = "torch" if self.device.type == "cuda" else "torchrl"
+        if sampler == "torch":
             return TorchPrioritizedSampler(c.capacity, c.alpha, c.beta, c.priority_eps, self.device)
-        if c.sampler == "torchrl":
+        if sampler == "torchrl":
             # TorchRL's tree lives on the CPU: indices and priorities cross the bus every batch
             return PrioritizedSampler(c.capacity, c.alpha, c.beta, eps=c.priority_eps)
-        raise ValueError(f"replay.sampler must be torch | torchrl, got {c.sampler!r}")
+        raise ValueError(f"replay.sampler must be auto | torch | torchrl, got {c.sampler!r}")
 
     def __len__(self) -> int:
         return len(self.main)

@@ -94,3 +94,11 @@ def test_state_dict_contents_round_trip(kind):
     sb = b.sample()
     torch.testing.assert_close(sa["t"], sb["t"])
     assert "main" not in a.state_dict(with_contents=False)
+
+
+def test_auto_sampler_picks_by_device():
+    from torchrl.data.replay_buffers import PrioritizedSampler
+    rb = Replay(ReplayConfig(kind="prioritized", capacity=16, sampler="auto"), 4, "cpu")
+    assert isinstance(rb.sampler, PrioritizedSampler)
+    with pytest.raises(ValueError, match="sampler"):
+        Replay(ReplayConfig(kind="prioritized", capacity=16, sampler="gpu"), 4, "cpu")

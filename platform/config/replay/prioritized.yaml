@@ -9,4 +9,4 @@ alpha: 0.6                 # priority exponent
 beta: 0.4                  # initial importance-sampling exponent, annealed to 1
 beta_steps: 100000         # vectorised steps over which beta reaches 1
 priority_eps: 1.0e-6
-sampler: torch             # torch: device-resident sum tree | torchrl: TorchRL's CPU tree
+sampler: auto              # auto (torch on CUDA, torchrl on CPU) | torch: device sum tree | torchrl: TorchRL's CPU tree
