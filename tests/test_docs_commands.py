@@ -106,12 +106,13 @@ def extract(doc: Path) -> list[Command]:
             continue
         for k, raw in enumerate(body):
             line = raw.strip()
-            if not line or line.startswith("#"):
+            if line.startswith("#") or not re.search(r"(^|[|&;]\s*)ampbench\s", line + " "):
                 continue
             try:
                 tokens = shlex.split(line, comments=True)
-            except ValueError as e:
-                raise AssertionError(f"{doc.name}:{start + k}: cannot parse {line!r}: {e}") from None
+            except ValueError as e:  # reported by test_doc_commands as a broken command
+                out.append(Command(doc, start + k, "unparsable", ["?"], f"{line!r}: {e}"))
+                continue
             for part in _split_pipeline(tokens):
                 if part and part[0] == "ampbench":
                     out.append(Command(doc, start + k, infer_kind(part[1:], tag), part[1:], line))
@@ -200,8 +201,15 @@ class Workspace:
         return [e for e in exps if score(e) == best][-1]
 
 
+def repo_paths(argv: list[str]) -> list[str]:
+    """Paths into docs/examples/ are written relative to the repository root."""
+    return [re.sub(r"(^|=|file://)docs/examples/", rf"\g<1>{REPO}/docs/examples/", a) for a in argv]
+
+
 def run_command(cmd: Command, ws: Workspace) -> None:
-    argv = ws.resolve(cmd.argv)
+    if cmd.kind == "unparsable":
+        raise ValueError(f"not a shell command line: {cmd.text}")
+    argv = repo_paths(ws.resolve(cmd.argv))
     if cmd.sub == "dashboard":
         return check_dashboard(argv[1:], ws.root)
     if cmd.kind != "cpu":
@@ -333,6 +341,7 @@ def test_extraction_rules():
     ], got
     assert cap_ranges(["seed=0..4", "workers=4"]) == ["seed=0..1", "workers=2"]
     assert with_tiny(["run", "total_env_steps=9"], ["total_env_steps=48", "a=1"]) == ["run", "total_env_steps=48", "a=1"]
+    assert repo_paths(["hydra.searchpath=[file://docs/examples/x]"]) == [f"hydra.searchpath=[file://{REPO}/docs/examples/x]"]
 
 
 def test_placeholders_pick_matching_experiments(tmp_path):
@@ -347,8 +356,9 @@ def test_placeholders_pick_matching_experiments(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("doc", [d for d in DOCS if any(c.doc == d for c in ALL)], ids=lambda d: d.name)
-def test_doc_commands(doc, tmp_path):
+def test_doc_commands(doc, tmp_path, monkeypatch):
     """Run (cpu) or compose (others) every command of one document; report all failures at once."""
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")  # tiny networks: one thread is fastest on a shared CPU
     ws = Workspace(tmp_path)
     failures = []
     for cmd in (c for c in ALL if c.doc == doc):
