@@ -240,3 +240,24 @@ def test_partial_reset_touches_only_flagged_worlds():
     for k in rand:
         assert torch.equal(env.rand[k][keep], rand[k][keep]) and not torch.equal(env.rand[k][1], rand[k][1])
     assert env.physics._models[1].body_mass[1] == pytest.approx(robot.BASE_MASS + float(env.rand["added_base_mass"][1]))
+
+
+def test_reset_features_match_the_motion_librarys():
+    library = pytest.importorskip("ampbench.envs.motions.library")
+    lib = library.MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], "cpu", 0.03)
+
+    class Recorder:
+        clip_speeds, mean_base_height = lib.clip_speeds, lib.mean_base_height
+
+        def sample_reset_states(self, n):
+            self.last = lib.sample_reset_states(n)
+            return self.last
+
+    rec = Recorder()
+    env = Go2Env(EnvConfig(), TerrainConfig(), BACKEND, 32, motion_lib=rec, seed=0)
+    td = env.reset()
+    ref = lib.features(rec.last)     # the expert side of the discriminator, same layout
+    sl = AMP_LAYOUT.slices()
+    for name in ("base_height", "base_lin_vel", "base_ang_vel", "joint_pos", "joint_vel"):
+        torch.testing.assert_close(td["amp_obs"][:, sl[name]], ref[:, sl[name]], atol=1e-5, rtol=1e-5)
+    assert (td["amp_obs"][:, sl["foot_pos"]] - ref[:, sl["foot_pos"]]).abs().max() < 2e-3   # FK vs clip's stored feet
