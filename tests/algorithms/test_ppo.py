@@ -34,10 +34,11 @@ class PointMassEnv(EnvBase):
     the time limit comes from ``StepCounter(max_steps)``.
     """
 
-    def __init__(self, num_envs: int, dim: int = 1, joint_meta: bool = False, device: str = "cpu") -> None:
+    def __init__(self, num_envs: int, dim: int = 1, joint_meta: bool = False, device: str = "cpu",
+                 extra_obs: int = 0) -> None:
         super().__init__(device=device, batch_size=[num_envs])
-        self.dim = dim
-        self.observation_spec = Composite(observation=Unbounded((num_envs, 2 * dim)),
+        self.dim, self.extra_obs = dim, extra_obs   # extra_obs: constant-one inputs (warm-start tests)
+        self.observation_spec = Composite(observation=Unbounded((num_envs, 2 * dim + extra_obs)),
                                           amp_obs=Unbounded((num_envs, dim)), shape=(num_envs,))
         self.action_spec = Bounded(-1.0, 1.0, (num_envs, dim))
         self.reward_spec = Unbounded((num_envs, 1))
@@ -50,7 +51,8 @@ class PointMassEnv(EnvBase):
     def _obs(self) -> TensorDict:
         n = self.batch_size[0]
         false = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
-        return TensorDict(observation=torch.cat((self.x, self.v), -1), amp_obs=self.v.clone(),
+        extra = torch.ones(n, self.extra_obs, device=self.device)
+        return TensorDict(observation=torch.cat((self.x, self.v, extra), -1), amp_obs=self.v.clone(),
                           done=false, terminated=false.clone(), batch_size=self.batch_size)
 
     def _reset(self, td):
@@ -73,8 +75,8 @@ class PointMassEnv(EnvBase):
 
 
 def make_env(num_envs: int = 8, dim: int = 1, joint_meta: bool = False, max_steps: int = 50,
-             device: str = "cpu"):
-    return TransformedEnv(PointMassEnv(num_envs, dim, joint_meta, device),
+             device: str = "cpu", extra_obs: int = 0):
+    return TransformedEnv(PointMassEnv(num_envs, dim, joint_meta, device, extra_obs),
                           Compose(RewardSum(), StepCounter(max_steps)))
 
 
@@ -167,6 +169,23 @@ def test_state_dict_round_trip_all_and_actor():
         assert torch.equal(c.policy()(obs.clone())["action"], act_a)
     assert c.step == 0
     assert not torch.equal(next(c.critic_net.parameters()), next(a.critic_net.parameters()))
+
+
+def test_actor_warm_start_into_wider_observation():
+    """Terrain runs: the flat actor goes into a wider input layer; new inputs start at zero weight."""
+    cfg = PPOConfig(actor=SMALL, critic=SMALL, num_steps=8, epochs=1, minibatches=2)
+    flat = PPOLearner(make_env(4), cfg, None, 0)
+    flat.iterate()
+    wide = PPOLearner(make_env(4, extra_obs=2), cfg, None, 1)
+    wide.load_state_dict(_save_load(flat.state_dict()), parts="actor")
+    first = wide.actor_net.mlp[0].weight
+    assert torch.equal(first[:, :2], flat.actor_net.mlp[0].weight) and torch.all(first[:, 2:] == 0)
+    obs = torch.randn(4, 2)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        a_flat = flat.policy()(TensorDict(observation=obs, batch_size=[4]))["action"]
+        wide_obs = torch.cat((obs, torch.full((4, 2), 5.0)), -1)   # whatever the new inputs read
+        a_wide = wide.policy()(TensorDict(observation=wide_obs, batch_size=[4]))["action"]
+    assert torch.allclose(a_flat, a_wide, atol=1e-6)
 
 
 def test_amp_shares_adam_with_its_weight_decays():
