@@ -82,6 +82,7 @@ class Go2Env(EnvBase):
         if terrain.dof_pos_limits_scale is not None:
             self.scales["dof_pos_limits"] = terrain.dof_pos_limits_scale
         self._alloc_buffers(f32)
+        self._terrain_obs_scale = torch.tensor([1.0 / max(terrain.max_amplitude, 1e-6), 1.0], **f32)
         self._make_specs()
         self._step_graph = self._reset_graph = None
         if device.type == "cuda" and self.physics.device == device and backend.cuda_graph:
@@ -217,7 +218,8 @@ class Go2Env(EnvBase):
                  "base_ang_vel": st["base_ang_vel"]}
         parts += [extra[k] for k in self.cfg.obs_extra]
         if self._terrain_obs:
-            parts.append(self.terrain.params_at(st["base_pos"][:, :2]))
+            # amplitude as a share of the maximum (raw metres are ~0.01, too small to matter to a network)
+            parts.append(self.terrain.params_at(st["base_pos"][:, :2]) * self._terrain_obs_scale)
         foot_base = self.legs.feet(st["joint_pos"]).reshape(self.n, -1)
         amp = AMP_LAYOUT.build(base_height=st["base_height"][:, None], base_lin_vel=st["base_lin_vel"],
                                base_ang_vel=st["base_ang_vel"], joint_pos=st["joint_pos"],

@@ -261,3 +261,14 @@ def test_reset_features_match_the_motion_librarys():
     for name in ("base_height", "base_lin_vel", "base_ang_vel", "joint_pos", "joint_vel"):
         torch.testing.assert_close(td["amp_obs"][:, sl[name]], ref[:, sl[name]], atol=1e-5, rtol=1e-5)
     assert (td["amp_obs"][:, sl["foot_pos"]] - ref[:, sl["foot_pos"]]).abs().max() < 2e-3   # FK vs clip's stored feet
+
+
+def test_terrain_parameters_in_observation():
+    terrain = TerrainConfig(name="wave", curriculum=False, in_observation=True, tile_size=4.0, spawn_jitter=0.5)
+    env = make(16, terrain)
+    obs = env.reset()["observation"]
+    i, j, inside = env.terrain.tile_of(env.inspect()["base_pos"][:, :2])
+    assert inside.all()
+    torch.testing.assert_close(obs[:, -2], env.terrain.amplitudes[i] / 0.03)
+    torch.testing.assert_close(obs[:, -1], env.terrain.wavelengths[j])
+    assert obs[:, -2].unique().numel() > 1                  # fixed waves: worlds spread over the levels
