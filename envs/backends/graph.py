@@ -37,7 +37,7 @@ class TorchGraph:
         self.graph = torch.cuda.CUDAGraph()
         for g in self.generators:      # non-default generators advance on each replay only if registered
             self.graph.register_generator_state(g)
-        with torch.cuda.graph(self.graph):
+        with torch.cuda.graph(self.graph, capture_error_mode="thread_local"):
             self.outputs = self.fn()
 
     def __call__(self) -> dict:
