@@ -15,16 +15,18 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
-pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
+pytestmark = [pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning"), pytest.mark.slow]
 
-# The cheap real objective: a few hundred SAC steps on Pendulum (seconds per trial on a CPU).
-TRIAL = ["total_env_steps=400", "log.interval=50", "log.checkpoint_interval=1000", "algo.warmup_steps=50"]
+# The cheap real objective: 60 steps of a small SAC on Pendulum (40 updates; seconds per trial
+# on an idle CPU core).
+TRIAL = ["algo.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20", "algo.actor.hidden=[32,32]",
+         "algo.critic.hidden=[32,32]", "replay.capacity=10000", "sweep.params.algo.batch_size.choices=[32,64]"]
 
 
-def sweep_cli(folder: Path, *extra: str, cwd: Path, wait: bool = True, timeout: float = 900):
+def sweep_cli(folder: Path, *extra: str, cwd: Path, wait: bool = True, steps: int = 60, timeout: float = 900):
     """`ampbench sweep sweep=pendulum_smoke` into ``folder``; a Popen when wait is False."""
     cmd = [sys.executable, "-m", "ampbench.cli", "sweep", "sweep=pendulum_smoke", f"sweep.folder={folder}",
-           "sweep.heartbeat_interval=1", "sweep.grace_period=3", *TRIAL, *extra]
+           "sweep.heartbeat_interval=2", "sweep.grace_period=10", f"total_env_steps={steps}", *TRIAL, *extra]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     if not wait:
         return subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -49,7 +51,7 @@ def done_sweep(tmp_path_factory):
     """A finished 2-worker, 3-trial sweep."""
     root = tmp_path_factory.mktemp("sweep2")
     folder = root / "sweep"
-    proc = sweep_cli(folder, "workers=2", "sweep.n_trials=3", cwd=root)
+    proc = sweep_cli(folder, "workers=2", "sweep.n_trials=3", "sweep.pruner=none", cwd=root)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
     return folder, proc
 
@@ -58,7 +60,8 @@ def test_two_workers_complete_every_trial(done_sweep):
     folder, proc = done_sweep
     study = load(folder)
     trials = study.get_trials()
-    assert [t.state for t in trials] == [TrialState.COMPLETE] * 3
+    # Parallel workers may overshoot n_trials by workers - 1 (they check the budget, then ask).
+    assert len(trials) in (3, 4) and all(t.state == TrialState.COMPLETE for t in trials)
     names = {"algo.actor_lr", "algo.critic_lr", "algo.tau", "algo.init_alpha", "algo.batch_size"}
     workers = set()
     for t in trials:
@@ -75,9 +78,9 @@ def test_two_workers_complete_every_trial(done_sweep):
         workers.add(t.user_attrs["worker_pid"])
     assert len(workers) == 2  # both worker processes ran trials
     md = (folder / "sensitivity.md").read_text()
-    assert "COMPLETE 3" in md and "## Best trials" in md
+    assert f"COMPLETE {len(trials)}" in md and "## Best trials" in md
     assert (folder / "slice.png").exists() and (folder / "parallel_coordinate.png").exists()
-    assert "study pendulum_smoke: COMPLETE 3" in proc.stdout
+    assert f"study pendulum_smoke: COMPLETE {len(trials)}" in proc.stdout
 
 
 @pytest.mark.parametrize("bad, words", [
@@ -93,20 +96,23 @@ def test_bad_input_exits_2_and_leaves_the_study_untouched(done_sweep, bad, words
     assert proc.returncode == 2, proc.stderr[-3000:]
     err = proc.stderr.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("ampbench: error:") and words in err[0]
-    assert digest(folder) == before and len(load(folder).trials) == 3
+    assert digest(folder) == before
 
 
 def test_sigkill_of_a_worker_loses_no_other_trial_and_rerun_continues(tmp_path):
     folder = tmp_path / "sweep"
-    proc = sweep_cli(folder, "workers=2", "sweep.n_trials=3", "total_env_steps=1200", cwd=tmp_path, wait=False)
+    # Longer trials, and the victim is taken at its first metrics row: it is surely mid-training.
+    proc = sweep_cli(folder, "workers=2", "sweep.n_trials=3", "sweep.pruner=none", cwd=tmp_path, wait=False,
+                     steps=300)
     victim = None
     deadline = time.time() + 600
     while victim is None and time.time() < deadline and proc.poll() is None:
         time.sleep(0.3)
-        if not (folder / "study.db").exists():
+        if not (folder / "sweep.yaml").exists():  # written once the study exists
             continue
-        running = [t for t in load(folder).get_trials() if t.state == TrialState.RUNNING
-                   and "worker_pid" in t.user_attrs and t.intermediate_values]
+        trials = load(folder).get_trials()
+        running = [t for t in trials if t.state == TrialState.RUNNING
+                   and "worker_pid" in t.user_attrs and list(t.intermediate_values) == [20]]
         if running:
             victim = running[0]
             os.kill(victim.user_attrs["worker_pid"], signal.SIGKILL)
@@ -120,17 +126,17 @@ def test_sigkill_of_a_worker_loses_no_other_trial_and_rerun_continues(tmp_path):
     retry = [t for t in trials if t.system_attrs.get("failed_trial") == killed.number]
     assert len(retry) == 1 and retry[0].params == killed.params and retry[0].state == TrialState.COMPLETE
     others = [t for t in trials if t.number != killed.number]
-    assert len(others) == 3 and all(t.state == TrialState.COMPLETE for t in others)
-    again = sweep_cli(folder, "workers=1", "sweep.n_trials=4", cwd=tmp_path)
+    assert len(others) in (3, 4) and all(t.state == TrialState.COMPLETE for t in others)
+    again = sweep_cli(folder, "workers=1", f"sweep.n_trials={len(others) + 1}", "sweep.pruner=none", cwd=tmp_path)
     assert again.returncode == 0, again.stderr[-3000:]
-    trials = load(folder).get_trials()
-    assert len(trials) == 5 and trials[-1].state == TrialState.COMPLETE
+    after = load(folder).get_trials()
+    assert len(after) == len(trials) + 1 and after[-1].state == TrialState.COMPLETE
 
 
 def _prepare(folder: Path, *extra: str):
     from ampbench.sweeps.runner import prepare
 
-    return prepare(["sweep=pendulum_smoke", f"sweep.folder={folder}", *TRIAL, *extra])
+    return prepare(["sweep=pendulum_smoke", f"sweep.folder={folder}", "total_env_steps=60", *TRIAL, *extra])
 
 
 def test_pruned_trial_run_folder_says_pruned(tmp_path):
@@ -140,7 +146,7 @@ def test_pruned_trial_run_folder_says_pruned(tmp_path):
     # logged step, so the median pruner (one startup trial) must stop it.
     cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=2", "sweep.n_startup_trials=1",
                                   "sweep.objective_metric=alpha", "sweep.objective_bounds=[0,1]",
-                                  "sweep.pruner=median")
+                                  "sweep.pruner=median", "sweep.params.algo.init_alpha.low=1e-5")
     base = {"algo.actor_lr": 1e-3, "algo.critic_lr": 1e-3, "algo.tau": 0.01, "algo.batch_size": 64}
     study.enqueue_trial({**base, "algo.init_alpha": 1.0})
     study.enqueue_trial({**base, "algo.init_alpha": 1e-4})
