@@ -81,17 +81,22 @@ class Go2Env(EnvBase):
         self.scales = dict(vars(cfg.rewards))
         if terrain.dof_pos_limits_scale is not None:
             self.scales["dof_pos_limits"] = terrain.dof_pos_limits_scale
+        self.rng = torch.Generator(device=device)    # one object for good: CUDA graphs register it
         self._alloc_buffers(f32)
         self._terrain_obs_scale = torch.tensor([1.0 / max(terrain.max_amplitude, 1e-6), 1.0], **f32)
         self._make_specs()
         self._step_graph = self._reset_graph = None
         if device.type == "cuda" and self.physics.device == device and backend.cuda_graph:
-            bufs = [self.last_action, self.last_joint_vel, self.episode_steps, self.tracking_sum, self._bad_worlds]
-            self._step_graph = TorchGraph(self._post_step, bufs)
-            state = [self.physics.qpos, self.physics.qvel, *self.physics.param_tensors(), self.command,
-                     self.levels, *bufs[:4], *self.rand.values()]
-            self._reset_graph = TorchGraph(self._reset_masked, state, generators=[self.rng])
+            self._make_graphs()
         self._set_seed(seed)
+
+    def _make_graphs(self, eager: bool = False) -> None:
+        """Step and reset task code as CUDA graphs (``eager`` keeps the plumbing without capture, for tests)."""
+        bufs = [self.last_action, self.last_joint_vel, self.episode_steps, self.tracking_sum, self._bad_worlds]
+        self._step_graph = TorchGraph(self._post_step, bufs, eager=eager)
+        state = [self.physics.qpos, self.physics.qvel, *self.physics.param_tensors(), self.command,
+                 self.levels, *bufs[:4], *self.rand.values()]
+        self._reset_graph = TorchGraph(self._reset_masked, state, generators=[self.rng], eager=eager)
 
     # ----- setup -----
     def _command_range(self) -> tuple[float, float]:
@@ -158,7 +163,6 @@ class Go2Env(EnvBase):
                                     for k in ("done", "terminated", "truncated")}, shape=(n,), device=dev)
 
     def _set_seed(self, seed):
-        self.rng = torch.Generator(device=self.device)
         self.rng.manual_seed(int(seed or 0))
 
     def _uniform(self, k: int, lo: float, hi: float) -> torch.Tensor:

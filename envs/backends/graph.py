@@ -18,11 +18,11 @@ class TorchGraph:
     """
 
     def __init__(self, fn: Callable[[], dict], buffers: list[torch.Tensor], warmup: int = 2,
-                 generators: tuple = ()):
+                 generators: tuple = (), eager: bool = False):
         self.fn, self.buffers, self.warmup, self.generators = fn, buffers, warmup, generators
         self.graph: torch.cuda.CUDAGraph | None = None
         self.outputs = None
-        self.eager = False
+        self.eager = eager
 
     def _capture(self) -> None:
         saved = [b.clone() for b in self.buffers]

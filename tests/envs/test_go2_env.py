@@ -272,3 +272,18 @@ def test_terrain_parameters_in_observation():
     torch.testing.assert_close(obs[:, -2], env.terrain.amplitudes[i] / 0.03)
     torch.testing.assert_close(obs[:, -1], env.terrain.wavelengths[j])
     assert obs[:, -2].unique().numel() > 1                  # fixed waves: worlds spread over the levels
+
+
+def test_graph_plumbing_runs_eagerly_on_cpu():
+    """The CUDA-graph code path (static outputs cloned, masked reset) without the capture itself."""
+    ref, env = make(4, max_episode_steps=3), make(4, max_episode_steps=3)
+    env._make_graphs(eager=True)
+    tds = [e.reset() for e in (ref, env)]
+    for _ in range(7):
+        outs = []
+        for k, e in enumerate((ref, env)):
+            tds[k]["action"] = torch.full((4, 12), 0.1)
+            full, tds[k] = e.step_and_maybe_reset(tds[k])
+            outs.append(full)
+        torch.testing.assert_close(outs[0]["next", "amp_obs"], outs[1]["next", "amp_obs"])
+        torch.testing.assert_close(tds[0]["observation"], tds[1]["observation"])
