@@ -191,25 +191,27 @@ class Go2Env(EnvBase):
         """Current state of every world (see the env contract)."""
         st = self._read_state()
         body_pos, body_quat = self.kin.bodies(st["qpos"])
-        foot = st["foot_rel"] + st["base_pos"][:, None]
+        foot = rot.quat_rotate(st["base_quat"][:, None].expand(-1, 4, 4), st["foot_base"]) + st["base_pos"][:, None]
         return {"base_pos": st["base_pos"], "base_quat": st["base_quat"], "base_lin_vel": st["base_lin_vel"],
                 "base_ang_vel": st["base_ang_vel"], "joint_pos": st["joint_pos"], "joint_vel": st["joint_vel"],
                 "foot_pos": foot, "foot_contact_force": st["sensor"][:, M.SENSOR_FOOT],
                 "body_pos": body_pos, "body_quat": body_quat, "command": self.command.clone()}
 
     # ----- state readout -----
-    def _read_state(self) -> dict[str, torch.Tensor]:
+    def _read_state(self, bad: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Task quantities of every world; rows flagged in ``bad`` read as zeros (exploded worlds)."""
         qpos = self.physics.qpos.to(self.device, torch.float32)
         qvel = self.physics.qvel.to(self.device, torch.float32)
+        sensor = self.physics.sensordata.to(self.device, torch.float32)
+        if bad is not None:
+            qpos, qvel, sensor = (torch.where(bad[:, None], torch.zeros_like(x), x) for x in (qpos, qvel, sensor))
         quat = rot.quat_normalize(qpos[:, 3:7])
         st = {"qpos": qpos, "qvel": qvel, "base_pos": qpos[:, :3], "base_quat": quat,
               "base_lin_vel": rot.quat_rotate_inverse(quat, qvel[:, :3]),
               "base_ang_vel": qvel[:, 3:6],   # free-joint angular velocity is already in the body frame
-              "joint_pos": qpos[:, 7:], "joint_vel": qvel[:, 6:],
-              "sensor": self.physics.sensordata.to(self.device, torch.float32)}
-        st["gravity"] = rot.projected_gravity(quat)
-        # foot_rel: foot centres minus base position, world frame.
-        st["foot_rel"] = rot.quat_rotate(quat[:, None].expand(-1, 4, 4), self.legs.feet(st["joint_pos"]))
+              "joint_pos": qpos[:, 7:], "joint_vel": qvel[:, 6:], "sensor": sensor,
+              "gravity": rot.projected_gravity(quat)}
+        st["foot_base"] = self.legs.feet(st["joint_pos"])          # [N, 4, 3] base frame
         ground = self.terrain.height_at(qpos[:, :2]) if self.terrain is not None else 0.0
         st["base_height"] = qpos[:, 2] - ground
         return st
@@ -224,7 +226,7 @@ class Go2Env(EnvBase):
         if self._terrain_obs:
             # amplitude as a share of the maximum (raw metres are ~0.01, too small to matter to a network)
             parts.append(self.terrain.params_at(st["base_pos"][:, :2]) * self._terrain_obs_scale)
-        foot_base = self.legs.feet(st["joint_pos"]).reshape(self.n, -1)
+        foot_base = st["foot_base"].reshape(self.n, -1)
         amp = AMP_LAYOUT.build(base_height=st["base_height"][:, None], base_lin_vel=st["base_lin_vel"],
                                base_ang_vel=st["base_ang_vel"], joint_pos=st["joint_pos"],
                                joint_vel=st["joint_vel"], foot_pos=foot_base)
@@ -268,12 +270,13 @@ class Go2Env(EnvBase):
 
     def _post_step(self) -> dict:
         """Task code after the physics: rewards, terminations, observations; in-place buffer updates only."""
-        st = self._read_state()
-        bad = ~(torch.isfinite(st["qpos"]).all(-1) & torch.isfinite(st["qvel"]).all(-1)) \
-            | (st["qvel"].abs().amax(-1) > self.cfg.explode_velocity) | self.physics.diverged.to(self.device)
+        qpos, qvel = self.physics.qpos, self.physics.qvel
+        bad = ~(torch.isfinite(qpos).all(-1) & torch.isfinite(qvel).all(-1)) \
+            | (qvel.abs().amax(-1) > self.cfg.explode_velocity) | self.physics.diverged
+        bad = bad.to(self.device)
         # Exploded worlds: zero their readout (no host sync), terminate them, count them on the device.
         self._bad_worlds += bad.sum()
-        st = {k: torch.where(bad.view(-1, *[1] * (v.dim() - 1)), torch.zeros_like(v), v) for k, v in st.items()}
+        st = self._read_state(bad)
         sensor = st["sensor"]
         task = T.TaskState(command=self.command, base_lin_vel=st["base_lin_vel"], base_ang_vel=st["base_ang_vel"],
                            base_height=st["base_height"], joint_pos=st["joint_pos"],
