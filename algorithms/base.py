@@ -32,6 +32,7 @@ class MetricAccumulator:
     def __init__(self) -> None:
         self._sums: dict[str, torch.Tensor] = {}
         self._counts: dict[str, torch.Tensor | float] = {}
+        self.last_counts: dict[str, float] = {}   # sample counts behind the last pop's means
 
     def add(self, name: str, value: torch.Tensor | float) -> None:
         self.add_weighted(name, value, 1.0)
@@ -64,6 +65,7 @@ class MetricAccumulator:
         packed = torch.stack((sums, counts)).cpu().tolist()  # the single sync
         self._sums.clear()
         self._counts.clear()
+        self.last_counts = dict(zip(names, packed[1]))
         return {n: s / c for n, s, c in zip(names, packed[0], packed[1]) if c > 0}
 
 

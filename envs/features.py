@@ -44,10 +44,13 @@ class AMPFeatureLayout:
         extra = sorted(set(quantities) - {name for name, _ in self.blocks})
         if missing or extra:
             raise ValueError(f"AMP features: missing {missing}, unknown {extra}")
+        # the batch shape comes from a multi-element block, so that a 1-element block given
+        # without its trailing axis is recognised even when the batch has one element
+        batch = next(quantities[name].shape[:-1] for name, n in self.blocks if n > 1)
         parts = []
         for name, n in self.blocks:
             x = quantities[name]
-            if n == 1 and x.shape[-1:] != (1,):
+            if n == 1 and x.shape == batch:
                 x = x.unsqueeze(-1)
             if x.shape[-1] != n:
                 raise ValueError(f"AMP feature {name!r} has size {x.shape[-1]}, expected {n}")

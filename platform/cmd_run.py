@@ -104,6 +104,9 @@ def _check_run_dir(cfg: DictConfig, run_dir: Path) -> None:
         store.load_checkpoint()  # a corrupt checkpoint fails here, before anything runs
     elif store.exists():
         raise UserError(f"run folder {run_dir} exists: pass resume=true to continue it, or choose another experiment=")
+    from ampbench.builders import resolve_device
+
+    resolve_device(cfg)  # backend=mjwarp without CUDA, cuda:N on a CPU machine: fail before launching
     if cfg.init_from:
         from ampbench.warmstart import resolve_init_from
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -47,7 +50,25 @@ def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = ()
     else:
         store.update_meta(resumed_at=time.time(), command=provenance.collect(str(objs.device))["command"])
     trainer = _Trainer(cfg, store, objs, list(callbacks), quiet)
-    return trainer.run(state)
+    with _sigterm_as_interrupt():
+        return trainer.run(state)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM (timeout, SLURM pre-emption, kill) checkpoints and ends as `interrupted`."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 class _Trainer:
@@ -58,6 +79,7 @@ class _Trainer:
         self.total_steps = max(1, math.ceil(cfg.total_env_steps / self.n))  # vectorised steps
         self.writer = store.metrics_writer()
         self.wall_offset = 0.0
+        self.episodes = 0              # finished training episodes, cumulative
         self.progress = TrainProgress(self.total_steps, self.n, enabled=cfg.log.progress and not quiet)
         self.tb = _tensorboard(store.path) if cfg.log.tensorboard else None
         self.eval_env = None
@@ -114,9 +136,10 @@ class _Trainer:
         step = self.learner.step
         wall = self.wall_offset + time.perf_counter() - self.t0
         metrics = self.learner.metrics.pop()
+        self.episodes += int(self.learner.metrics.last_counts.get("episode_return", 0))
         prev = self.writer.rows[-1] if self.writer.rows else None
         rate = ((step - prev["step"]) * self.n / max(wall - prev["wall_time"], 1e-9)) if prev else step * self.n / max(wall, 1e-9)
-        row = {"step": step, "env_steps": step * self.n, "wall_time": round(wall, 3),
+        row = {"step": step, "env_steps": step * self.n, "episodes": self.episodes, "wall_time": round(wall, 3),
                "steps_per_s": round(rate, 1), **metrics, **extra}
         self.writer.append(row)
         self.progress.show(row)
@@ -143,7 +166,7 @@ class _Trainer:
         wall = self.wall_offset + time.perf_counter() - self.t0
         self.store.save_checkpoint({
             "learner": self.learner.state_dict(),
-            "trainer": {"step": self.learner.step, "wall_time": wall,
+            "trainer": {"step": self.learner.step, "wall_time": wall, "episodes": self.episodes,
                         "torch_rng": torch.get_rng_state()},
         })
 
@@ -152,6 +175,7 @@ class _Trainer:
         tr = state["trainer"]
         self.learner.step = int(tr["step"])
         self.wall_offset = float(tr["wall_time"])
+        self.episodes = int(tr.get("episodes", 0))
         torch.set_rng_state(tr["torch_rng"])
         self.writer.truncate_after(self.learner.step)
 

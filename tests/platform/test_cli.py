@@ -92,14 +92,16 @@ def test_sigkill_then_resume_loses_and_duplicates_no_row(tmp_path, pendulum_sac,
 
 
 def test_joblib_multirun_of_two_seeds(cli, tmp_path, pendulum_sac):
-    out = cli("run", *pendulum_sac, "experiment=j", "seed=0,1", "launcher=joblib", cwd=tmp_path).stdout
+    short = [a for a in pendulum_sac if not a.startswith("total_env_steps")] + ["total_env_steps=100"]
+    out = cli("run", *short, "experiment=j", "seed=0,1", "launcher=joblib", cwd=tmp_path).stdout
     assert "seed=0: completed" in out and "seed=1: completed" in out
     pids = {json.loads((tmp_path / f"runs/j/seed={s}/meta.json").read_text())["pid"] for s in (0, 1)}
     assert os.getpid() not in pids
 
 
 def test_submitit_local_multirun(cli, tmp_path, pendulum_sac):
-    out = cli("run", *pendulum_sac, "experiment=s", "seed=0,1", "launcher=slurm",
+    short = [a for a in pendulum_sac if not a.startswith("total_env_steps")] + ["total_env_steps=100"]
+    out = cli("run", *short, "experiment=s", "seed=0,1", "launcher=slurm",
               "launcher.local_executor=true", cwd=tmp_path).stdout
     assert "seed=0: completed" in out and "seed=1: completed" in out
     assert (tmp_path / "runs/s/.submitit").is_dir()
