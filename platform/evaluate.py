@@ -93,7 +93,12 @@ def evaluate_run(run_dir: Path, out: Path | None = None) -> Path:
     if cfg.env.name != "go2":
         raise UserError(f"ampbench eval records Go2 rollouts; run {run_dir} trained env={cfg.env.name}")
     objs = build_run(cfg)
-    objs.learner.load_state_dict(store.load_checkpoint()["learner"], parts="all")
+    # the policy and the discriminator only: the rest (replay, n-step window) is shaped by the
+    # training run's num_envs, and evaluation steps a single world
+    state = store.load_checkpoint()["learner"]
+    objs.learner.load_state_dict(state, parts="actor")
+    if objs.amp is not None and "amp" in state:
+        objs.amp.load_state_dict(state["amp"])
     speeds = [float(v) for v in objs.motion_lib.clip_speeds] if objs.motion_lib is not None else []
     schedule = command_schedule(cfg, objs.env.command_range, speeds)
     rec = record_rollout(objs.env, objs.learner.policy(), objs.amp, schedule)
