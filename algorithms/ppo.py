@@ -32,6 +32,7 @@ from ampbench.algorithms.networks import (NORM_OBS_KEY, GaussianActorNet, action
 RAW_ACTION = "raw_action"    # the Gaussian sample the log-prob belongs to; "action" is it clamped to the spec
 LOG_PROB = "raw_action_log_prob"
 _MIN_LR, _MAX_LR = 1e-5, 1e-2  # rsl_rl's bounds of the adaptive learning rate
+_LOSS_KEYS = ("observation", RAW_ACTION, "loc", "scale", LOG_PROB, "advantage", "value_target", "state_value")
 
 
 def gaussian_kl(loc_old: torch.Tensor, scale_old: torch.Tensor, loc: torch.Tensor,
@@ -176,7 +177,8 @@ class PPOLearner(Learner):
             adv = rollout.get("advantage")
             # whole-batch advantage normalisation (rsl_rl), not per minibatch
             rollout.set("advantage", (adv - adv.mean()) / (adv.std() + 1e-8))
-        self._update(rollout.reshape(-1))
+        # only what the loss reads, so each minibatch gathers no next-step data
+        self._update(rollout.select(*_LOSS_KEYS).reshape(-1))
         self.obs_norm.update(rollout.get("observation"))
         if self.amp is not None:
             self._update_amp_normalizer(rollout)
