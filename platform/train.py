@@ -140,7 +140,7 @@ class _Trainer:
         prev = self.writer.rows[-1] if self.writer.rows else None
         rate = ((step - prev["step"]) * self.n / max(wall - prev["wall_time"], 1e-9)) if prev else step * self.n / max(wall, 1e-9)
         row = {"step": step, "env_steps": step * self.n, "episodes": self.episodes, "wall_time": round(wall, 3),
-               "steps_per_s": round(rate, 1), **metrics, **extra}
+               "steps_per_s": round(rate, 1), **metrics, **_env_stats(self.learner.env), **extra}
         self.writer.append(row)
         self.progress.show(row)
         if self.tb is not None:
@@ -178,6 +178,20 @@ class _Trainer:
         self.episodes = int(tr.get("episodes", 0))
         torch.set_rng_state(tr["torch_rng"])
         self.writer.truncate_after(self.learner.step)
+
+
+def _env_stats(env) -> dict[str, float]:
+    """Terrain-curriculum level shares and the exploded-world count, where the env has them."""
+    out: dict[str, float] = {}
+    if hasattr(env, "level_distribution"):
+        shares = env.level_distribution().tolist()
+        if len(shares) > 1:
+            out.update({f"terrain_level_{i}": v for i, v in enumerate(shares)})
+            out["terrain_level_mean"] = float(sum(i * v for i, v in enumerate(shares)))
+    if hasattr(env, "bad_world_count"):
+        count = env.bad_world_count
+        out["bad_worlds"] = float(count() if callable(count) else count)
+    return out
 
 
 def _next_multiple(step: int, every: int) -> int:
