@@ -84,6 +84,8 @@ class SACLearner(Learner):
 
     def _build_optimisers(self) -> None:
         cfg = self.cfg
+        # fused AdamW: one kernel per step on CUDA (the paper's 8 updates per step make it count)
+        kw = {"fused": True} if self.device.type == "cuda" else {}
         actor_params = [p for p in self.loss.actor_network_params.values(True, True) if p.requires_grad]
         critic_params = [p for p in self.loss.qvalue_network_params.values(True, True) if p.requires_grad]
         groups = [{"params": actor_params, "lr": cfg.actor_lr, "weight_decay": cfg.weight_decay, "name": "actor"}]
@@ -94,9 +96,9 @@ class SACLearner(Learner):
                 # one AdamW, separate groups; a group whose grads are None is not stepped at all
                 groups += disc_groups
             else:
-                self.opt_disc = torch.optim.AdamW(disc_groups)
-        self.opt_actor = torch.optim.AdamW(groups)
-        self.opt_critic = torch.optim.AdamW(critic_params, lr=cfg.critic_lr, weight_decay=cfg.weight_decay)
+                self.opt_disc = torch.optim.AdamW(disc_groups, **kw)
+        self.opt_actor = torch.optim.AdamW(groups, **kw)
+        self.opt_critic = torch.optim.AdamW(critic_params, lr=cfg.critic_lr, weight_decay=cfg.weight_decay, **kw)
         # no weight decay on log(alpha): it would pull alpha towards 1 regardless of the entropy
         self.opt_alpha = torch.optim.AdamW([self.loss.log_alpha], lr=cfg.alpha_lr, weight_decay=0.0)
         self._optimisers = {"opt_actor": self.opt_actor, "opt_critic": self.opt_critic, "opt_alpha": self.opt_alpha}
