@@ -53,6 +53,7 @@ class Command:
     kind: str                  # cpu | gpu | slurm | postgres
     argv: list[str]            # after `ampbench`
     text: str = field(default="")
+    env: dict[str, str] = field(default_factory=dict)   # VAR=value words before `ampbench`
 
     @property
     def sub(self) -> str:
@@ -106,7 +107,7 @@ def extract(doc: Path) -> list[Command]:
             continue
         for k, raw in enumerate(body):
             line = raw.strip()
-            if line.startswith("#") or not re.search(r"(^|[|&;]\s*)ampbench\s", line + " "):
+            if line.startswith("#") or not re.search(r"(^|[\s|&;])ampbench\s", line + " "):
                 continue
             try:
                 tokens = shlex.split(line, comments=True)
@@ -114,8 +115,12 @@ def extract(doc: Path) -> list[Command]:
                 out.append(Command(doc, start + k, "unparsable", ["?"], f"{line!r}: {e}"))
                 continue
             for part in _split_pipeline(tokens):
+                env = {}
+                while part and re.fullmatch(r"[A-Z_][A-Z0-9_]*=.*", part[0]):
+                    key, value = part.pop(0).split("=", 1)
+                    env[key] = value
                 if part and part[0] == "ampbench":
-                    out.append(Command(doc, start + k, infer_kind(part[1:], tag), part[1:], line))
+                    out.append(Command(doc, start + k, infer_kind(part[1:], tag), part[1:], line, env))
     return out
 
 
@@ -220,7 +225,17 @@ def run_command(cmd: Command, ws: Workspace) -> None:
         argv = with_tiny(cap_ranges(argv), [f"sweep.n_trials={MAX_TRIALS}", *tiny_for(argv)])
     elif cmd.sub == "resume":
         argv = argv + ["--quiet"]
-    run_cli(*argv, cwd=ws.root, timeout=300)
+    elif cmd.sub == "report" and "--grid-step" not in argv:
+        argv = argv + ["--grid-step", "8"]  # tiny runs log every 8 steps; the default grid is 100
+    elif argv[:2] == ["motions", "build"] and "--out" not in argv:
+        argv = argv + ["--out", str(ws.root / "clips")]  # never rewrite the shipped clips
+    saved = dict(os.environ)
+    os.environ.update({k: repo_paths([v])[0] for k, v in cmd.env.items()})
+    try:
+        run_cli(*argv, cwd=ws.root, timeout=300)
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
 
 
 def compose_command(kind: str, argv: list[str], cwd: Path) -> None:
@@ -247,7 +262,15 @@ def compose_run_command(kind: str, rest: list[str]) -> None:
 
     if kind == "gpu" and not any(a.startswith("scale=") for a in rest):
         rest = rest + ["scale=paper"]  # what a machine with CUDA picks
-    p = plan(rest)
+    # init_from names runs an earlier (not executed) command would have made: compose with it,
+    # plan without it (plan checks that the folder exists).
+    warm = [a for a in rest if a.startswith("init_from=") and not Path(a.split("=", 1)[1]).exists()]
+    p = plan([a for a in rest if a not in warm])
+    if warm:
+        from ampbench.compose import compose_run
+
+        cfg = compose_run(p.jobs[0] + warm)
+        assert cfg.init_from == warm[0].split("=", 1)[1]
     assert p.configs and len(p.configs) == len(p.run_dirs)
     if kind == "gpu":
         assert p.configs[0].scale == "paper" or "scale=cpu" in rest
@@ -338,7 +361,9 @@ def test_extraction_rules():
         ("slurm", ["run", "launcher=slurm"]),
         ("cpu", ["run", "launcher=slurm", "launcher.local_executor=true"]),
         ("postgres", ["sweep", "sweep=sac_sensitivity", "storage=postgresql://u@h/db"]),
+        ("cpu", ["run", "env=gym"]),
     ], got
+    assert cmds[-1].env == {"PYTHONPATH": "docs/examples/robot"}
     assert cap_ranges(["seed=0..4", "workers=4"]) == ["seed=0..1", "workers=2"]
     assert with_tiny(["run", "total_env_steps=9"], ["total_env_steps=48", "a=1"]) == ["run", "total_env_steps=48", "a=1"]
     assert repo_paths(["hydra.searchpath=[file://docs/examples/x]"]) == [f"hydra.searchpath=[file://{REPO}/docs/examples/x]"]

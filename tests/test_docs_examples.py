@@ -145,3 +145,78 @@ def test_td3_runs_from_the_cli_through_the_registration_hook(cli, tmp_path, monk
         "algo.num_envs=2", "algo.batch_size=32", "algo.warmup_steps=10", "total_env_steps=200",
         "log.interval=20", "experiment=td3cli", "--quiet", cwd=tmp_path)
     assert RunStore(tmp_path / "runs/td3cli/seed=0").meta()["status"] == "completed"
+
+
+# --- a new robot: a gymnasium task on our own MJCF ------------------------------------------
+def test_sprawl_robot_is_a_batched_env_for_the_learners(monkeypatch):
+    monkeypatch.syspath_prepend(str(EXAMPLES / "robot"))
+    cfg = compose_run(["env=gym", "env.id=sprawl:Sprawl-v0", "algo=sac", "algo.num_envs=2"])
+    env = builders.build_env(cfg, torch.device("cpu"))
+    td = env.reset()
+    assert td["observation"].shape == (2, 27) and td["observation"].dtype == torch.float32
+    assert env.action_spec.shape[-1] == 8
+    td = env.rand_step(td)
+    assert td["next", "reward"].shape == (2, 1)
+
+
+def test_sprawl_robot_trains_from_the_cli(cli, tmp_path, monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", str(EXAMPLES / "robot"))
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    cli("run", "env=gym", "env.id=sprawl:Sprawl-v0", "algo=ppo", "algo.num_envs=2", "algo.num_steps=16",
+        "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]", "total_env_steps=128", "log.interval=16",
+        "experiment=sprawl", "--quiet", cwd=tmp_path)
+    store = RunStore(tmp_path / "runs/sprawl/seed=0")
+    assert store.meta()["status"] == "completed"
+    assert {"loss_objective", "task_reward"} <= set(store.metrics()[-1])
+
+
+# --- a new sweep space -----------------------------------------------------------------------
+def test_new_sweep_space_runs_as_a_sweep_config(tmp_path, monkeypatch):
+    """The example yaml placed in (a copy of) platform/config/sweep/ is a working sweep."""
+    import shutil
+
+    import optuna
+
+    from ampbench.sweeps import compose as sweep_compose
+    from ampbench.sweeps.runner import run_sweep
+
+    config = tmp_path / "config"
+    shutil.copytree(sweep_compose.config_dir(), config)
+    shutil.copy(EXAMPLES / "sweeps" / "pendulum_discount.yaml", config / "sweep")
+    monkeypatch.setattr(sweep_compose, "config_dir", lambda: config)
+    monkeypatch.chdir(tmp_path)
+    status = run_sweep(["sweep=pendulum_discount", "workers=1", "sweep.n_trials=2", "algo.num_envs=2",
+                        "algo.batch_size=32", "algo.warmup_steps=10", "algo.actor.hidden=[32,32]",
+                        "algo.critic.hidden=[32,32]", "total_env_steps=200", "log.interval=20",
+                        "log.progress=false"])
+    assert status == 0
+    folder = tmp_path / "runs" / "sweeps" / "pendulum_discount"
+    study = optuna.load_study(study_name="pendulum_discount", storage=f"sqlite:///{folder / 'study.db'}")
+    trials = study.get_trials()
+    assert len(trials) == 2 and all(t.state.name == "COMPLETE" for t in trials)
+    for t in trials:
+        assert 0.9 <= t.params["algo.gamma"] <= 0.999 and t.params["replay"] in ("uniform", "prioritized")
+        assert 0.0 <= t.value <= 1.0
+    assert (folder / "sensitivity.md").is_file()
+
+
+# --- a new report section --------------------------------------------------------------------
+def test_episode_length_section_is_added_to_the_report(cli, tmp_path, monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    spec = importlib.util.spec_from_file_location("episode_length", EXAMPLES / "report_section" / "episode_length.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    cli("run", "env=gym", "env.id=Pendulum-v1", "algo=sac", "algo.num_envs=2", "algo.batch_size=32,64",
+        "algo.warmup_steps=10", "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]", "seed=0..1",
+        "total_env_steps=1200", "log.interval=50", "experiment=e", "--quiet", cwd=tmp_path)
+    out = tmp_path / "report"
+    cli("report", str(tmp_path / "runs/e"), "--out", str(out), "--no-snapshots", cwd=tmp_path)
+    before = (out / "report.md").read_text()
+    mod.add_to_report([tmp_path / "runs/e"], out)
+    text = (out / "report.md").read_text()
+    assert text.startswith(before.rstrip("\n")) and "## Episode length" in text
+    section = text.split("## Episode length", 1)[1]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ") and "batch_size" in ln]
+    assert len(rows) == 2 and all("| 2 |" in r for r in rows), rows  # two groups of two seeds
+    assert all("| 200.0 | 0.0 |" in r for r in rows)  # Pendulum's episodes always last 200 steps
+    assert (out / "figures" / "episode_length.png").stat().st_size > 1000
