@@ -226,3 +226,22 @@ def test_inductor_compiled_losses_match_eager_on_cuda():  # pragma: no cover - G
     compiled = _fixed_update({"compile": True}, device="cuda")
     for k in eager:
         torch.testing.assert_close(compiled[k], eager[k], rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="host-device syncs only exist with CUDA")
+@pytest.mark.parametrize("kind", ["uniform", "prioritized", "recent"])
+def test_update_and_storage_paths_do_not_sync_on_cuda(kind):  # pragma: no cover - GPU only
+    """The gym env itself syncs (numpy physics); the learner's own hot path must not."""
+    rcfg = ReplayConfig(kind=kind, capacity=512, recent_capacity=64, sampler="torch")
+    learner = SACLearner(_env(device="cuda"), _cfg(), rcfg, None, seed=0)
+    _run(learner, 25)
+    window_step = learner.window.buf[0].clone()
+    torch.cuda.synchronize()
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        for _ in range(3):
+            learner.train_step(learner.replay.sample())
+            transition = learner.window.push(window_step)
+            learner.replay.extend(transition)
+    finally:
+        torch.cuda.set_sync_debug_mode("default")
