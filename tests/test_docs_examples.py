@@ -22,14 +22,16 @@ GO2_TINY = ["algo.num_envs=2", "env.num_envs=2", "algo.amp.batch_size=32", "algo
             "algo.amp.discriminator.hidden=[32,32]", "log.progress=false"]
 
 
+def _script():
+    spec = importlib.util.spec_from_file_location("train_td3", TD3_DIR / "train_td3.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def _td3():
-    """Import docs/examples/td3_amp/td3_amp.py as a third-party module would be imported."""
-    if "td3_amp" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("td3_amp", TD3_DIR / "td3_amp.py")
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["td3_amp"] = mod
-        spec.loader.exec_module(mod)
-    mod = sys.modules["td3_amp"]
+    """Import docs/examples/td3_amp/td3_amp.py as the example's script does."""
+    mod = _script().load_module()
     mod.register()
     return mod
 
@@ -45,21 +47,9 @@ def _one_thread():
 
 @pytest.fixture
 def td3_wired(monkeypatch):
-    """TD3 reachable from ampbench's builders: through the registration hook when the platform
-    has one, else by wrapping build_learner (what the hook is asked to replace)."""
-    mod = _td3()
-    if hasattr(builders, "register_learner"):
-        builders.register_learner(mod.TD3Config, mod.build)
-    else:
-        original = builders.build_learner
-
-        def build_learner(cfg, env, amp):
-            algo = builders.typed(cfg.algo)
-            if isinstance(algo, mod.TD3Config):
-                return mod.build(env, algo, amp, cfg.seed)
-            return original(cfg, env, amp)
-        monkeypatch.setattr(builders, "build_learner", build_learner)
-    return mod
+    """TD3 reachable from ampbench's builders, wired as train_td3.py does (the registration hook
+    when the platform has one, else a wrapped build_learner, undone after the test)."""
+    return _script().wire(monkeypatch.setattr)
 
 
 def _pendulum(extra=()):
@@ -105,6 +95,19 @@ def test_td3_learns_pendulum_through_the_builders_and_trainer(td3_wired, tmp_pat
     # An untrained policy scores about -1200 to -1500 per 200-step episode; after 7000
     # transitions (two updates each) TD3 swings the pendulum up from most starts.
     assert after > before + 300 and after > -600, (before, after)
+
+
+def test_the_script_trains_one_run(tmp_path, monkeypatch):
+    """train_td3.py's own entry point, as the docs show it (Pendulum, tiny)."""
+    script = _script()
+    wire = script.wire
+    monkeypatch.setattr(script, "wire", lambda: wire(monkeypatch.setattr))  # undone after the test
+    monkeypatch.chdir(tmp_path)
+    assert script.main(["env=gym", "env.id=Pendulum-v1", "algo.amp.enabled=false", "algo.num_envs=2",
+                        "algo.batch_size=32", "algo.warmup_steps=10", "total_env_steps=100", "log.interval=10",
+                        "experiment=td3s", "log.progress=false"]) == 0
+    meta = RunStore(tmp_path / "runs/td3s/seed=0").meta()
+    assert meta["status"] == "completed" and "algo=td3_amp" in meta["overrides"]
 
 
 def test_td3_checkpoint_resumes_without_losing_rows(td3_wired, tmp_path):
