@@ -15,7 +15,7 @@ import torch
 from omegaconf import DictConfig
 
 from ampbench import provenance
-from ampbench.builders import build_env, build_run
+from ampbench.builders import build_env, build_run, resolve_device
 from ampbench.errors import RunPruned, UserError
 from ampbench.progress import TrainProgress
 from ampbench.runstore import RunStore
@@ -35,20 +35,23 @@ def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = ()
     """
     run_dir = Path(run_dir)
     store = RunStore(run_dir)
+    device = resolve_device(cfg)
     if cfg.resume:
         if not store.exists():
             raise UserError(f"cannot resume {run_dir}: no run there")
         state = store.load_checkpoint() if store.checkpoint_path.exists() else None
+        store.update_meta(resumed_at=time.time(), command=provenance.collect(str(device))["command"])
     else:
         state = None
-    objs = build_run(cfg)
-    if state is None and not cfg.resume:
-        meta = provenance.collect(str(objs.device))
+        meta = provenance.collect(str(device))
         store = RunStore.create(run_dir, cfg, {**meta, "overrides": list(overrides or []),
                                                "experiment": cfg.experiment, "seed": cfg.seed,
                                                "tags": dict(cfg.tags)})
-    else:
-        store.update_meta(resumed_at=time.time(), command=provenance.collect(str(objs.device))["command"])
+    try:  # the folder exists from here on: a failure while building is recorded too
+        objs = build_run(cfg)
+    except BaseException as e:
+        store.set_status("failed", error=f"{type(e).__name__}: {e}")
+        raise
     trainer = _Trainer(cfg, store, objs, list(callbacks), quiet)
     with _sigterm_as_interrupt():
         return trainer.run(state)
@@ -87,6 +90,8 @@ class _Trainer:
     def run(self, state: dict[str, Any] | None) -> dict[str, float]:
         if state is not None:
             self._restore(state)
+        elif self.cfg.resume:  # killed before its first checkpoint: start over, rows included
+            self.writer.truncate_after(0)
         elif self.cfg.init_from:
             warm_start(self.learner, self.cfg.init_from, self.cfg.seed, self.cfg.init_parts)
         self.store.set_status("running")
