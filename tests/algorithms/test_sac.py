@@ -220,10 +220,16 @@ def test_reduced_precision_on_cuda_within_tolerance(precision):  # pragma: no co
         torch.testing.assert_close(low[k], fp32[k], rtol=5e-2, atol=5e-2)
 
 
-@pytest.mark.skipif(not torch.cuda.is_available(), reason="inductor on CUDA")
-def test_inductor_compiled_losses_match_eager_on_cuda():  # pragma: no cover - GPU only
-    eager = _fixed_update({}, device="cuda")
-    compiled = _fixed_update({"compile": True}, device="cuda")
+@pytest.mark.slow
+@pytest.mark.parametrize("device", [
+    "cpu", pytest.param("cuda", marks=pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA"))])
+def test_inductor_compiled_losses_match_eager(monkeypatch, device):
+    """Inductor (C++ on CPU, Triton on CUDA) on one update; compiling takes ~15-60 s on 2 CPU cores."""
+    import torch._inductor.config as inductor_config
+    # inductor draws its own random numbers unless told to use eager's: the losses sample actions
+    monkeypatch.setattr(inductor_config, "fallback_random", True)
+    eager = _fixed_update({}, device=device)
+    compiled = _fixed_update({"compile": True}, device=device)
     for k in eager:
         torch.testing.assert_close(compiled[k], eager[k], rtol=1e-4, atol=1e-4)
 
