@@ -271,6 +271,11 @@ class SACLearner(Learner):
             load_widened(self.actor, state["actor"])
             load_widened(self.norm, state["norm"])
             return
+        own = self.loss.state_dict()
+        if any(k in own and own[k].shape != v.shape for k, v in state["loss"].items()):
+            # the critic's input is [obs, action]: widening it is not a zero-column copy
+            raise ValueError("parts='all' needs the checkpoint's observation and action sizes; "
+                             "use parts='actor' to warm-start into wider inputs")
         self.loss.load_state_dict(state["loss"])
         self.norm.load_state_dict(state["norm"])
         for k, opt in self._optimisers.items():

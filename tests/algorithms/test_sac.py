@@ -102,6 +102,8 @@ def test_warm_start_actor_into_wider_input():
     wide = SACLearner(_env("InvertedPendulum-v5"), _cfg(), ReplayConfig(capacity=300), None, seed=1)
     wide.load_state_dict(_state_bytes(small), parts="actor")
     assert wide.step == 0
+    with pytest.raises(ValueError, match="parts='actor'"):
+        wide.load_state_dict(_state_bytes(small), parts="all")
     first = wide.actor.module[0].module.mlp[0].weight
     assert first.shape[1] == 4 and torch.all(first[:, 3] == 0)
     torch.testing.assert_close(first[:, :3], small.actor.module[0].module.mlp[0].weight)
