@@ -9,7 +9,7 @@ import pytest
 
 from tests.conftest import REPO
 from tests.docs_examples.doc_commands import (
-    DOCS, TAGS, Workspace, cap_ranges, extract, fenced_blocks, repo_paths, run_command, with_tiny,
+    DOCS, TAGS, Workspace, cap_ranges, extract, fenced_blocks, repo_paths, run_command, with_flags, with_tiny,
 )
 
 ALL = [c for d in DOCS for c in extract(d)]
@@ -49,6 +49,8 @@ def test_extraction_rules():
     ], got
     assert cmds[-1].env == {"PYTHONPATH": "docs/examples/robot"}
     assert cap_ranges(["seed=0..4", "workers=4"]) == ["seed=0..1", "workers=2"]
+    assert with_flags(["bench", "env", "--num-envs", "1024", "4096", "--out", "x"], {"--num-envs": ["2"], "--steps": ["5"]}) \
+        == ["bench", "env", "--num-envs", "2", "--out", "x", "--steps", "5"]
     assert with_tiny(["run", "total_env_steps=9"], ["total_env_steps=48", "a=1"]) == ["run", "total_env_steps=48", "a=1"]
     assert repo_paths(["hydra.searchpath=[file://docs/examples/x]"]) == [f"hydra.searchpath=[file://{REPO}/docs/examples/x]"]
 

@@ -147,6 +147,21 @@ def with_tiny(argv: list[str], tiny: list[str]) -> list[str]:
     return out
 
 
+def with_flags(argv: list[str], flags: dict[str, list[str]]) -> list[str]:
+    """``argv`` with each ``--flag values...`` replaced (up to the next flag) or appended."""
+    out = list(argv)
+    for flag, values in flags.items():
+        if flag in out:
+            i = out.index(flag)
+            j = i + 1
+            while j < len(out) and not out[j].startswith("--"):
+                j += 1
+            out[i + 1:j] = values
+        else:
+            out += [flag, *values]
+    return out
+
+
 def cap_ranges(argv: list[str]) -> list[str]:
     """seed=A..B -> at most MAX_SEEDS seeds; workers=N -> at most MAX_WORKERS."""
     out = []
@@ -226,6 +241,10 @@ def run_command(cmd: Command, ws: Workspace) -> None:
         argv = argv + ["--quiet"]
     elif cmd.sub == "report" and "--grid-step" not in argv:
         argv = argv + ["--grid-step", "8"]  # tiny runs log every 8 steps; the default grid is 100
+    elif argv[:2] == ["bench", "env"]:
+        argv = with_flags(argv, {"--num-envs": ["2"], "--terrain": ["flat"], "--actions": ["hold"], "--steps": ["5"]})
+    elif argv[:2] == ["bench", "train"]:
+        argv = with_flags(with_tiny(argv, tiny_for(argv)), {"--seconds": ["2"]})
     elif argv[:2] == ["motions", "build"] and "--out" not in argv:
         argv = argv + ["--out", str(ws.root / "clips")]  # never rewrite the shipped clips
     saved = dict(os.environ)
