@@ -53,9 +53,9 @@ class SACLearner(Learner):
         self.replay = Replay(replay, cfg.batch_size, self.device)
         self.window = NStepWindow(cfg.n_step, cfg.gamma, self.num_envs, self.device,
                                   keep_sequence=("task_reward", "amp_obs", "amp_next") if self.sample_timing else ())
-        self._losses_fn = self._losses
+        self._sac_losses_fn = self._sac_losses
         if cfg.compile:
-            self._losses_fn = torch.compile(self._losses, backend=cfg.compile_backend, mode=cfg.compile_mode)
+            self._sac_losses_fn = torch.compile(self._sac_losses, backend=cfg.compile_backend, mode=cfg.compile_mode)
         if cfg.matmul_precision not in ("highest", "high", "bf16"):
             raise ValueError(f"matmul_precision must be highest | high | bf16, got {cfg.matmul_precision!r}")
         if cfg.matmul_precision == "high":
@@ -201,8 +201,8 @@ class SACLearner(Learner):
             return torch.autocast(self.device.type, dtype=torch.bfloat16)
         return contextlib.nullcontext()
 
-    def _losses(self, td: TensorDictBase, disc: bool) -> dict[str, torch.Tensor]:
-        """SAC losses (critic IS-weighted) and, on discriminator updates, the AMP terms."""
+    def _sac_losses(self, td: TensorDictBase) -> dict[str, torch.Tensor]:
+        """SAC losses, the critic's weighted by the importance weights (the compiled part)."""
         with self._precision():
             q_loss, q_meta = self.loss.qvalue_v2_loss(td)
             a_loss, a_meta = self.loss.actor_loss(td)
@@ -212,8 +212,14 @@ class SACLearner(Learner):
         out = {"loss_qvalue": q_loss.mean(), "loss_actor": a_loss.float().mean(),
                "loss_alpha": self.loss._alpha_loss(log_prob).mean(), "alpha": self.loss._alpha,
                "entropy": -log_prob.mean(), "td_error": q_meta["td_error"].float()}
+        return out
+
+    def _losses(self, td: TensorDictBase, disc: bool) -> dict[str, torch.Tensor]:
+        """SAC losses and, on discriminator updates, the AMP terms with their total."""
+        out = dict(self._sac_losses_fn(td))
         total = out["loss_qvalue"] + out["loss_actor"] + out["loss_alpha"]
         if disc:
+            # eager: the gradient penalty needs double backward, which compiled graphs lack
             amp_out = self.amp.loss(td["amp_obs"][: self.amp_cfg.batch_size],
                                     td["amp_next"][: self.amp_cfg.batch_size])
             out.update({k: amp_out[k] for k in _AMP_METRICS})
@@ -229,7 +235,7 @@ class SACLearner(Learner):
         td = self.prepare(batch)
         for opt in self._optimisers.values():
             opt.zero_grad(set_to_none=True)   # None grads: the discriminator group skips its step
-        out = self._losses_fn(td, disc)
+        out = self._losses(td, disc)
         out["total"].backward()
         if self.cfg.grad_clip > 0:
             for params in self._clip_groups:

@@ -187,7 +187,7 @@ def _fixed_update(cfg_kw, seed=3, device="cpu"):
     torch.manual_seed(11)
     td = learner.prepare(learner.replay.sample())
     torch.manual_seed(seed)
-    out = learner._losses_fn(td, False)
+    out = learner._losses(td, False)
     return {k: out[k].detach() for k in ("loss_qvalue", "loss_actor", "loss_alpha")}
 
 
@@ -199,6 +199,23 @@ def test_compiled_losses_match_eager():
         pytest.fail(f"torch.compile of the SAC losses failed: {err}")
     for k in eager:
         torch.testing.assert_close(compiled[k], eager[k], rtol=1e-5, atol=1e-5)
+
+
+def test_compiled_amp_coupled_updates_match_eager():
+    """The compiled SAC part composes with the eager AMP terms (double backward stays eager)."""
+    losses = []
+    for compile_ in (False, True):
+        acfg = AMPConfig(enabled=True, discriminator=MLPConfig(hidden=[16], activation="relu"), batch_size=16)
+        torch.manual_seed(0)   # the discriminator's initial weights
+        amp = _amp(acfg)
+        cfg = _cfg(amp=acfg, compile=compile_, compile_backend="aot_eager")
+        learner = SACLearner(_env(amp=True), cfg, ReplayConfig(capacity=400), amp, seed=0)
+        _run(learner, 25)   # 6 coupled updates (the first of each iteration trains the discriminator)
+        torch.manual_seed(3)
+        out = learner.train_step(learner.replay.sample(), disc=True)
+        losses.append({k: out[k].detach() for k in ("loss_qvalue", "loss_actor", "loss_amp", "loss_grad")})
+    for k in losses[0]:
+        torch.testing.assert_close(losses[1][k], losses[0][k], rtol=1e-5, atol=1e-6)
 
 
 def test_bf16_autocast_within_tolerance():
