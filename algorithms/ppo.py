@@ -94,7 +94,7 @@ class PPOLearner(Learner):
         self.env, self.cfg, self.amp, self.seed = env, cfg, amp, int(seed)
         self.device = torch.device(env.device)
         self.metrics = MetricAccumulator()
-        self.step, self.iteration = 0, 0
+        self.step, self.iteration, self.updates = 0, 0, 0   # updates: minibatch gradient steps
         obs_dim = int(env.observation_spec["observation"].shape[-1])
         act_dim = int(env.action_spec.shape[-1])
         self._build_networks(obs_dim, act_dim)
@@ -266,6 +266,7 @@ class PPOLearner(Learner):
             for i in range(cfg.minibatches):
                 self._minibatch_step(flat[perm[i * mb:(i + 1) * mb]], u < amp_updates)
                 u += 1
+        self.updates += u
 
     def _minibatch_step(self, batch: TensorDictBase, with_amp: bool) -> None:
         cfg = self.cfg
@@ -299,7 +300,7 @@ class PPOLearner(Learner):
     def state_dict(self) -> dict[str, Any]:
         state = {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
                  "optim": self.optim.state_dict(), "lr": self.lr.detach().cpu(),
-                 "step": self.step, "iteration": self.iteration}
+                 "step": self.step, "iteration": self.iteration, "updates": self.updates}
         if self.amp is not None:
             # the policy-transition buffer is not saved: it refills from the next rollouts
             state["amp"] = self.amp.state_dict()
@@ -319,4 +320,5 @@ class PPOLearner(Learner):
         if self.amp is not None and "amp" in state:
             self.amp.load_state_dict(state["amp"])
         self.step, self.iteration = int(state["step"]), int(state["iteration"])
+        self.updates = int(state.get("updates", 0))
         self._td = None

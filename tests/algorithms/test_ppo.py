@@ -119,6 +119,7 @@ def test_iterate_counters_metrics_and_clamped_actions():
     for _ in range(5):   # 60 steps: episodes of 50 end inside the run
         learner.iterate()
     assert learner.step == 60 and learner.steps_per_iteration == 12
+    assert learner.updates == 5 * 2 * 3   # iterations x epochs x minibatches
     row = learner.metrics.pop()
     for key in ("task_reward", "reward", "loss_objective", "loss_critic", "loss_entropy", "kl", "lr",
                 "episode_return", "episode_length"):
