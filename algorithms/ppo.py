@@ -4,7 +4,8 @@ One :meth:`PPOLearner.iterate` = ``num_steps`` vectorised env steps into a preal
 tensordict ``[num_envs, num_steps]``, GAE once over the rollout, then ``epochs x minibatches``
 Adam steps with a KL-adaptive learning rate. With AMP the rollout's task reward is replaced by
 ``mix(task, style)`` before GAE, the rollout's AMP pairs go to a policy-transition buffer, and
-the discriminator's loss joins the first ``amp.updates_per_iteration`` minibatch losses (same Adam).
+the discriminator's loss joins the first ``amp.updates_per_iteration`` (at most epochs x minibatches)
+minibatch losses (same Adam).
 No host-device sync in :meth:`iterate`: counters are Python ints, everything else stays on device.
 """
 
@@ -292,6 +293,7 @@ class PPOLearner(Learner):
         self.metrics.add_dict({k: out[k].detach() for k in ("loss_objective", "loss_critic") if k in out.keys()})
         if "loss_entropy" in out.keys():
             self.metrics.add("loss_entropy", out["loss_entropy"].detach())
+        if "entropy" in out.keys():
             self.metrics.add("entropy", out["entropy"])
         self.metrics.add("kl", kl)
         self.metrics.add("lr", self.lr.clone())   # a copy: the accumulator must not alias the live lr
