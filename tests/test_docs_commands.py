@@ -46,8 +46,9 @@ def test_extraction_rules():
         ("cpu", ["run", "launcher=slurm", "launcher.local_executor=true"]),
         ("postgres", ["sweep", "sweep=sac_sensitivity", "storage=postgresql://u@h/db"]),
         ("cpu", ["run", "env=gym"]),
+        ("cpu", ["run", "init_from=runs/<flat_experiment>"]),
     ], got
-    assert cmds[-1].env == {"PYTHONPATH": "docs/examples/robot"}
+    assert cmds[-2].env == {"PYTHONPATH": "docs/examples/robot"}
     assert cap_ranges(["seed=0..4", "workers=4"]) == ["seed=0..1", "workers=2"]
     assert with_flags(["bench", "env", "--num-envs", "1024", "4096", "--out", "x"], {"--num-envs": ["2"], "--steps": ["5"]}) \
         == ["bench", "env", "--num-envs", "2", "--out", "x", "--steps", "5"]

@@ -108,6 +108,8 @@ def extract(doc: Path) -> list[Command]:
             line = raw.strip()
             if line.startswith("#") or not re.search(r"(^|[\s|&;])ampbench\s", line + " "):
                 continue
+            # A placeholder such as `runs/<flat experiment>` is one word, spaces and all.
+            line = _PLACEHOLDER.sub(lambda m: "<" + m.group(1).replace(" ", "_") + ">", line)
             try:
                 tokens = shlex.split(line, comments=True)
             except ValueError as e:  # reported by test_doc_commands as a broken command
@@ -200,7 +202,7 @@ class Workspace:
         out = []
         for a in argv:
             while (m := _PLACEHOLDER.search(a)) is not None:
-                words = [w for w in re.split(r"\W+", m.group(1).lower()) if w and w not in ("experiment", "run")]
+                words = [w for w in re.split(r"[\W_]+", m.group(1).lower()) if w and w not in ("experiment", "run")]
                 exp = self._pick(words, algo, used)
                 used.append(exp)
                 a = a[:m.start()] + exp.name + a[m.end():]
