@@ -223,3 +223,21 @@ def test_episode_length_section_is_added_to_the_report(cli, tmp_path, monkeypatc
     assert len(rows) == 2 and all("| 2 |" in r for r in rows), rows  # two groups of two seeds
     assert all("| 200.0 | 0.0 |" in r for r in rows)  # Pendulum's episodes always last 200 steps
     assert (out / "figures" / "episode_length.png").stat().st_size > 1000
+
+
+def test_td3_actor_warm_start_into_wider_inputs(td3_wired):
+    """parts="actor" copies the actor into a wider first layer, the new inputs at zero weight."""
+    from ampbench.algorithms.config import MLPConfig
+    from ampbench.algorithms.networks import build_mlp
+
+    small = build_mlp(3, 1, MLPConfig(hidden=[8], activation="relu"))
+    cfg = _pendulum()
+    learner = td3_wired.TD3Learner(builders.build_env(cfg, torch.device("cpu")), builders.typed(cfg.algo))
+    wide = build_mlp(5, 1, MLPConfig(hidden=[8], activation="relu"))
+    learner.actor = torch.nn.Sequential(wide, torch.nn.Tanh())
+    learner.actor_target = torch.nn.Sequential(build_mlp(5, 1, MLPConfig(hidden=[8], activation="relu")), torch.nn.Tanh())
+    state = {"actor": torch.nn.Sequential(small, torch.nn.Tanh()).state_dict()}
+    learner.load_state_dict(state, parts="actor")
+    w = learner.actor[0][0].weight
+    assert torch.equal(w[:, :3], small[0].weight) and torch.all(w[:, 3:] == 0)
+    assert torch.equal(learner.actor_target[0][0].weight, w)

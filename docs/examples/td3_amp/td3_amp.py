@@ -23,7 +23,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from ampbench.algorithms.base import Learner, MetricAccumulator
 from ampbench.algorithms.config import AMPConfig, MLPConfig
-from ampbench.algorithms.networks import build_mlp
+from ampbench.algorithms.networks import build_mlp, load_widened
 
 
 @dataclass
@@ -187,10 +187,12 @@ class TD3Learner(Learner):
     def load_state_dict(self, state: dict[str, Any], parts: str = "all") -> None:
         if parts not in ("all", "actor"):
             raise ValueError(f"parts must be 'all' or 'actor', got {parts!r}")
-        self.actor.load_state_dict(state["actor"])
-        self.actor_target.load_state_dict(state["actor_target" if parts == "all" else "actor"])
-        if parts == "actor":
+        if parts == "actor":  # warm start: wider inputs (terrain observations) start at zero weight
+            load_widened(self.actor, state["actor"])
+            load_widened(self.actor_target, state["actor"])
             return
+        self.actor.load_state_dict(state["actor"])
+        self.actor_target.load_state_dict(state["actor_target"])
         self.critics.load_state_dict(state["critics"])
         self.critics_target.load_state_dict(state["critics_target"])
         self.actor_opt.load_state_dict(state["actor_opt"])
