@@ -210,8 +210,9 @@ def test_episode_length_section_is_added_to_the_report(cli, tmp_path, monkeypatc
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     cli("run", "env=gym", "env.id=Pendulum-v1", "algo=sac", "algo.num_envs=2", "algo.batch_size=32,64",
-        "algo.warmup_steps=10", "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]", "seed=0..1",
-        "total_env_steps=1200", "log.interval=50", "experiment=e", "--quiet", cwd=tmp_path)
+        "algo.warmup_steps=10", "algo.updates_per_step=1", "algo.actor.hidden=[32,32]",
+        "algo.critic.hidden=[32,32]", "seed=0..1", "total_env_steps=1000", "log.interval=50", "experiment=e",
+        "--quiet", cwd=tmp_path)
     out = tmp_path / "report"
     cli("report", str(tmp_path / "runs/e"), "--out", str(out), "--no-snapshots", cwd=tmp_path)
     before = (out / "report.md").read_text()
