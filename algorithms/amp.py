@@ -86,9 +86,10 @@ class AMPComponent(nn.Module):
         d_e, d_p = self._d(x_e), self._d(x_p)
         loss_amp = (d_e - 1.0).square().mean() + (d_p + 1.0).square().mean()
         (grad,) = torch.autograd.grad(d_e.sum(), x_e, create_graph=True)
-        loss_grad = 0.5 * self.cfg.grad_penalty * grad.square().sum(-1).mean()
+        grad_penalty = 0.5 * grad.square().sum(-1).mean()   # L_grad, before its coefficient
+        loss_grad = self.cfg.grad_penalty * grad_penalty
         return TensorDict(
-            loss_amp=loss_amp, loss_grad=loss_grad,
+            loss_amp=loss_amp, loss_grad=loss_grad, grad_penalty=grad_penalty,
             d_expert=d_e.detach().mean(), d_policy=d_p.detach().mean(),
             grad_norm_expert=grad.detach().norm(dim=-1).mean(), batch_size=[])
 

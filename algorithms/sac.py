@@ -223,8 +223,10 @@ class SACLearner(Learner):
             amp_out = self.amp.loss(td["amp_obs"][: self.amp_cfg.batch_size],
                                     td["amp_next"][: self.amp_cfg.batch_size])
             out.update({k: amp_out[k] for k in _AMP_METRICS})
-            if self.amp_cfg.coupling == "actor":   # the paper's actor objective
-                total = total + self.amp_cfg.lambda_amp * out["loss_amp"] + self.amp_cfg.lambda_grad * out["loss_grad"]
+            if self.amp_cfg.coupling == "actor":
+                # the paper's actor objective J + λ_AMP·L_AMP + λ_grad·L_grad: λ_grad weighs the raw
+                # penalty (amp.grad_penalty is the separate discriminator objective's w_gp)
+                total = total + self.amp_cfg.lambda_amp * out["loss_amp"] + self.amp_cfg.lambda_grad * amp_out["grad_penalty"]
             else:
                 total = total + out["loss_amp"] + out["loss_grad"]
         out["total"] = total

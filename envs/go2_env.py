@@ -73,7 +73,9 @@ class Go2Env(EnvBase):
         f32 = dict(dtype=torch.float32, device=device)
         self.default_pose = torch.tensor(robot.DEFAULT_POSE, **f32)
         lower, upper = (torch.tensor(x, **f32) for x in (robot.JOINT_LOWER, robot.JOINT_UPPER))
-        self.action_joint_range = (upper - lower) / robot.ACTION_SCALE
+        # as in Escontrela et al.'s AMP code, the "minimum normalised std" multiplies each joint's
+        # range in radians and floors the std of the action itself (not of the scaled target)
+        self.action_joint_range = upper - lower
         self.action_joint_type = torch.tensor(robot.JOINT_TYPE_INDEX, dtype=torch.long, device=device)
         self.command_range = self._command_range()
         self.term_params = T.TermParams(cfg.tracking_sigma, self._height_target(), cfg.contact_force_limit,

@@ -6,6 +6,7 @@ Shapes are read from env specs by the learners, never from config.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -133,6 +134,11 @@ def build_run(cfg: DictConfig) -> RunObjects:
     """Everything a training run needs, from the composed config."""
     torch.manual_seed(cfg.seed)
     device = resolve_device(cfg)
+    if device.type == "cpu" and "OMP_NUM_THREADS" not in os.environ:
+        # the networks of a CPU run are small: one intra-op thread is several times faster than
+        # two once MuJoCo's stepping threads compete for the same cores (measured 12 vs 127 ms
+        # per update on 2 cores); OMP_NUM_THREADS still decides when it is set
+        torch.set_num_threads(1)
     motion_lib = build_motion_library(cfg, device) if cfg.env.name == "go2" else None
     env = build_env(cfg, device, motion_lib)
     amp = build_amp(cfg, env, motion_lib, device)
