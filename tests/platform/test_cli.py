@@ -105,3 +105,28 @@ def test_submitit_local_multirun(cli, tmp_path, pendulum_sac):
               "launcher.local_executor=true", cwd=tmp_path).stdout
     assert "seed=0: completed" in out and "seed=1: completed" in out
     assert (tmp_path / "runs/s/.submitit").is_dir()
+
+
+def test_warm_start_from_an_experiment_takes_the_same_seed(cli, tmp_path, pendulum_sac):
+    import torch
+
+    cli("run", *pendulum_sac, "experiment=src", "seed=0..1", cwd=tmp_path)
+    cli("run", *pendulum_sac, "experiment=dst", "seed=0..1", "init_from=runs/src", "total_env_steps=40",
+        "algo.warmup_steps=1000", cwd=tmp_path)  # warm-up only: the actor is not updated
+    for seed in (0, 1):
+        meta = json.loads((tmp_path / f"runs/dst/seed={seed}/meta.json").read_text())
+        assert meta["init_from"] == f"runs/src/seed={seed}" and meta["init_parts"] == "actor"
+        src = torch.load(tmp_path / f"runs/src/seed={seed}/checkpoints/last.pt", weights_only=True)
+        dst = torch.load(tmp_path / f"runs/dst/seed={seed}/checkpoints/last.pt", weights_only=True)
+        for k, v in src["learner"]["actor"].items():
+            assert torch.equal(v, dst["learner"]["actor"][k]), k
+    proc = cli("run", *pendulum_sac, "experiment=dst2", "seed=7", "init_from=runs/src", cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "no run with seed 7" in proc.stderr
+
+
+def test_periodic_evaluation_logs_eval_return(cli, tmp_path, pendulum_sac):
+    cli("run", *pendulum_sac, "experiment=ev", "eval.interval=100", "eval.episodes=2", "eval.max_steps=50", cwd=tmp_path)
+    rows = read_metrics(tmp_path / "runs/ev/seed=0/metrics.csv")
+    evals = [r for r in rows if "eval_return" in r]
+    assert [r["step"] for r in evals] == [100, 200]
+    assert all(-50 * 16.3 <= r["eval_return"] <= 0 for r in evals)  # Pendulum: reward in [-16.3, 0] per step
