@@ -46,9 +46,9 @@ def _bench_env(args: argparse.Namespace) -> dict:
         raise UserError(f"--num-envs {args.num_envs} and --steps {args.steps} must be positive")
     cuda = torch.cuda.is_available()
     name = args.backend if args.backend != "auto" else ("mjwarp" if cuda else "mujoco")
-    device = args.device or ("cuda" if name == "mjwarp" and cuda else "cpu")
-    if name == "mjwarp" and not cuda and device != "cpu":
+    if name == "mjwarp" and not cuda and args.device != "cpu":
         raise UserError("--backend mjwarp needs CUDA (or --device cpu for MuJoCo Warp's slow CPU device)")
+    device = args.device or ("cuda" if name == "mjwarp" else "cpu")
     return bench_env(num_envs=args.num_envs, terrains=args.terrain, actions=args.actions, steps=args.steps,
                      backend=BackendConfig(name=name, device=device), device=device)
 
