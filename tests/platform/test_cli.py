@@ -124,8 +124,10 @@ def test_warm_start_from_an_experiment_takes_the_same_seed(cli, tmp_path, pendul
     assert proc.returncode == 2 and "no run with seed 7" in proc.stderr
 
 
-def test_periodic_evaluation_logs_eval_return(cli, tmp_path, pendulum_sac):
-    cli("run", *pendulum_sac, "experiment=ev", "eval.interval=100", "eval.episodes=2", "eval.max_steps=50", cwd=tmp_path)
+def test_periodic_evaluation_and_tensorboard(cli, tmp_path, pendulum_sac):
+    cli("run", *pendulum_sac, "experiment=ev", "eval.interval=100", "eval.episodes=2", "eval.max_steps=50",
+        "log.tensorboard=true", cwd=tmp_path)
+    assert list((tmp_path / "runs/ev/seed=0/tensorboard").glob("events.out.tfevents.*"))
     rows = read_metrics(tmp_path / "runs/ev/seed=0/metrics.csv")
     evals = [r for r in rows if "eval_return" in r]
     assert [r["step"] for r in evals] == [100, 200]
