@@ -13,4 +13,6 @@ defaults:
   # small settings of scale_overrides/cpu_<algo>.yaml; `scale=paper` keeps the algo's values.
   - scale: paper
   - optional scale_overrides@_global_: ${scale}_${algo}
+  # terrain x algorithm settings of the paper (terrain_overrides/<terrain>_<algo>.yaml)
+  - optional terrain_overrides@_global_: ${terrain}_${algo}
   - _self_

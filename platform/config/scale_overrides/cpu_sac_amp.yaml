@@ -2,7 +2,7 @@
 # Small AMP+SAC settings for a machine without a GPU (applied by scale=cpu): the same
 # algorithm and task, fewer worlds and smaller networks and batches, so that the default
 # `ampbench run` finishes in a few minutes on 2 cores. The paper's values: scale=paper.
-total_env_steps: 24000
+total_env_steps: 48000
 env:
   num_envs: 16
 algo:
