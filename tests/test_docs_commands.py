@@ -47,8 +47,9 @@ def test_extraction_rules():
         ("postgres", ["sweep", "sweep=sac_sensitivity", "storage=postgresql://u@h/db"]),
         ("cpu", ["run", "env=gym"]),
         ("cpu", ["run", "init_from=runs/<flat_experiment>"]),
+        ("cpu", ["python", "docs/examples/td3_amp/train_td3.py", "env=gym"]),
     ], got
-    assert cmds[-2].env == {"PYTHONPATH": "docs/examples/robot"}
+    assert cmds[-3].env == {"PYTHONPATH": "docs/examples/robot"}
     assert cap_ranges(["seed=0..4", "workers=4"]) == ["seed=0..1", "workers=2"]
     assert with_flags(["bench", "env", "--num-envs", "1024", "4096", "--out", "x"], {"--num-envs": ["2"], "--steps": ["5"]}) \
         == ["bench", "env", "--num-envs", "2", "--out", "x", "--steps", "5"]

@@ -106,7 +106,8 @@ def extract(doc: Path) -> list[Command]:
             continue
         for k, raw in enumerate(body):
             line = raw.strip()
-            if line.startswith("#") or not re.search(r"(^|[\s|&;])ampbench\s", line + " "):
+            if line.startswith("#") or not re.search(r"(^|[\s|&;])(ampbench|python3? docs/examples/\S+\.py)\s",
+                                                      line + " "):
                 continue
             # A placeholder such as `runs/<flat experiment>` is one word, spaces and all.
             line = _PLACEHOLDER.sub(lambda m: "<" + m.group(1).replace(" ", "_") + ">", line)
@@ -122,6 +123,9 @@ def extract(doc: Path) -> list[Command]:
                     env[key] = value
                 if part and part[0] == "ampbench":
                     out.append(Command(doc, start + k, infer_kind(part[1:], tag), part[1:], line, env))
+                elif len(part) > 1 and part[0] in ("python", "python3") and part[1].startswith("docs/examples/"):
+                    # an example's script: argv keeps "python" as its sub-command
+                    out.append(Command(doc, start + k, infer_kind(part[2:], tag), ["python", *part[1:]], line, env))
     return out
 
 
@@ -249,13 +253,39 @@ def run_command(cmd: Command, ws: Workspace) -> None:
         argv = with_flags(with_tiny(argv, tiny_for(argv)), {"--seconds": ["2"]})
     elif argv[:2] == ["motions", "build"] and "--out" not in argv:
         argv = argv + ["--out", str(ws.root / "clips")]  # never rewrite the shipped clips
+    elif cmd.sub == "python":
+        argv = script_argv(argv)
     saved = dict(os.environ)
     os.environ.update({k: repo_paths([v])[0] for k, v in cmd.env.items()})
     try:
-        run_cli(*argv, cwd=ws.root, timeout=300)
+        if cmd.sub == "python":
+            run_script(argv, ws.root)
+        else:
+            run_cli(*argv, cwd=ws.root, timeout=300)
     finally:
         os.environ.clear()
         os.environ.update(saved)
+
+
+def script_argv(argv: list[str]) -> list[str]:
+    """An example script's arguments with the tiny settings: Hydra overrides for a training
+    script (one taking key=value words), a fine grid for a report script."""
+    if any("=" in a and not a.startswith("-") for a in argv[2:]):
+        return with_tiny(argv, [*tiny_for(argv), "log.progress=false"])
+    if "--out" in argv and "--grid-step" not in argv:
+        return argv + ["--grid-step", "8"]
+    return argv
+
+
+def run_script(argv: list[str], cwd: Path) -> None:
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, *argv[1:]], cwd=cwd, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    if proc.returncode != 0:
+        raise AssertionError(f"{' '.join(argv)} exited {proc.returncode}\nstdout:\n{proc.stdout[-3000:]}\n"
+                             f"stderr:\n{proc.stderr[-3000:]}")
 
 
 def compose_command(kind: str, argv: list[str], cwd: Path) -> None:
