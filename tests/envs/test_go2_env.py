@@ -28,7 +28,8 @@ def test_check_env_specs(terrain, obs_dim):
     assert env.observation_spec["observation"].shape == (3, obs_dim)
     assert env.observation_spec["amp_obs"].shape == (3, AMP_LAYOUT.dim)
     assert env.control_dt == pytest.approx(0.03)
-    torch.testing.assert_close(env.action_joint_range, torch.tensor(robot.JOINT_RANGE / 0.25, dtype=torch.float32))
+    # joint ranges in radians: the std floor is min_std x range, as in Escontrela et al.'s code
+    torch.testing.assert_close(env.action_joint_range, torch.tensor(robot.JOINT_RANGE, dtype=torch.float32))
 
 
 def test_obs_extra_widens_observation():
