@@ -106,9 +106,20 @@ def build_amp(cfg: DictConfig, env, motion_lib, device: torch.device):
     return AMPComponent(feature_dim, amp_cfg, expert.sample, device)
 
 
+# schema class -> factory(env, algo_cfg, amp, seed): learners added by plugins (docs/extending.md)
+_LEARNERS: dict[type, Any] = {}
+
+
+def register_learner(schema_cls: type, factory) -> None:
+    """Make ``build_learner`` build ``factory(env, algo_cfg, amp, seed)`` for ``schema_cls`` configs."""
+    _LEARNERS[schema_cls] = factory
+
+
 def build_learner(cfg: DictConfig, env, amp):
     """``algo`` (+ ``replay``) group -> Learner."""
     algo = typed(cfg.algo)
+    if type(algo) in _LEARNERS:
+        return _LEARNERS[type(algo)](env, algo, amp, cfg.seed)
     kind = type(algo).__name__
     if kind == "SACConfig":
         from ampbench.algorithms.sac import SACLearner

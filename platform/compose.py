@@ -59,6 +59,9 @@ def split_sweeps(overrides: list[str]) -> tuple[list[str], list[str], list[list[
 
 def compose_run(overrides: list[str]) -> DictConfig:
     """Compose the run config for one job; bad groups, keys or types raise UserError."""
+    from ampbench.plugins import load_plugins
+
+    load_plugins()
     schema.register()
     GlobalHydra.instance().clear()
     try:

@@ -10,8 +10,10 @@ from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
 from ampbench import schema
+from ampbench.plugins import load_plugins
 from ampbench.compose import CONFIG_DIR
 
+load_plugins()  # joblib / submitit jobs run in fresh processes
 schema.register()
 
 
@@ -32,7 +34,9 @@ def main(cfg: DictConfig) -> str:
     console = Console(stderr=True)
     console.print(f"[bold]run[/] {run_dir}", highlight=False)
     try:
-        train_run(cfg, run_dir, overrides=list(hc.overrides.task))
+        # a plugin's yaml options come through hydra.searchpath: resume and eval need it too
+        searchpath = [o for o in hc.overrides.hydra if o.startswith("hydra.searchpath")]
+        train_run(cfg, run_dir, overrides=list(hc.overrides.task) + searchpath)
     except KeyboardInterrupt:
         raise
     except Exception as e:  # recorded as `failed` in meta.json; the other jobs go on
