@@ -2,7 +2,7 @@
 # project next to them without network and sets up the environment for `python3 -m ampbench.cli`.
 export PYTHONUNBUFFERED=1 WARP_CACHE_PATH=$PWD/.warp_cache OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
-python3 -m pip install -q --no-deps --no-index --no-build-isolation --target /tmp/proj . >/dev/null 2>&1 \
+python3 -m pip install -q --no-deps --no-index --no-build-isolation --upgrade --target /tmp/proj . >/dev/null 2>&1 \
   || echo "device-env: project install failed"
 export PYTHONPATH=/tmp/proj:/root/site
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
