@@ -31,6 +31,17 @@ def _threads():
     yield
 
 
+@pytest.fixture
+def one_thread():
+    """One intra-op thread: the learning tests' networks are tiny, and on 2 cores threads only contend."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 def run_cli(*args: str, cwd: Path, timeout: float = 600, check: bool = True) -> subprocess.CompletedProcess:
     """Run ``ampbench <args>`` as a user would (a fresh process), returning its output."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}

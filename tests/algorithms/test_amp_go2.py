@@ -52,14 +52,6 @@ def style_rise(overrides: list[str], budget_s: float, freeze_policy: bool = Fals
             "rise": round(best_rise, 3), "first": round(sum(scores[:WINDOW]) / WINDOW, 3)}
 
 
-@pytest.fixture
-def one_thread():
-    """One intra-op thread: on a busy 2-core machine threads only contend."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
 
 @pytest.mark.slow
 def test_amp_ppo_style_score_rises_on_go2(one_thread):

@@ -18,13 +18,7 @@ from ampbench.algorithms.ppo import PPOLearner, adapt_lr, gaussian_kl
 SMALL = MLPConfig(hidden=[32, 32], activation="elu")
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """One intra-op thread: the nets are tiny, and on a busy 2-core machine threads only contend."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")  # conftest: tiny nets, one thread
 
 
 class PointMassEnv(EnvBase):

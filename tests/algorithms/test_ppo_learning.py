@@ -44,14 +44,6 @@ def evaluate(policy, env, max_steps: int = 1000) -> float:
     return float(returns.mean())
 
 
-@pytest.fixture
-def one_thread():
-    """One intra-op thread: these nets are tiny, and on a busy 2-core machine threads only contend."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
 
 @pytest.mark.slow
 def test_ppo_inverted_pendulum_reaches_900(one_thread):
