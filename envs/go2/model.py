@@ -94,6 +94,9 @@ class TorchKinematics:
         self.axis = torch.as_tensor(model.jnt_axis, dtype=torch.float32, device=device)
         feet = [model.geom(name) for name in robot.FOOT_NAMES]
         self.foot_body = [int(g.bodyid[0]) - 1 for g in feet]
+        # a device index: indexing with a Python list would copy a CPU index tensor to the GPU on
+        # every call, which CUDA-graph capture of the task code refuses
+        self.foot_index = torch.tensor(self.foot_body, dtype=torch.long, device=device)
         self.foot_offset = torch.as_tensor(np.stack([g.pos for g in feet]), dtype=torch.float32, device=device)
 
     def bodies(self, qpos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -113,7 +116,7 @@ class TorchKinematics:
 
     def feet(self, body_pos: torch.Tensor, body_quat: torch.Tensor) -> torch.Tensor:
         """World positions [N, 4, 3] of the foot sphere centres."""
-        idx = self.foot_body
+        idx = self.foot_index
         return body_pos[:, idx] + rot.quat_rotate(body_quat[:, idx], self.foot_offset.expand_as(body_pos[:, idx]))
 
 
