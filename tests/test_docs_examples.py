@@ -133,8 +133,6 @@ def test_td3_with_amp_on_the_go2(td3_wired, tmp_path):
     assert 0.0 <= last["disc_reward"] <= 2.0  # reward_coef * a score in [0, 1]
 
 
-@pytest.mark.xfail(not hasattr(builders, "register_learner"), strict=True,
-                   reason="platform/builders.py has no register_learner hook yet (docs/extending.md)")
 def test_td3_runs_from_the_cli_through_the_registration_hook(cli, tmp_path, monkeypatch):
     """`ampbench run` with a learner registered from a plugin module (the hook the docs ask for)."""
     monkeypatch.setenv("AMPBENCH_PLUGINS", str(TD3_DIR / "td3_amp.py"))
