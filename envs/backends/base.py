@@ -69,10 +69,20 @@ class PhysicsBackend(abc.ABC):
         return []
 
 
-def pd_params(model: mujoco.MjModel, gain_factor: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def pd_base(model: mujoco.MjModel, dtype: torch.dtype, device) -> tuple[torch.Tensor, torch.Tensor]:
+    """Nominal (gainprm[:, 0], biasprm[:, 1:3]) of the position servos, as tensors made once.
+
+    Made once per backend: converting the numpy arrays on every reset would be a host-to-device
+    copy inside the CUDA-graph-captured reset, which capture refuses.
+    """
+    kp = torch.as_tensor(model.actuator_gainprm[:, 0], dtype=dtype, device=device)
+    bias = torch.as_tensor(model.actuator_biasprm[:, 1:3], dtype=dtype, device=device)
+    return kp, bias
+
+
+def pd_params(base: tuple[torch.Tensor, torch.Tensor], gain_factor: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Scaled (gainprm[:, :, 0], biasprm[:, :, 1:3]) of position servos for per-world gain factors [K]."""
-    kp = torch.as_tensor(model.actuator_gainprm[:, 0], dtype=gain_factor.dtype, device=gain_factor.device)
-    bias = torch.as_tensor(model.actuator_biasprm[:, 1:3], dtype=gain_factor.dtype, device=gain_factor.device)
+    kp, bias = base
     return gain_factor[:, None] * kp, gain_factor[:, None, None] * bias
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import torch
 
-from ampbench.envs.backends.base import PhysicsBackend, pd_params
+from ampbench.envs.backends.base import PhysicsBackend, pd_base, pd_params
 from ampbench.envs.go2.model import ground_geom_ids
 
 # Model fields that get one row per world (domain randomisation); others stay shared.
@@ -58,6 +58,7 @@ class MjwarpBackend(PhysicsBackend):
         self._gain = wp.to_torch(self.m.actuator_gainprm)
         self._bias = wp.to_torch(self.m.actuator_biasprm)
         self._ground = torch.as_tensor(ground_geom_ids(model), device=self.qpos.device)
+        self._pd_base = pd_base(model, self._gain.dtype, self.qpos.device)
         self._graph = None
         if self._wp_device.startswith("cuda"):
             self._stream = wp.get_stream(self._wp_device)
@@ -108,7 +109,7 @@ class MjwarpBackend(PhysicsBackend):
     def set_world_params_masked(self, mask, base_mass, gain_factor, friction) -> None:
         # torch.where on the zero-copy views: fixed shapes, no host sync, so resets can be graph-captured.
         m = mask.to(self.device)
-        kp, bias = pd_params(self.model, gain_factor.to(self.device, self._gain.dtype))
+        kp, bias = pd_params(self._pd_base, gain_factor.to(self.device, self._gain.dtype))
         self._mass[:, 1] = torch.where(m, base_mass.to(self.device, self._mass.dtype), self._mass[:, 1])
         self._gain[:, :, 0] = torch.where(m[:, None], kp, self._gain[:, :, 0])
         self._bias[:, :, 1:3] = torch.where(m[:, None, None], bias, self._bias[:, :, 1:3])

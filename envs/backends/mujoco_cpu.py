@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from mujoco import rollout
 
-from ampbench.envs.backends.base import PhysicsBackend, pd_params
+from ampbench.envs.backends.base import PhysicsBackend, pd_base, pd_params
 from ampbench.envs.go2.model import ground_geom_ids
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -89,7 +89,7 @@ class MujocoBackend(PhysicsBackend):
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
         if self._models is None:
             self._models = [copy.copy(self.model) for _ in range(self.num_envs)]
-        kp, bias = pd_params(self.model, gain_factor.double().cpu())
+        kp, bias = pd_params(pd_base(self.model, torch.float64, "cpu"), gain_factor.double().cpu())
         for k, i in enumerate(ids.tolist()):
             m = self._models[i]
             m.body_mass[1] = float(base_mass[k])
