@@ -36,11 +36,12 @@ def resolve_device(cfg: DictConfig) -> torch.device:
 
 def resolve_backend(cfg: DictConfig) -> str:
     """``auto`` picks mjwarp when CUDA is present; mjwarp without CUDA needs backend.device=cpu."""
-    name = cfg.backend.name
-    if name not in ("auto", "mujoco", "mjwarp"):
-        raise UserError(f"unknown backend {name!r}: choose auto, mujoco or mjwarp")
-    if name == "auto":
-        return "mjwarp" if torch.cuda.is_available() else "mujoco"
+    from ampbench.envs.backends.base import resolve_backend_name
+
+    try:
+        name = resolve_backend_name(typed(cfg.backend))
+    except ValueError as e:
+        raise UserError(str(e)) from None
     if name == "mjwarp" and not torch.cuda.is_available() and cfg.backend.device != "cpu":
         raise UserError("backend=mjwarp needs CUDA, which this machine lacks "
                         "(backend.device=cpu runs MuJoCo Warp's slow CPU device on purpose)")

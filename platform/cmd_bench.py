@@ -38,15 +38,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _bench_env(args: argparse.Namespace) -> dict:
     import torch
 
+    from ampbench.envs.backends.base import resolve_backend_name
     from ampbench.envs.bench import bench_env
     from ampbench.envs.config import BackendConfig
     from ampbench.errors import UserError
 
     if any(n <= 0 for n in args.num_envs) or args.steps <= 0:
         raise UserError(f"--num-envs {args.num_envs} and --steps {args.steps} must be positive")
-    cuda = torch.cuda.is_available()
-    name = args.backend if args.backend != "auto" else ("mjwarp" if cuda else "mujoco")
-    if name == "mjwarp" and not cuda and args.device != "cpu":
+    name = resolve_backend_name(BackendConfig(name=args.backend))
+    if name == "mjwarp" and not torch.cuda.is_available() and args.device != "cpu":
         raise UserError("--backend mjwarp needs CUDA (or --device cpu for MuJoCo Warp's slow CPU device)")
     device = args.device or ("cuda" if name == "mjwarp" else "cpu")
     return bench_env(num_envs=args.num_envs, terrains=args.terrain, actions=args.actions, steps=args.steps,

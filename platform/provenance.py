@@ -48,7 +48,12 @@ def device_name(device: str) -> str:
     return f"cpu ({_stdlib_platform.processor() or _stdlib_platform.machine()}, {torch.get_num_threads()} threads)"
 
 
+def command() -> str:
+    """The user's command line (Hydra's launchers rewrite sys.argv; the CLI keeps the original)."""
+    return os.environ.get("AMPBENCH_COMMAND") or " ".join(sys.argv)
+
+
 def collect(device: str) -> dict[str, object]:
     return {**git_state(), "versions": versions(), "device": str(device),
             "device_name": device_name(device), "host": socket.gethostname(),
-            "command": os.environ.get("AMPBENCH_COMMAND") or " ".join(sys.argv), "pid": os.getpid()}
+            "command": command(), "pid": os.getpid()}

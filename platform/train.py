@@ -40,7 +40,7 @@ def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = ()
         if not store.exists():
             raise UserError(f"cannot resume {run_dir}: no run there")
         state = store.load_checkpoint() if store.checkpoint_path.exists() else None
-        store.update_meta(resumed_at=time.time(), command=provenance.collect(str(device))["command"])
+        store.update_meta(resumed_at=time.time(), command=provenance.command())
     else:
         state = None
         meta = provenance.collect(str(device))
