@@ -9,6 +9,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
+from torchrl.envs.utils import step_mdp
 
 from ampbench.envs import rotations as rot
 from ampbench.envs import terms as T
@@ -265,6 +266,27 @@ class Go2Env(EnvBase):
         if self._step_graph is None:
             return self._pack(out)
         return self._pack(out).clone()    # graph outputs are overwritten by the next replay
+
+    def step_and_maybe_reset(self, tensordict: TensorDict) -> tuple[TensorDict, TensorDict]:
+        """EnvBase's step + auto-reset, without its host-side ``done.any()`` check.
+
+        TorchRL's maybe_reset reads ``done.any()`` on the host every step: a sync that drains the GPU
+        queue (with 4096 worlds some world is done almost every step anyway). The masked reset has fixed
+        shapes (one graph replay on CUDA) and leaves worlds that are not done untouched, so it runs every
+        step; done worlds get the reset's observations and cleared done flags, as TorchRL's reset gives.
+        """
+        if tensordict.device != self.device:
+            tensordict = tensordict.to(self.device)
+        tensordict = self.step(tensordict)
+        root = step_mdp(tensordict, keep_other=True, exclude_action=False)
+        done = tensordict.get(("next", "done")).reshape(self.n, 1)
+        self._reset_mask.copy_(done.squeeze(-1))
+        out = self._reset_masked() if self._reset_graph is None else self._reset_graph()
+        for key, value in out.items():
+            root.set(key, torch.where(done, value, root.get(key)))
+        for key in ("done", "terminated", "truncated"):
+            root.set(key, torch.zeros_like(root.get(key)))
+        return tensordict, root
 
     def _pack(self, out: dict) -> TensorDict:
         out = dict(out, reward_terms=TensorDict(out["reward_terms"], batch_size=[self.n], device=self.device))

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import traceback
 import warnings
 from typing import Callable
 
 import torch
+
+_PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 class TorchGraph:
@@ -47,8 +51,18 @@ class TorchGraph:
             try:
                 self._capture()
             except RuntimeError as err:   # e.g. an op that syncs or is not capturable on this torch/driver
-                warnings.warn(f"CUDA graph capture of the env's task code failed ({err}); running it eagerly")
+                warnings.warn(f"CUDA graph capture of the env's task code failed at {_project_frame(err)} ({err}); "
+                              "running it eagerly")
                 self.eager, self.graph = True, None
                 return self.fn()
         self.graph.replay()
         return self.outputs
+
+
+def _project_frame(err: BaseException) -> str:
+    """'file:line in function' of the innermost ampbench frame of err's traceback (where capture broke)."""
+    frames = [f for f in traceback.extract_tb(err.__traceback__) if f.filename.startswith(_PACKAGE_ROOT)]
+    if not frames:
+        return "an unknown place"
+    f = frames[-1]
+    return f"{os.path.relpath(f.filename, _PACKAGE_ROOT)}:{f.lineno} in {f.name}"

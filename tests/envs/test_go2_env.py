@@ -52,9 +52,9 @@ def test_reward_is_sum_of_terms_and_tracking_ratio():
 class SnapshotEnv(Go2Env):
     """Records the state just before each automatic reset."""
 
-    def _reset(self, tensordict=None, **kw):
-        self.before_reset = None if tensordict is None else self.inspect()
-        return super()._reset(tensordict, **kw)
+    def _reset_masked(self):
+        self.before_reset = self.inspect()
+        return super()._reset_masked()
 
 
 def test_next_amp_obs_is_the_pre_reset_state():
@@ -94,6 +94,28 @@ def test_exploding_world_is_terminated_and_counted():
     assert env.bad_world_count == 1
     assert torch.isfinite(full["next", "observation"]).all() and full["next", "reward"][1, 0] == 0
     assert env.physics.qvel[1].abs().max() < 10     # reset to a fresh state
+
+
+def test_auto_reset_resets_only_done_worlds():
+    """The step_and_maybe_reset override (no host-side done.any()) keeps TorchRL's auto-reset contract."""
+    env = make(4, max_episode_steps=50)
+    td = env.reset()
+    td["action"] = torch.full((4, 12), 0.1)
+    _, td = env.step_and_maybe_reset(td)
+    env.physics.qvel[2, 0] = 1e4                     # world 2 explodes on the next step
+    td["action"] = torch.full((4, 12), 0.1)
+    full, root = env.step_and_maybe_reset(td)
+    assert full["next", "done"][:, 0].tolist() == [False, False, True, False]
+    keep = torch.tensor([0, 1, 3])
+    for key in ("observation", "amp_obs"):
+        torch.testing.assert_close(root[key][keep], full["next", key][keep], atol=0, rtol=0)
+    now_obs, now_amp = env._observe(env._read_state())
+    torch.testing.assert_close(root["observation"][2], now_obs[2])     # the new episode's first state
+    torch.testing.assert_close(root["amp_obs"][2], now_amp[2])
+    assert (root["observation"][2] - full["next", "observation"][2]).abs().max() > 1e-3
+    assert env.episode_steps.tolist() == [2, 2, 0, 2]
+    assert not root["done"].any() and not root["terminated"].any() and not root["truncated"].any()
+    assert "next" not in root.keys() and root["action"].shape == (4, 12)
 
 
 def test_randomisation_in_range_differs_across_worlds_and_reaches_physics():
