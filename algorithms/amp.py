@@ -70,7 +70,8 @@ class AMPComponent(nn.Module):
         s, s_next = self.expert_sampler(int(n))
         return s.to(self.device, torch.float32), s_next.to(self.device, torch.float32)
 
-    def loss(self, s_policy: torch.Tensor, s_next_policy: torch.Tensor) -> TensorDict:
+    def loss(self, s_policy: torch.Tensor, s_next_policy: torch.Tensor,
+             expert: tuple[torch.Tensor, torch.Tensor] | None = None) -> TensorDict:
         """Least-squares loss (expert -> +1, policy -> -1) and the gradient penalty on expert pairs.
 
         As in the paper's discriminator objective: ``E_e[(D - 1)^2] + E_p[(D + 1)^2]`` and
@@ -78,9 +79,10 @@ class AMPComponent(nn.Module):
         (w.r.t. the discriminator's parameters); we read that as a typo and take it with respect
         to the discriminator's inputs, as AMP (Peng et al. 2021) does. The inputs are the
         normalised features, which is what the network sees. (Escontrela et al. weight the LSQ
-        terms by 1/2 and the penalty by w_gp without the 1/2.)
+        terms by 1/2 and the penalty by w_gp without the 1/2.) ``expert`` pairs may be passed in
+        (as many as policy pairs); otherwise they are drawn from the expert sampler.
         """
-        s_e, s_next_e = self.sample_expert(s_policy.shape[0])
+        s_e, s_next_e = self.sample_expert(s_policy.shape[0]) if expert is None else expert
         x_e = self._inputs(s_e, s_next_e).detach().requires_grad_(True)
         x_p = self._inputs(s_policy.detach(), s_next_policy.detach())
         d_e, d_p = self._d(x_e), self._d(x_p)

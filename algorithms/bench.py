@@ -45,10 +45,11 @@ def _phase_iteration(learner: Any, phases: dict[str, float]) -> int:
     learner._credit += learner.cfg.updates_per_step
     n = int(learner._credit)
     learner._credit -= n
+    batches = learner.replay.sample_batches(n)   # lazy: prioritized draws each batch when asked
     for i in range(n):
         disc = learner.amp is not None and i < learner.amp_cfg.updates_per_iteration
         box: dict[str, Any] = {}
-        phases["sample"] += _timed(lambda: box.setdefault("b", learner.replay.sample()), dev)
+        phases["sample"] += _timed(lambda: box.setdefault("b", next(batches)), dev)
         phases["update"] += _timed(lambda: learner.train_step(box["b"], disc), dev)
     return n
 

@@ -69,6 +69,7 @@ class SACConfig:
     compile_backend: str = "inductor"      # torch.compile backend (aot_eager: fast CPU check)
     compile_mode: Optional[str] = None     # torch.compile mode (reduce-overhead = CUDA graphs)
     matmul_precision: str = "highest"      # highest | high (TF32) | bf16
+    cuda_graph: bool = True                # replay the whole update as a CUDA graph (CUDA only)
     amp: AMPConfig = field(default_factory=AMPConfig)
 
 
@@ -94,6 +95,7 @@ class PPOConfig:
     min_std: list[float] = field(default_factory=lambda: [0.0])
     obs_norm: bool = True
     compile: bool = False
+    cuda_graph: bool = True                # replay each minibatch update as a CUDA graph (CUDA only)
     amp: AMPConfig = field(default_factory=AMPConfig)
 
 

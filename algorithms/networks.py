@@ -48,7 +48,7 @@ class RunningNorm(nn.Module):
     def update(self, x: torch.Tensor) -> None:
         """Merge a batch ``[..., dim]`` into the statistics (Chan et al. parallel update, no sync)."""
         x = x.reshape(-1, self.mean.shape[0]).float()
-        n = torch.tensor(float(x.shape[0]), device=x.device)
+        n = float(x.shape[0])       # a Python number: a tensor made here would be a host-to-device copy
         b_mean = x.mean(0)
         b_var = x.var(0, unbiased=False)
         total = self.count + n

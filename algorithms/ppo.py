@@ -11,6 +11,7 @@ No host-device sync in :meth:`iterate`: counters are Python ints, everything els
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import torch
@@ -27,12 +28,16 @@ from torchrl.objectives.value import GAE
 from ampbench.algorithms.amp import AMPComponent
 from ampbench.algorithms.base import Learner, MetricAccumulator
 from ampbench.algorithms.config import PPOConfig
+from ampbench.algorithms.graphed import GraphedUpdate
 from ampbench.algorithms.networks import (NORM_OBS_KEY, GaussianActorNet, action_std_floor, build_mlp,
                                           load_widened, make_obs_norm, norm_module)
 
 RAW_ACTION = "raw_action"    # the Gaussian sample the log-prob belongs to; "action" is it clamped to the spec
 LOG_PROB = "raw_action_log_prob"
 _MIN_LR, _MAX_LR = 1e-5, 1e-2  # rsl_rl's bounds of the adaptive learning rate
+_PPO_METRICS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl", "lr")
+_AMP_METRICS = ("loss_amp", "loss_grad", "d_expert", "d_policy")
+_HALF_LOG_2PI_E = 0.5 * math.log(2 * math.pi * math.e)   # entropy of N(0, 1) per dimension
 _LOSS_KEYS = ("observation", RAW_ACTION, "loc", "scale", LOG_PROB, "advantage", "value_target", "state_value")
 
 
@@ -94,6 +99,7 @@ class PPOLearner(Learner):
         torch.manual_seed(int(seed))
         self.env, self.cfg, self.amp, self.seed = env, cfg, amp, int(seed)
         self.device = torch.device(env.device)
+        self._use_graph = cfg.cuda_graph and self.device.type == "cuda"
         self.metrics = MetricAccumulator()
         self.step, self.iteration, self.updates = 0, 0, 0   # updates: minibatch gradient steps
         obs_dim = int(env.observation_spec["observation"].shape[-1])
@@ -102,6 +108,9 @@ class PPOLearner(Learner):
         self._build_optimiser()
         self.gae = make_gae(cfg, self.critic)
         self._amp_buffer = self._make_amp_buffer() if amp is not None else None
+        # one graph per kind of minibatch step: with the discriminator (double backward) and without
+        self._graphs = {a: GraphedUpdate(lambda b, a=a: self._gradient_step(b, a), self._use_graph)
+                        for a in (False, True)}
         self._rollout: TensorDictBase | None = None
         self._td: TensorDictBase | None = None
 
@@ -126,8 +135,8 @@ class PPOLearner(Learner):
         self.clamp = TensorDictModule(_Clamp(low, high), in_keys=[RAW_ACTION], out_keys=["action"])
         self._policy = TensorDictSequential(self.actor, self.clamp)
         self.loss_module = ClipPPOLoss(
-            self.actor, self.critic, clip_epsilon=cfg.clip, entropy_bonus=cfg.entropy_coef > 0,
-            entropy_coeff=cfg.entropy_coef, critic_coeff=cfg.value_coef, loss_critic_type="l2",
+            self.actor, self.critic, clip_epsilon=cfg.clip, entropy_bonus=False,   # entropy: _gradient_step
+            critic_coeff=cfg.value_coef, loss_critic_type="l2",
             normalize_advantage=False, clip_value=cfg.clip, functional=False)
         self.loss_module.set_keys(action=RAW_ACTION, sample_log_prob=LOG_PROB)
         self._ac_params = list(self.actor_net.parameters()) + list(self.critic_net.parameters())
@@ -141,8 +150,10 @@ class PPOLearner(Learner):
             groups += self.amp.parameter_groups()
         for g in groups:
             g["lr"] = self.lr
-        # fused Adam reads a CUDA lr tensor without a sync; the CPU path reads it directly
-        self.optim = torch.optim.Adam(groups, lr=self.lr, fused=self.device.type == "cuda")
+        # fused Adam reads a CUDA lr tensor without a sync; the CPU path reads it directly;
+        # capturable: step counters on the device, so the step replays inside the update's graph
+        self.optim = torch.optim.Adam(groups, lr=self.lr, fused=self.device.type == "cuda",
+                                      capturable=self._use_graph)
 
     def _make_amp_buffer(self) -> TensorDictReplayBuffer:
         """Policy (s, s') pairs for the discriminator: a device ring buffer, sampled on the device."""
@@ -270,33 +281,47 @@ class PPOLearner(Learner):
         self.updates += u
 
     def _minibatch_step(self, batch: TensorDictBase, with_amp: bool) -> None:
-        cfg = self.cfg
-        out = self.loss_module(batch)
-        loss = out["loss_objective"] + out["loss_critic"]
-        if "loss_entropy" in out.keys():
-            loss = loss + out["loss_entropy"]
-        with torch.no_grad():
-            loc, scale = self.actor_net(self.obs_norm(batch.get("observation")))
-            kl = gaussian_kl(batch.get("loc"), batch.get("scale"), loc, scale).mean()
-            if cfg.adaptive_lr:
-                self.lr.copy_(adapt_lr(self.lr, kl, cfg.target_kl))
+        """One minibatch update: AMP pairs drawn here (eagerly), the gradient step replayed as a graph."""
+        inputs = TensorDict(batch=batch, batch_size=[])
         if with_amp:
             pol = self._amp_buffer.sample()
-            amp_out = self.amp.loss(pol.get("s"), pol.get("s_next"))
+            s_e, s_next_e = self.amp.sample_expert(pol.shape[0])
+            inputs["amp"] = TensorDict(s=pol.get("s"), s_next=pol.get("s_next"), s_e=s_e, s_next_e=s_next_e,
+                                       batch_size=pol.shape)
+        out = self._graphs[with_amp](inputs)
+        names = _PPO_METRICS + (_AMP_METRICS if with_amp else ())
+        values = torch.stack([out[k].detach().float().reshape(()) for k in names])   # a copy of graph outputs
+        for i, k in enumerate(names):
+            self.metrics.add(k, values[i])
+
+    def _gradient_step(self, inputs: TensorDictBase, with_amp: bool) -> dict[str, torch.Tensor]:
+        """PPO (+ discriminator) loss, backward, clipping, Adam step and the KL rule, on the device."""
+        cfg, batch = self.cfg, inputs["batch"]
+        out = self.loss_module(batch)
+        loc, scale = self.actor_net(self.obs_norm(batch.get("observation")))
+        # entropy of the new Gaussian, here rather than ClipPPOLoss's (TorchRL 0.14 checks it for
+        # inf on the host each call: a sync that also breaks graph capture)
+        entropy = (_HALF_LOG_2PI_E + scale.log()).sum(-1).mean()
+        loss_entropy = -cfg.entropy_coef * entropy
+        loss = out["loss_objective"] + out["loss_critic"] + loss_entropy
+        metrics = {"loss_objective": out["loss_objective"], "loss_critic": out["loss_critic"],
+                   "loss_entropy": loss_entropy, "entropy": entropy}
+        with torch.no_grad():
+            metrics["kl"] = gaussian_kl(batch.get("loc"), batch.get("scale"), loc, scale).mean()
+            if cfg.adaptive_lr:
+                self.lr.copy_(adapt_lr(self.lr, metrics["kl"], cfg.target_kl))
+        if with_amp:
+            amp_in = inputs["amp"]
+            amp_out = self.amp.loss(amp_in["s"], amp_in["s_next"], expert=(amp_in["s_e"], amp_in["s_next_e"]))
             loss = loss + amp_out["loss_amp"] + amp_out["loss_grad"]
-            self.metrics.add_dict({k: amp_out[k] for k in ("loss_amp", "loss_grad", "d_expert", "d_policy")})
+            metrics.update({k: amp_out[k] for k in _AMP_METRICS})
         self.optim.zero_grad(set_to_none=True)
         loss.backward()
         # the discriminator is left out of the clip, as in Escontrela et al.
         nn.utils.clip_grad_norm_(self._ac_params, cfg.max_grad_norm)
         self.optim.step()
-        self.metrics.add_dict({k: out[k].detach() for k in ("loss_objective", "loss_critic") if k in out.keys()})
-        if "loss_entropy" in out.keys():
-            self.metrics.add("loss_entropy", out["loss_entropy"].detach())
-        if "entropy" in out.keys():
-            self.metrics.add("entropy", out["entropy"])
-        self.metrics.add("kl", kl)
-        self.metrics.add("lr", self.lr.clone())   # a copy: the accumulator must not alias the live lr
+        metrics["lr"] = self.lr
+        return metrics
 
     # --- checkpoints ---------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -3,7 +3,7 @@ and recent-biased (a small store of the newest transitions mixed into every batc
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Iterator
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -98,10 +98,10 @@ class TorchPrioritizedSampler(Sampler):
         self.load_state_dict(torch.load(f"{path}/torch_prioritized_sampler.pt", weights_only=True))
 
 
-def _buffer(capacity: int, batch: int, device: torch.device, sampler: Sampler) -> TensorDictReplayBuffer:
-    # LazyTensorStorage allocates all `capacity` rows on the device at the first write
-    return TensorDictReplayBuffer(storage=LazyTensorStorage(capacity, device=device), sampler=sampler,
-                                  batch_size=batch)
+def _buffer(capacity: int, device: torch.device, sampler: Sampler) -> TensorDictReplayBuffer:
+    # LazyTensorStorage allocates all `capacity` rows on the device at the first write; no batch
+    # size here: every sample() call passes its own (one or several batches at once)
+    return TensorDictReplayBuffer(storage=LazyTensorStorage(capacity, device=device), sampler=sampler)
 
 
 def _flat(td: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -128,8 +128,8 @@ class Replay:
             if not 0.0 <= cfg.recent_fraction <= 1.0:
                 raise ValueError(f"replay.recent_fraction must be in [0, 1], got {cfg.recent_fraction}")
             self.recent_batch = int(round(self.batch_size * cfg.recent_fraction))
-            self.recent = _buffer(cfg.recent_capacity, self.recent_batch, self.device, RandomSampler())
-        self.main = _buffer(cfg.capacity, self.batch_size - self.recent_batch, self.device, self.sampler)
+            self.recent = _buffer(cfg.recent_capacity, self.device, RandomSampler())
+        self.main = _buffer(cfg.capacity, self.device, self.sampler)
 
     def _make_sampler(self) -> Sampler:
         c = self.cfg
@@ -162,12 +162,37 @@ class Replay:
 
     def sample(self) -> TensorDictBase:
         """A batch of ``batch_size``: for ``recent``, the first ``recent_batch`` rows come from the recent store."""
-        main = self.main.sample()
+        main = self.main.sample(self.batch_size - self.recent_batch)
         if not self.recent_batch:
             return main
-        recent = self.recent.sample()
+        recent = self.recent.sample(self.recent_batch)
         keys = [k for k in main.keys(True, True) if k != "index"]
         return torch.cat([recent.select(*keys), main.select(*keys)], 0)
+
+    def sample_batches(self, k: int) -> Iterator[TensorDictBase]:
+        """``k`` batches for one iteration's updates, lazily.
+
+        Uniform and recent draw all ``k`` in one call per store (with replacement, so the same law as
+        ``k`` calls) and yield slices: TorchRL's per-call overhead is paid once, not ``k`` times.
+        Prioritized draws each batch when it is asked for, after the previous update's priorities.
+        """
+        if self.prioritized:
+            for _ in range(k):
+                yield self.sample()
+            return
+        if k <= 0:
+            return
+        mb = self.batch_size - self.recent_batch
+        main = self.main.sample(k * mb)
+        if not self.recent_batch:
+            for i in range(k):
+                yield main[i * mb:(i + 1) * mb]
+            return
+        rb = self.recent_batch
+        recent = self.recent.sample(k * rb)
+        keys = [key for key in main.keys(True, True) if key != "index"]
+        for i in range(k):
+            yield torch.cat([recent[i * rb:(i + 1) * rb].select(*keys), main[i * mb:(i + 1) * mb].select(*keys)], 0)
 
     def update_priority(self, index: torch.Tensor, td_error: torch.Tensor) -> None:
         if self.prioritized:

@@ -15,6 +15,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 
 from ampbench.algorithms.base import Learner, MetricAccumulator
 from ampbench.algorithms.config import ReplayConfig, SACConfig
+from ampbench.algorithms.graphed import GraphedUpdate
 from ampbench.algorithms.networks import (
     NORM_OBS_KEY, action_std_floor, load_widened, make_obs_norm, make_qvalue, make_sac_actor,
     policy_with_norm)
@@ -48,6 +49,10 @@ class SACLearner(Learner):
         if amp is not None and self.amp_cfg.reward_timing not in ("collect", "sample"):
             raise ValueError(f"amp.reward_timing must be collect | sample, got {self.amp_cfg.reward_timing!r}")
         self.sample_timing = amp is not None and self.amp_cfg.reward_timing == "sample"
+        self._use_graph = cfg.cuda_graph and self.device.type == "cuda"
+        if self._use_graph and cfg.compile and cfg.compile_mode == "reduce-overhead":
+            raise ValueError("algo.compile_mode=reduce-overhead makes CUDA graphs of the losses itself; "
+                             "use it with algo.cuda_graph=false (cuda_graph graphs the whole update)")
         self._build_networks()
         self._build_optimisers()
         self.replay = Replay(replay, cfg.batch_size, self.device)
@@ -61,6 +66,9 @@ class SACLearner(Learner):
         if cfg.matmul_precision == "high":
             torch.backends.cuda.matmul.allow_tf32 = True   # TF32 matmuls (GPU); numerics tested
             torch.backends.cudnn.allow_tf32 = True
+        # one graph per kind of update: discriminator updates run extra kernels (double backward)
+        self._graphs = {disc: GraphedUpdate(lambda b, d=disc: self._update(b, d), self._use_graph)
+                        for disc in (False, True)}
         self._td = env.reset()
 
     # --- construction --------------------------------------------------------------------------
@@ -86,6 +94,8 @@ class SACLearner(Learner):
         cfg = self.cfg
         # fused AdamW: one kernel per step on CUDA (the paper's 8 updates per step make it count)
         kw = {"fused": True} if self.device.type == "cuda" else {}
+        if self._use_graph:
+            kw["capturable"] = True           # step counters on the device: optimiser steps replay in the graph
         actor_params = [p for p in self.loss.actor_network_params.values(True, True) if p.requires_grad]
         critic_params = [p for p in self.loss.qvalue_network_params.values(True, True) if p.requires_grad]
         groups = [{"params": actor_params, "lr": cfg.actor_lr, "weight_decay": cfg.weight_decay, "name": "actor"}]
@@ -100,7 +110,8 @@ class SACLearner(Learner):
         self.opt_actor = torch.optim.AdamW(groups, **kw)
         self.opt_critic = torch.optim.AdamW(critic_params, lr=cfg.critic_lr, weight_decay=cfg.weight_decay, **kw)
         # no weight decay on log(alpha): it would pull alpha towards 1 regardless of the entropy
-        self.opt_alpha = torch.optim.AdamW([self.loss.log_alpha], lr=cfg.alpha_lr, weight_decay=0.0)
+        self.opt_alpha = torch.optim.AdamW([self.loss.log_alpha], lr=cfg.alpha_lr, weight_decay=0.0,
+                                           capturable=self._use_graph)
         self._optimisers = {"opt_actor": self.opt_actor, "opt_critic": self.opt_critic, "opt_alpha": self.opt_alpha}
         if self.opt_disc is not None:
             self._optimisers["opt_disc"] = self.opt_disc
@@ -123,9 +134,9 @@ class SACLearner(Learner):
         self._credit += self.cfg.updates_per_step
         n = int(self._credit)
         self._credit -= n
-        for i in range(n):
+        for i, batch in enumerate(self.replay.sample_batches(n)):
             disc = self.amp is not None and i < self.amp_cfg.updates_per_iteration
-            self.train_step(self.replay.sample(), disc)
+            self.train_step(batch, disc)
 
     # --- collection ----------------------------------------------------------------------------
     @torch.no_grad()
@@ -193,7 +204,7 @@ class SACLearner(Learner):
             style = self.amp.style_reward(td["amp_obs_seq"].flatten(0, 1), td["amp_next_seq"].flatten(0, 1))
             mixed = self.amp.mix(td["task_reward_seq"], style.view(b, n))
             td["next", "reward"] = nstep_return(mixed, td["alive_seq"], self.cfg.gamma).unsqueeze(-1)
-            self.metrics.add("reward", mixed[:, 0].mean())
+            td["mixed_reward"] = mixed[:, 0]     # logged as "reward" by train_step
         return td
 
     def _precision(self) -> contextlib.AbstractContextManager:
@@ -214,14 +225,14 @@ class SACLearner(Learner):
                "entropy": -log_prob.mean(), "td_error": q_meta["td_error"].float()}
         return out
 
-    def _losses(self, td: TensorDictBase, disc: bool) -> dict[str, torch.Tensor]:
+    def _losses(self, td: TensorDictBase, disc: bool, expert=None) -> dict[str, torch.Tensor]:
         """SAC losses and, on discriminator updates, the AMP terms with their total."""
         out = dict(self._sac_losses_fn(td))
         total = out["loss_qvalue"] + out["loss_actor"] + out["loss_alpha"]
         if disc:
             # eager: the gradient penalty needs double backward, which compiled graphs lack
             amp_out = self.amp.loss(td["amp_obs"][: self.amp_cfg.batch_size],
-                                    td["amp_next"][: self.amp_cfg.batch_size])
+                                    td["amp_next"][: self.amp_cfg.batch_size], expert=expert)
             out.update({k: amp_out[k] for k in _AMP_METRICS})
             if self.amp_cfg.coupling == "actor":
                 # the paper's actor objective J + λ_AMP·L_AMP + λ_grad·L_grad: λ_grad weighs the raw
@@ -232,12 +243,13 @@ class SACLearner(Learner):
         out["total"] = total
         return out
 
-    def train_step(self, batch: TensorDictBase, disc: bool = False) -> dict[str, torch.Tensor]:
-        """One gradient update of critic, actor, alpha (and discriminator); returns the losses."""
-        td = self.prepare(batch)
+    def _update(self, inputs: TensorDictBase, disc: bool) -> dict[str, torch.Tensor]:
+        """Losses, backward, clipping, optimiser and target steps: the part replayed as a CUDA graph."""
+        td = self.prepare(inputs["batch"])
+        expert = (inputs["expert", "obs"], inputs["expert", "next"]) if disc else None
         for opt in self._optimisers.values():
             opt.zero_grad(set_to_none=True)   # None grads: the discriminator group skips its step
-        out = self._losses(td, disc)
+        out = self._losses(td, disc, expert)
         out["total"].backward()
         if self.cfg.grad_clip > 0:
             for params in self._clip_groups:
@@ -245,11 +257,23 @@ class SACLearner(Learner):
         for opt in self._optimisers.values():
             opt.step()
         self.target_updater.step()
+        if "mixed_reward" in td.keys():
+            out["reward"] = td["mixed_reward"].mean()
+        return out
+
+    def train_step(self, batch: TensorDictBase, disc: bool = False) -> dict[str, torch.Tensor]:
+        """One gradient update of critic, actor, alpha (and discriminator); returns the losses."""
+        inputs = TensorDict(batch=batch, batch_size=[])
+        if disc:   # expert pairs drawn here, outside the graph (the expert buffer has its own generator)
+            k = min(self.amp_cfg.batch_size, batch.shape[0])
+            s_e, s_next_e = self.amp.sample_expert(k)
+            inputs["expert"] = TensorDict(obs=s_e, next=s_next_e, batch_size=[k])
+        out = self._graphs[disc](inputs)
         if self.replay.prioritized:
-            self.replay.update_priority(td["index"], out["td_error"])
+            self.replay.update_priority(batch["index"], out["td_error"])
         self.updates += 1
-        names = _LOSS_METRICS + (_AMP_METRICS if disc else ())
-        # one stacked copy: compiled (CUDA-graph) outputs are overwritten by the next replay
+        names = _LOSS_METRICS + (_AMP_METRICS if disc else ()) + (("reward",) if "reward" in out else ())
+        # one stacked copy: graph outputs are overwritten by the next replay
         values = torch.stack([out[k].detach().float().reshape(()) for k in names])
         for i, k in enumerate(names):
             self.metrics.add(k, values[i])

@@ -244,3 +244,30 @@ def test_update_has_no_host_sync_on_cuda():
     finally:
         torch.cuda.set_sync_debug_mode("default")
     assert set(learner.metrics.pop()) >= {"loss_amp", "kl", "lr", "style_score"}
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_graphed_minibatch_steps_match_eager_on_cuda():
+    """CUDA-graph replays of the minibatch step (with and without the discriminator) = the eager path."""
+    runs = []
+    for graph in (False, True):
+        amp_cfg = AMPConfig(enabled=True, discriminator=MLPConfig([64, 64], "relu"), batch_size=0,
+                            updates_per_iteration=3, policy_buffer_size=10_000)
+        torch.manual_seed(0)   # the discriminator's initial weights
+        amp = AMPComponent(1, amp_cfg, lambda n: expert_speed(n, "cuda"), "cuda")
+        learner = PPOLearner(make_env(64, device="cuda"), PPOConfig(actor=SMALL, critic=SMALL, amp=amp_cfg,
+                                                                    cuda_graph=graph), amp, 0)
+        rows = []
+        for _ in range(3):   # 3 + 17 minibatch steps per iteration: warm-up, capture, then replays
+            learner.iterate()
+            rows.append(learner.metrics.pop())
+        runs.append((learner, rows))
+    (eager, rows_e), (graphed, rows_g) = runs
+    assert all(g.captured for g in graphed._graphs.values())
+    for re_, rg in zip(rows_e, rows_g):
+        for k in ("loss_objective", "loss_critic", "entropy", "kl", "lr", "loss_amp", "d_expert", "style_score"):
+            assert rg[k] == pytest.approx(re_[k], rel=1e-3, abs=1e-5), k
+    for pe, pg in zip(eager.optim.param_groups, graphed.optim.param_groups):
+        for a, b in zip(pe["params"], pg["params"]):
+            torch.testing.assert_close(b, a, rtol=1e-3, atol=1e-5)

@@ -270,3 +270,28 @@ def test_update_and_storage_paths_do_not_sync_on_cuda(kind):  # pragma: no cover
             learner.replay.extend(transition)
     finally:
         torch.cuda.set_sync_debug_mode("default")
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA graphs need CUDA")
+def test_graphed_updates_match_eager_on_cuda():  # pragma: no cover - GPU only
+    """Whole-update CUDA graphs (plain and coupled-discriminator updates) = the eager path."""
+    runs = []
+    for graph in (False, True):
+        acfg = AMPConfig(enabled=True, discriminator=MLPConfig(hidden=[16], activation="relu"), batch_size=16)
+        torch.manual_seed(0)   # the discriminator's initial weights
+        gen = torch.Generator().manual_seed(0)
+        amp = AMPComponent(3, acfg, lambda n: (torch.randn(n, 3, generator=gen), torch.randn(n, 3, generator=gen)),
+                           "cuda")
+        cfg = _cfg(amp=acfg, cuda_graph=graph, updates_per_step=2)
+        learner = SACLearner(_env(amp=True, device="cuda"), cfg, ReplayConfig(capacity=400), amp, seed=0)
+        _run(learner, 30)   # 10 iterations x 2 updates: 3 warm-up calls per graph, capture, replays
+        runs.append((learner, learner.metrics.pop()))
+    (eager, m_e), (graphed, m_g) = runs
+    assert all(g.captured for g in graphed._graphs.values())
+    for k in ("loss_qvalue", "loss_actor", "alpha", "loss_amp", "d_policy", "style_score"):
+        assert m_g[k] == pytest.approx(m_e[k], rel=1e-3, abs=1e-5), k
+    for (name, a), b in zip(eager.loss.state_dict().items(), graphed.loss.state_dict().values()):
+        torch.testing.assert_close(b, a, rtol=1e-3, atol=1e-5, msg=name)
+    for a, b in zip(eager.amp.parameters(), graphed.amp.parameters()):
+        torch.testing.assert_close(b, a, rtol=1e-3, atol=1e-5)
