@@ -70,6 +70,19 @@ def _time_env(env: Go2Env, actions: torch.Tensor) -> float:
     return time.perf_counter() - t
 
 
+def physics_rate_under_policy(env: Go2Env, policy, steps: int = 100) -> float:
+    """Raw physics control steps/s (graph replays only) under ``steps`` actions that ``policy`` took in ``env``."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+    actions = []
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        for _ in range(steps):
+            policy(td)
+            actions.append(td["action"].clone())
+            _, td = env.step_and_maybe_reset(td)
+    return steps * env.n / _time_physics(env, torch.stack(actions))
+
+
 def bench_case(env: Go2Env, kind: str, steps: int, warmup: int, motion_lib=None, seed: int = 0) -> dict:
     """Physics and env rates of one action sequence on one env."""
     acts = action_sequence(kind, steps + warmup, env.n, env.device, motion_lib, seed)

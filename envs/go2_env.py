@@ -95,10 +95,11 @@ class Go2Env(EnvBase):
 
     def _make_graphs(self, eager: bool = False) -> None:
         """Step and reset task code as CUDA graphs (``eager`` keeps the plumbing without capture, for tests)."""
-        bufs = [self.last_action, self.last_joint_vel, self.episode_steps, self.tracking_sum, self._bad_worlds]
+        bufs = [self.last_action, self.last_joint_vel, self.episode_steps, self.tracking_sum, self.episode_return,
+                self._bad_worlds]
         self._step_graph = TorchGraph(self._post_step, bufs, eager=eager)
         state = [self.physics.qpos, self.physics.qvel, *self.physics.param_tensors(), self.command,
-                 self.levels, *bufs[:4], *self.rand.values()]
+                 self.levels, *bufs[:5], *self.rand.values()]
         self._reset_graph = TorchGraph(self._reset_masked, state, generators=[self.rng], eager=eager)
 
     # ----- setup -----
@@ -131,6 +132,7 @@ class Go2Env(EnvBase):
         self.last_joint_vel = torch.zeros(n, j, **f32)
         self.episode_steps = torch.zeros(n, dtype=torch.long, device=self.device)
         self.tracking_sum = torch.zeros(n, **f32)
+        self.episode_return = torch.zeros(n, **f32)
         self._bad_worlds = torch.zeros((), dtype=torch.long, device=self.device)
         self.rand = {"added_base_mass": torch.zeros(n, **f32), "pd_gain_factor": torch.ones(n, **f32),
                      "friction": torch.full((n,), M.GROUND_FRICTION, **f32)}
@@ -159,7 +161,10 @@ class Go2Env(EnvBase):
         self.observation_spec = Composite(
             observation=Unbounded((n, self._obs_dim()), device=dev),
             amp_obs=Unbounded((n, AMP_LAYOUT.dim), device=dev),
-            reward_terms=terms, tracking_ratio=Unbounded((n,), device=dev), shape=(n,), device=dev)
+            reward_terms=terms, tracking_ratio=Unbounded((n,), device=dev),
+            # what TorchRL's RewardSum and StepCounter would add, kept here so no transform wraps the env
+            episode_reward=Unbounded((n, 1), device=dev),
+            step_count=Unbounded((n, 1), dtype=torch.int64, device=dev), shape=(n,), device=dev)
         self.action_spec = Bounded(-1.0, 1.0, (n, robot.NUM_JOINTS), device=dev)
         self.reward_spec = Unbounded((n, 1), device=dev)
         self.done_spec = Composite({k: Categorical(2, (n, 1), dtype=torch.bool, device=dev)
@@ -318,7 +323,8 @@ class Go2Env(EnvBase):
         truncated = (self.episode_steps >= self.cfg.max_episode_steps) & ~terminated
         obs, amp = self._observe(st)
         reward = torch.where(bad, torch.zeros_like(reward), reward)
-        return {"observation": obs, "amp_obs": amp, "reward": reward[:, None],
+        self.episode_return += reward
+        return {"observation": obs, "amp_obs": amp, "reward": reward[:, None], **self._episode_stats(),
                 "done": (terminated | truncated)[:, None], "terminated": terminated[:, None],
                 "truncated": truncated[:, None], "tracking_ratio": tracking, "reward_terms": terms}
 
@@ -369,8 +375,13 @@ class Go2Env(EnvBase):
         self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
         self.episode_steps.copy_(where(torch.zeros_like(self.episode_steps), self.episode_steps))
         self.tracking_sum.copy_(where(torch.zeros_like(self.tracking_sum), self.tracking_sum))
+        self.episode_return.copy_(where(torch.zeros_like(self.episode_return), self.episode_return))
         obs, amp = self._observe(self._read_state())
-        return {"observation": obs, "amp_obs": amp}
+        return {"observation": obs, "amp_obs": amp, **self._episode_stats()}
+
+    def _episode_stats(self) -> dict[str, torch.Tensor]:
+        """Return and length of each world's episode so far (copies: the buffers change in place)."""
+        return {"episode_reward": self.episode_return[:, None].clone(), "step_count": self.episode_steps[:, None].clone()}
 
     def _update_curriculum(self, where) -> None:
         """Move worlds between levels by their episode's tracking score; the first reset places them."""

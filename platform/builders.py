@@ -66,7 +66,7 @@ def build_motion_library(cfg: DictConfig, device: torch.device):
 
 def build_env(cfg: DictConfig, device: torch.device, motion_lib=None, n: int | None = None,
               seed: int | None = None):
-    """``env`` (+ ``terrain``, ``backend``) group -> TorchRL env with RewardSum and StepCounter."""
+    """``env`` (+ ``terrain``, ``backend``) group -> TorchRL env emitting episode_reward and step_count."""
     from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 
     n = num_envs(cfg) if n is None else n
@@ -84,6 +84,10 @@ def build_env(cfg: DictConfig, device: torch.device, motion_lib=None, n: int | N
                       motion_lib=motion_lib, seed=seed)
     else:
         raise UserError(f"unknown env {cfg.env.name!r}: choose go2 or gym")
+    if cfg.env.name == "go2":
+        # Go2Env emits episode_reward and step_count itself: a TransformedEnv would bypass its
+        # step_and_maybe_reset (the one without a host-side done.any() per step)
+        return base
     if isinstance(base, TransformedEnv):  # e.g. gym envs with their own dtype transforms
         base.append_transform(RewardSum())
         base.append_transform(StepCounter())

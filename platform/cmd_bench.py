@@ -63,8 +63,20 @@ def _bench_train(args: argparse.Namespace) -> dict:
     cfg = compose_run(_with_scale(list(args.overrides)))
     objs = build_run(cfg)
     result = bench_learner(objs.learner, seconds=args.seconds)
+    result.update(_physics_baseline(objs.learner, result["env_steps_per_s"]))
     return {"algo": cfg.algo.name, "env": cfg.env.name, "num_envs": objs.learner.num_envs,
             "device": device_name(str(objs.device)), "overrides": list(args.overrides), **result}
+
+
+def _physics_baseline(learner, env_steps_per_s: float) -> dict:
+    """For the Go2 env: the raw physics rate under the learner's own policy actions, and the ratio."""
+    from ampbench.envs.bench import physics_rate_under_policy
+    from ampbench.envs.go2_env import Go2Env
+
+    if not isinstance(learner.env, Go2Env):
+        return {}
+    rate = physics_rate_under_policy(learner.env, learner.policy())
+    return {"physics_steps_per_s_policy_actions": rate, "env_steps_over_physics": env_steps_per_s / rate}
 
 
 def main(args: argparse.Namespace) -> int:

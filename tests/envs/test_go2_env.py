@@ -118,6 +118,21 @@ def test_auto_reset_resets_only_done_worlds():
     assert "next" not in root.keys() and root["action"].shape == (4, 12)
 
 
+def test_episode_return_and_length_accumulate_and_restart():
+    env = make(2, max_episode_steps=3)
+    td = env.reset()
+    assert td["episode_reward"].abs().sum() == 0 and td["step_count"].sum() == 0
+    rewards = []
+    for i in range(3):
+        td["action"] = torch.full((2, 12), 0.2)
+        full, td = env.step_and_maybe_reset(td)
+        rewards.append(full["next", "reward"])
+        torch.testing.assert_close(full["next", "episode_reward"], sum(rewards))
+        assert full["next", "step_count"].flatten().tolist() == [i + 1, i + 1]
+    assert full["next", "truncated"].all()
+    assert td["episode_reward"].abs().sum() == 0 and td["step_count"].sum() == 0   # new episodes
+
+
 def test_randomisation_in_range_differs_across_worlds_and_reaches_physics():
     env = make(16)
     env.reset()

@@ -35,3 +35,16 @@ def test_bench_env_bad_input(cli, tmp_path, args, needle):
         pytest.skip("this machine has CUDA")
     proc = cli("bench", "env", *args, cwd=tmp_path, check=False)
     assert proc.returncode == 2 and needle in proc.stderr
+
+
+def test_bench_train_go2_reports_physics_under_policy_actions(cli, tmp_path):
+    """On the Go2 env the learner's rate comes with the raw physics rate under its own actions."""
+    out = cli("bench", "train", "algo=ppo_amp", "scale=cpu", "backend=mujoco", "backend.threads=1",
+              "env.num_envs=4", "algo.num_steps=4", "algo.epochs=1", "algo.minibatches=1",
+              "algo.actor.hidden=[16]", "algo.critic.hidden=[16]", "algo.amp.discriminator.hidden=[16]",
+              "algo.amp.expert_transitions=1000", "--seconds", "2", cwd=tmp_path).stdout
+    result = json.loads(out[out.index("{"):])
+    assert result["algo"] == "ppo_amp" and result["num_envs"] == 4
+    assert result["physics_steps_per_s_policy_actions"] > 0
+    assert result["env_steps_over_physics"] == pytest.approx(
+        result["env_steps_per_s"] / result["physics_steps_per_s_policy_actions"])
