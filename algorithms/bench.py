@@ -61,8 +61,11 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
     # phase boundary to attribute time (this removes overlap, so its total is a bit slower).
     device = getattr(learner, "device", None) or learner.env.device or torch.device("cpu")
     warmup = int(getattr(getattr(learner, "cfg", None), "warmup_steps", 0))
-    while learner.step <= warmup + 1:   # fill replay and trigger any compilation first
+    done = 0
+    # fill replay and trigger compilation and graph capture (4th call of each update graph) first
+    while learner.step <= warmup + 1 or done < 5:
         learner.iterate()
+        done += 1
     if device.type == "cuda":
         torch.cuda.reset_peak_memory_stats(device)
     updates0, step0 = getattr(learner, "updates", 0), learner.step

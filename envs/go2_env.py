@@ -19,45 +19,15 @@ from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.features import AMP_LAYOUT
 from ampbench.envs.go2 import model as M
 from ampbench.envs.go2 import robot
-from ampbench.envs.terrain import WaveTerrain, level_distribution, update_levels, validate
-
-OBS_EXTRA = {"last_action": robot.NUM_JOINTS, "base_lin_vel": 3, "base_ang_vel": 3}
-
-
-def _check_config(cfg: EnvConfig, num_envs: int) -> None:
-    """Raise ValueError for settings the env cannot run with."""
-    if cfg.name != "go2":
-        raise ValueError(f"Go2Env needs env.name='go2', got {cfg.name!r}")
-    if not isinstance(num_envs, int) or num_envs <= 0:
-        raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-    if cfg.max_episode_steps <= 0:
-        raise ValueError(f"env.max_episode_steps must be positive, got {cfg.max_episode_steps}")
-    for name in ("added_base_mass", "pd_gain_factor", "friction"):
-        lo, hi = getattr(cfg.randomization, name)
-        if not lo <= hi:
-            raise ValueError(f"env.randomization.{name} must be [low, high] with low <= high, got {[lo, hi]}")
-    unknown = [k for k in cfg.obs_extra if k not in OBS_EXTRA]
-    if unknown:
-        raise ValueError(f"unknown env.obs_extra entries {unknown} (expected some of {list(OBS_EXTRA)})")
-
-
-def build_scene(terrain: TerrainConfig, backend: BackendConfig, device: torch.device):
-    """(compiled MjModel, WaveTerrain or None) for a terrain config."""
-    validate(terrain)
-    solver = M.SolverOptions(backend.iterations, backend.ls_iterations, backend.cone, backend.integrator)
-    if terrain.name == "flat":
-        return M.compile_model(M.build_spec(), solver), None
-    wave = WaveTerrain(terrain, device)
-    heights, size = wave.heightfield()
-    return M.compile_model(M.build_spec(heights, size), solver), wave
-
+from ampbench.envs.go2_setup import OBS_EXTRA, build_scene, check_config
+from ampbench.envs.terrain import level_distribution, update_levels
 
 class Go2Env(EnvBase):
     """Unitree Go2 forward-velocity task (paper settings); see docs/architecture.md, "Env contract"."""
 
     def __init__(self, cfg: EnvConfig, terrain: TerrainConfig, backend: BackendConfig, num_envs: int,
                  device="cpu", motion_lib=None, seed: int = 0):
-        _check_config(cfg, num_envs)
+        check_config(cfg, num_envs)
         device = torch.device(device)
         if device.type == "cuda" and device.index is None:
             device = torch.device("cuda", torch.cuda.current_device())

@@ -97,6 +97,7 @@ class MotionLibrary:
         self._cycle_offset = torch.as_tensor(
             np.stack([c.root_pos[-1] - c.root_pos[0] if c.loop else np.zeros(3) for c in clips]), dtype=f32, device=dev)
         self._weights = torch.as_tensor(w / w.sum(), dtype=f32, device=dev)
+        self._cdf = torch.cumsum(self._weights, 0)
 
     @property
     def weights(self) -> torch.Tensor:
@@ -108,8 +109,9 @@ class MotionLibrary:
         return self._duration
 
     def sample_clips(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
-        """[n] clip indices drawn by weight, on the device."""
-        return torch.multinomial(self._weights, n, replacement=True, generator=generator)
+        """[n] clip indices drawn by weight, on the device (inverse CDF: capture-safe in CUDA graphs)."""
+        u = torch.rand(n, device=self.device, generator=generator)
+        return torch.searchsorted(self._cdf, u, right=True).clamp_max(self.num_clips - 1)
 
     def state_at(self, clip: torch.Tensor, time: torch.Tensor) -> MotionState:
         """Interpolated states of clips at times (s); looping clips wrap, others clamp to their ends."""
