@@ -244,7 +244,7 @@ def test_wave_5cm_terrain_builds_a_go2_env_with_its_levels():
     assert cfg.terrain.curriculum and cfg.terrain.in_observation  # inherited from terrain=wave
     device = torch.device("cpu")
     env = builders.build_env(cfg, device, builders.build_motion_library(cfg, device))
-    wave = env.base_env.terrain
+    wave = env.terrain
     assert wave.levels == 8 and math.isclose(float(wave.amplitudes.max()), 0.05, rel_tol=1e-6)
     heights, _size = wave.heightfield()
     assert 0.0 <= heights.min() and heights.max() <= 2 * 0.05 + 1e-6  # A (1 + (sin + sin) / 2) <= 2 A
