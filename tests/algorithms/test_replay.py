@@ -76,6 +76,27 @@ def test_recent_mixing_ratio():
     assert total_newest / (20 * 300) == pytest.approx(0.01, abs=0.01)
 
 
+def test_sample_batches_keep_each_batchs_mix_and_see_new_priorities():
+    recent = Replay(ReplayConfig(kind="recent", capacity=1000, recent_capacity=10, recent_fraction=0.25), 400, "cpu")
+    for chunk in range(10):
+        recent.extend(_data(100, 100 * chunk))
+    torch.manual_seed(0)
+    batches = list(recent.sample_batches(20))   # one draw per store for all 20 batches
+    assert len(batches) == 20
+    for b in batches:
+        assert b["t"].shape == (400,) and torch.all(b["t"][:100] >= 990)
+    newest = sum(int((b["t"][100:] >= 990).sum()) for b in batches)
+    assert newest / (20 * 300) == pytest.approx(0.01, abs=0.01)
+    assert len({tuple(b["t"][:5].tolist()) for b in batches}) == 20      # distinct draws, not one batch repeated
+    # prioritized: each batch is drawn after the previous update (priority 0 for all but item 3)
+    per = Replay(ReplayConfig(kind="prioritized", capacity=8, sampler="torch", priority_eps=0.0), 16, "cpu")
+    per.extend(_data(8))
+    for i, b in enumerate(per.sample_batches(2)):
+        if i == 1:
+            assert torch.all(b["t"] == 3)
+        per.update_priority(torch.arange(8), (torch.arange(8) == 3).float())
+
+
 @pytest.mark.parametrize("kind", ["uniform", "prioritized", "recent"])
 def test_state_dict_contents_round_trip(kind):
     cfg = ReplayConfig(kind=kind, capacity=8, recent_capacity=3, recent_fraction=0.5)
