@@ -162,12 +162,7 @@ class Replay:
 
     def sample(self) -> TensorDictBase:
         """A batch of ``batch_size``: for ``recent``, the first ``recent_batch`` rows come from the recent store."""
-        main = self.main.sample(self.batch_size - self.recent_batch)
-        if not self.recent_batch:
-            return main
-        recent = self.recent.sample(self.recent_batch)
-        keys = [k for k in main.keys(True, True) if k != "index"]
-        return torch.cat([recent.select(*keys), main.select(*keys)], 0)
+        return next(self.sample_batches(1))
 
     def sample_batches(self, k: int) -> Iterator[TensorDictBase]:
         """``k`` batches for one iteration's updates, lazily.
@@ -178,7 +173,7 @@ class Replay:
         """
         if self.prioritized:
             for _ in range(k):
-                yield self.sample()
+                yield self.main.sample(self.batch_size)
             return
         if k <= 0:
             return

@@ -256,8 +256,7 @@ class Go2Env(EnvBase):
         root = step_mdp(tensordict, keep_other=True, exclude_action=False)
         done = tensordict.get(("next", "done")).reshape(self.n, 1)
         self._reset_mask.copy_(done.squeeze(-1))
-        out = self._reset_masked() if self._reset_graph is None else self._reset_graph()
-        for key, value in out.items():
+        for key, value in self._replay_reset().items():   # torch.where copies the replay's outputs
             root.set(key, torch.where(done, value, root.get(key)))
         for key in ("done", "terminated", "truncated"):
             root.set(key, torch.zeros_like(root.get(key)))
@@ -313,15 +312,18 @@ class Go2Env(EnvBase):
             self._reset_mask.fill_(True)
         else:
             self._reset_mask.copy_(mask.reshape(self.n))
-        if self._reset_graph is None or self._first_reset:
-            out = self._reset_masked()
-        else:
-            out = {k: v.clone() for k, v in self._reset_graph().items()}   # replay outputs are reused
+        out = {k: v.clone() for k, v in self._replay_reset().items()}   # replay outputs are reused
         self._first_reset = False
         zeros = torch.zeros(self.n, device=self.device)
         terms = {k: zeros.clone() for k in self.observation_spec["reward_terms"].keys()}
         return TensorDict({**out, "tracking_ratio": zeros.clone(), "reward_terms": TensorDict(terms, batch_size=[self.n])},
                           batch_size=[self.n], device=self.device)
+
+    def _replay_reset(self) -> dict:
+        """:meth:`_reset_masked`, as a CUDA-graph replay once the first reset has run (outputs are reused)."""
+        if self._reset_graph is None or self._first_reset:
+            return self._reset_masked()
+        return self._reset_graph()
 
     def _reset_masked(self) -> dict:
         """Reset the worlds flagged in ``_reset_mask``: candidates for every world, kept where flagged.

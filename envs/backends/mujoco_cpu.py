@@ -34,6 +34,7 @@ class MujocoBackend(PhysicsBackend):
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int, threads: int = 0):
         super().__init__(model, num_envs, nsub)
+        self._pd_base = pd_base(model, torch.float64, "cpu")   # made once, not per reset
         if threads < 0:
             raise ValueError(f"backend.threads must be >= 0, got {threads}")
         self.nthread = threads or (os.cpu_count() or 1)
@@ -89,7 +90,7 @@ class MujocoBackend(PhysicsBackend):
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
         if self._models is None:
             self._models = [copy.copy(self.model) for _ in range(self.num_envs)]
-        kp, bias = pd_params(pd_base(self.model, torch.float64, "cpu"), gain_factor.double().cpu())
+        kp, bias = pd_params(self._pd_base, gain_factor.double().cpu())
         for k, i in enumerate(ids.tolist()):
             m = self._models[i]
             m.body_mass[1] = float(base_mass[k])
