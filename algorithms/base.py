@@ -80,6 +80,10 @@ class Learner(abc.ABC):
     def num_envs(self) -> int:
         return int(self.env.batch_size.numel())
 
+    def cuda_graphs(self) -> dict[str, bool]:
+        """Name -> captured, for each update replayed as a CUDA graph (empty when none is used)."""
+        return {}
+
     @property
     @abc.abstractmethod
     def steps_per_iteration(self) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from typing import Any, Callable
 
@@ -62,8 +63,9 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
     device = getattr(learner, "device", None) or learner.env.device or torch.device("cpu")
     warmup = int(getattr(getattr(learner, "cfg", None), "warmup_steps", 0))
     done = 0
-    # fill replay and trigger compilation and graph capture (4th call of each update graph) first
-    while learner.step <= warmup + 1 or done < 5:
+    # fill replay and trigger compilation and graph capture first: each update graph is captured on
+    # its 4th call, and SAC's discriminator graph is called once per iteration
+    while learner.step <= warmup + 5 or done < 5:
         learner.iterate()
         done += 1
     if device.type == "cuda":
@@ -92,6 +94,8 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
         result["phase_share"] = {k: v / total for k, v in phases.items()} if total > 0 else {}
         result["update_ms"] = 1e3 * phases["update"] / max(1, n_updates)
         result["sample_ms"] = 1e3 * phases["sample"] / max(1, n_updates)
+    if learner.cuda_graphs():
+        result["cuda_graphs_captured"] = learner.cuda_graphs()
     if device.type == "cuda":
         result["peak_memory_gib"] = torch.cuda.max_memory_allocated(device) / 2 ** 30
     return result
@@ -136,4 +140,9 @@ def compare_prioritized(capacity: int, batch_size: int, device: torch.device | s
     base = ReplayConfig(capacity=capacity)
     cfgs = [base, dataclasses.replace(base, kind="prioritized", sampler="torch"),
             dataclasses.replace(base, kind="prioritized", sampler="torchrl")]
-    return [bench_replay(c, batch_size, device, seconds) for c in cfgs]
+    rows = []
+    for c in cfgs:
+        rows.append(bench_replay(c, batch_size, device, seconds))
+        print(f"bench replay: {c.kind} {c.sampler if c.kind == 'prioritized' else ''} "
+              f"{rows[-1]['sample_ms']:.3f} ms/sample", file=sys.stderr, flush=True)   # progress
+    return rows

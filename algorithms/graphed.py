@@ -8,6 +8,8 @@ from typing import Callable
 import torch
 from tensordict import TensorDictBase
 
+from ampbench.envs.backends.graph import capture
+
 UpdateFn = Callable[[TensorDictBase], dict]
 
 
@@ -25,6 +27,12 @@ class GraphedUpdate:
     place (parameters, ``capturable`` optimisers, normalisers), make no host syncs and draw random
     numbers from the default generator or from ``generators``. If capture fails, a warning names the
     error and every later call runs eagerly.
+
+    Outputs come back detached: a captured graph's outputs live as long as the graph, and with their
+    autograd history they would keep each parameter's gradient accumulator alive, tied to this
+    capture's stream; another graph's capture over the same parameters (SAC has two) would then
+    synchronise with that stream mid-capture, which invalidates it. Warm-up and capture share one
+    stream for the same reason.
     """
 
     def __init__(self, fn: UpdateFn, enabled: bool, warmup: int = 3, generators: tuple = ()) -> None:
@@ -33,6 +41,7 @@ class GraphedUpdate:
         self.graph: torch.cuda.CUDAGraph | None = None
         self.outputs: dict | None = None
         self.calls = 0
+        self._stream: torch.cuda.Stream | None = None
 
     @property
     def captured(self) -> bool:
@@ -58,18 +67,30 @@ class GraphedUpdate:
         self.graph.replay()
         return self.outputs
 
+    def _side_stream(self) -> torch.cuda.Stream:
+        if self._stream is None:
+            self._stream = torch.cuda.Stream()
+        return self._stream
+
     def _on_side_stream(self) -> dict:
-        side = torch.cuda.Stream()
+        side = self._side_stream()
         side.wait_stream(torch.cuda.current_stream())
         with torch.cuda.stream(side):
-            out = self.fn(self.static)
+            out = detached(self.fn(self.static))
         torch.cuda.current_stream().wait_stream(side)
         return out
 
     def _capture(self) -> None:
-        graph = torch.cuda.CUDAGraph()
-        for g in self.generators:   # a non-default generator advances on each replay only if registered
-            graph.register_generator_state(g)
-        with torch.cuda.graph(graph, capture_error_mode="thread_local"):
-            self.outputs = self.fn(self.static)
-        self.graph = graph
+        side = self._side_stream()
+        side.wait_stream(torch.cuda.current_stream())
+        self.graph, self.outputs = capture(lambda: detached(self.fn(self.static)), self.generators, side)
+        torch.cuda.current_stream().wait_stream(side)
+
+
+def detached(out):
+    """``out`` (a tensor, TensorDict or dict of them) without autograd history."""
+    if isinstance(out, torch.Tensor | TensorDictBase):
+        return out.detach()
+    if isinstance(out, dict):
+        return {k: detached(v) for k, v in out.items()}
+    return out

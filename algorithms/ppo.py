@@ -63,8 +63,13 @@ def make_gae(cfg: PPOConfig, critic: TensorDictModule) -> GAE:
     ``terminated``, so a time-limit end keeps V(s_final). ``vectorized=False``: the vectorised
     variant splits trajectories with data-dependent shapes (a host sync); 24 steps loop cheaply.
     """
-    return GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic, average_gae=False,
-               vectorized=False)
+    gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic, average_gae=False,
+              vectorized=False)
+    if hasattr(gae, "_sanitize_next_obs_nan"):
+        # TorchRL 0.13+ checks next observations for NaN placeholders (left by compact-observation
+        # collectors, which this learner does not use) with a host read per rollout: skipped
+        gae._sanitize_next_obs_nan = lambda data, in_keys: data
+    return gae
 
 
 class _Clamp(nn.Module):
@@ -139,6 +144,11 @@ class PPOLearner(Learner):
             critic_coeff=cfg.value_coef, loss_critic_type="l2",
             normalize_advantage=False, clip_value=cfg.clip, functional=False)
         self.loss_module.set_keys(action=RAW_ACTION, sample_log_prob=LOG_PROB)
+        # TorchRL (0.13-0.14) keeps clip_value as a buffer on the networks' device and branches on it
+        # in Python (`if self.clip_value:`), a host sync in every minibatch that also breaks CUDA graph
+        # capture; as a CPU scalar the branch is free and the clamp still takes it as a scalar.
+        if isinstance(getattr(self.loss_module, "clip_value", None), torch.Tensor):
+            self.loss_module.clip_value = self.loss_module.clip_value.detach().cpu()
         self._ac_params = list(self.actor_net.parameters()) + list(self.critic_net.parameters())
 
     def _build_optimiser(self) -> None:
@@ -170,6 +180,11 @@ class PPOLearner(Learner):
     @property
     def steps_per_iteration(self) -> int:
         return int(self.cfg.num_steps)
+
+    def cuda_graphs(self) -> dict[str, bool]:
+        if not self._use_graph:
+            return {}
+        return {"minibatch": self._graphs[False].captured, "minibatch_with_amp": self._graphs[True].captured}
 
     def policy(self) -> TensorDictModule:
         return self._policy

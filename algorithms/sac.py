@@ -69,6 +69,9 @@ class SACLearner(Learner):
         # one graph per kind of update: discriminator updates run extra kernels (double backward)
         self._graphs = {disc: GraphedUpdate(lambda b, d=disc: self._update(b, d), self._use_graph)
                         for disc in (False, True)}
+        # the exploration policy as a graph too: TorchRL's TanhNormal checks its bounds on the host
+        # each time it is built (TorchRL 0.13-0.14 skip the check only while a graph is captured)
+        self._act_graph = GraphedUpdate(self._explore, self._use_graph)
         self._td = env.reset()
 
     # --- construction --------------------------------------------------------------------------
@@ -122,6 +125,11 @@ class SACLearner(Learner):
     def steps_per_iteration(self) -> int:
         return 1
 
+    def cuda_graphs(self) -> dict[str, bool]:
+        if not self._use_graph:
+            return {}
+        return {"update": self._graphs[False].captured, "update_with_discriminator": self._graphs[True].captured}
+
     def policy(self) -> TensorDictModule:
         return self._policy
 
@@ -145,9 +153,8 @@ class SACLearner(Learner):
         td = self._td
         if self.step < self.cfg.warmup_steps:
             td["action"] = self.env.action_spec.rand()   # uniform exploration before learning
-        else:
-            with set_exploration_type(ExplorationType.RANDOM):
-                self._policy(td)
+        else:   # a copy: the graph's output is overwritten by the next replay
+            td["action"] = self._act_graph(td.select("observation"))["action"].clone()
         out, self._td = self.env.step_and_maybe_reset(td)
         nxt = out["next"]
         self.norm.update(out["observation"])
@@ -165,6 +172,11 @@ class SACLearner(Learner):
         if transition is not None:
             self.replay.extend(transition)
         self._record_env(nxt, task, reward)
+
+    def _explore(self, obs: TensorDictBase) -> dict[str, torch.Tensor]:
+        """A sampled action for each world (the policy writes into a shallow copy of ``obs``)."""
+        with set_exploration_type(ExplorationType.RANDOM):
+            return {"action": self._policy(obs.clone(False))["action"]}
 
     def _amp_collect(self, out: TensorDictBase, step: TensorDict, task: torch.Tensor) -> torch.Tensor:
         """Store the 1-step AMP pair; style reward with the current discriminator (stored if collect)."""

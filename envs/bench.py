@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import time
 
 import torch
@@ -117,6 +118,8 @@ def bench_env(num_envs=(256, 1024, 4096), terrains=("flat", "wave"), actions=ACT
             for kind in kinds:
                 row = bench_case(env, kind, steps, warmup, motion_lib, seed)
                 results.append({"terrain": terrain, "num_envs": int(n), **row})
+                print(f"bench env: {terrain} {n} worlds {kind}: physics {row['physics_steps_per_s']:.0f}, "
+                      f"env {row['env_steps_per_s']:.0f} steps/s", file=sys.stderr, flush=True)   # progress
             del env
     return {"device": dev_name, "backend": backend.name, "torch": torch.__version__,
             "control_dt": robot.CONTROL_DT, "steps": steps, "results": results}

@@ -1,4 +1,4 @@
-"""`ampbench bench env|train`: throughput benchmarks, printed as JSON with the device name."""
+"""`ampbench bench env|train|replay`: throughput benchmarks, printed as JSON with the device name."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import json
 from pathlib import Path
 
 NAME = "bench"
-HELP = "benchmarks (JSON): `bench env` physics vs env step rates, `bench train [overrides]` learner rates"
+HELP = ("benchmarks (JSON): `bench env` physics vs env step rates, `bench train [overrides]` learner rates, "
+        "`bench replay` samplers")
 DESCRIPTION = """Throughput benchmarks; results are printed as JSON (and written with --out).
 
   ampbench bench env --num-envs 1024 4096 --terrain flat wave
@@ -15,11 +16,14 @@ DESCRIPTION = """Throughput benchmarks; results are printed as JSON (and written
       (held default pose, uniform random, reference-clip joint targets)
   ampbench bench train algo=sac_amp --seconds 60
       env steps/s, gradient updates/s and phase timings (collect, sample, update) of a learner
-      built from the same config as `ampbench run`"""
+      built from the same config as `ampbench run`
+  ampbench bench replay --capacity 10000000 --batch-size 16384
+      sample and priority-update time per batch: uniform, prioritized on the device (torch tree),
+      prioritized with TorchRL's CPU tree"""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    sub = p.add_subparsers(dest="what", metavar="{env,train}", required=True)
+    sub = p.add_subparsers(dest="what", metavar="{env,train,replay}", required=True)
     e = sub.add_parser("env", help="physics and env step rates of the Go2 env")
     e.add_argument("--num-envs", type=int, nargs="+", default=[256, 1024, 4096])
     e.add_argument("--terrain", nargs="+", default=["flat", "wave"], choices=["flat", "wave"])
@@ -33,6 +37,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     t.add_argument("overrides", nargs="*")
     t.add_argument("--seconds", type=float, default=30.0, help="timed seconds after warm-up")
     t.add_argument("--out", type=Path, default=None)
+    r = sub.add_parser("replay", help="uniform vs prioritized (device tree, TorchRL CPU tree) replay sampling")
+    r.add_argument("--capacity", type=int, default=1_000_000)
+    r.add_argument("--batch-size", type=int, default=16384)
+    r.add_argument("--seconds", type=float, default=5.0, help="timed seconds per sampler")
+    r.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: cuda when present)")
+    r.add_argument("--out", type=Path, default=None)
 
 
 def _bench_env(args: argparse.Namespace) -> dict:
@@ -68,6 +78,20 @@ def _bench_train(args: argparse.Namespace) -> dict:
             "device": device_name(str(objs.device)), "overrides": list(args.overrides), **result}
 
 
+def _bench_replay(args: argparse.Namespace) -> dict:
+    import torch
+
+    from ampbench.algorithms.bench import compare_prioritized
+    from ampbench.errors import UserError
+
+    if args.capacity <= 0 or args.batch_size <= 0 or args.seconds <= 0:
+        raise UserError(f"--capacity {args.capacity}, --batch-size {args.batch_size} and --seconds "
+                        f"{args.seconds} must be positive")
+    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
+    rows = compare_prioritized(args.capacity, args.batch_size, device, args.seconds)
+    return {"device": rows[0]["device"], "results": rows}
+
+
 def _physics_baseline(learner, env_steps_per_s: float) -> dict:
     """For the Go2 env: the raw physics rate under the learner's own policy actions, and the ratio."""
     from ampbench.envs.bench import physics_rate_under_policy
@@ -80,7 +104,7 @@ def _physics_baseline(learner, env_steps_per_s: float) -> dict:
 
 
 def main(args: argparse.Namespace) -> int:
-    result = _bench_env(args) if args.what == "env" else _bench_train(args)
+    result = {"env": _bench_env, "train": _bench_train, "replay": _bench_replay}[args.what](args)
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:

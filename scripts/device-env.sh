@@ -6,4 +6,4 @@ python3 -m pip install -q --no-deps --no-index --no-build-isolation --upgrade --
   || echo "device-env: project install failed"
 export PYTHONPATH=/tmp/proj:/root/site
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
-ab() { local t=$1 name=$2; shift 2; timeout "$t" python3 -m ampbench.cli "$@" > "$OUT/$name.log" 2>&1; echo "== $name rc=$? $(tail -c 600 "$OUT/$name.log" | tr '\n' ' ' | tail -c 400)"; }
+ab() { local t=$1 name=$2 rc; shift 2; timeout "$t" python3 -m ampbench.cli "$@" > "$OUT/$name.log" 2>&1; rc=$?; echo "== $name rc=$rc"; [ $rc = 0 ] || tail -c 700 "$OUT/$name.log"; }

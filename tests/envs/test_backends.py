@@ -211,7 +211,9 @@ def test_cuda_graph_partial_reset():
         qpos, steps = env.physics.qpos.clone(), env.episode_steps.clone()
         mask = torch.zeros(8, 1, dtype=torch.bool, device="cuda")
         mask[flagged] = True
-        out = env.reset(TensorDict({"_reset": mask}, batch_size=[8], device="cuda"))
+        # the env's own reset output: TorchRL's reset() pads the rows of worlds that were not reset
+        # with zeros when its input holds no observation to keep
+        out = env._reset(TensorDict({"_reset": mask}, batch_size=[8], device="cuda"))
         keep = torch.arange(8, device="cuda") != flagged
         assert torch.equal(env.physics.qpos[keep], qpos[keep])
         assert not torch.equal(env.physics.qpos[flagged], qpos[flagged])

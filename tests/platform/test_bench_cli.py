@@ -48,3 +48,19 @@ def test_bench_train_go2_reports_physics_under_policy_actions(cli, tmp_path):
     assert result["physics_steps_per_s_policy_actions"] > 0
     assert result["env_steps_over_physics"] == pytest.approx(
         result["env_steps_per_s"] / result["physics_steps_per_s_policy_actions"])
+
+
+def test_bench_replay_compares_the_three_samplers_on_cpu(cli, tmp_path):
+    out = cli("bench", "replay", "--capacity", "2000", "--batch-size", "64", "--seconds", "0.2",
+              "--device", "cpu", cwd=tmp_path)
+    result = json.loads(out.stdout[out.stdout.index("{"):])
+    rows = result["results"]
+    assert [(r["kind"], r["sampler"]) for r in rows] == [("uniform", ""), ("prioritized", "torch"),
+                                                          ("prioritized", "torchrl")]
+    assert all(r["capacity"] == 2000 and r["batch_size"] == 64 and r["sample_ms"] > 0 for r in rows)
+    assert rows[1]["update_priority_ms"] > 0 and "bench replay: prioritized torchrl" in out.stderr
+
+
+def test_bench_replay_bad_input(cli, tmp_path):
+    r = cli("bench", "replay", "--capacity", "0", cwd=tmp_path, check=False)
+    assert r.returncode != 0 and "--capacity 0" in r.stderr.strip().splitlines()[-1]
