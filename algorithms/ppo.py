@@ -146,9 +146,12 @@ class PPOLearner(Learner):
         self.loss_module.set_keys(action=RAW_ACTION, sample_log_prob=LOG_PROB)
         # TorchRL (0.13-0.14) keeps clip_value as a buffer on the networks' device and branches on it
         # in Python (`if self.clip_value:`), a host sync in every minibatch that also breaks CUDA graph
-        # capture; as a CPU scalar the branch is free and the clamp still takes it as a scalar.
-        if isinstance(getattr(self.loss_module, "clip_value", None), torch.Tensor):
-            self.loss_module.clip_value = self.loss_module.clip_value.detach().cpu()
+        # capture. A constant of the run: kept as a Python float (the clamp takes a number; a CPU
+        # tensor would not do, measured: clamp wants its bounds on the input's device).
+        clip = getattr(self.loss_module, "clip_value", None)
+        if isinstance(clip, torch.Tensor):
+            delattr(self.loss_module, "clip_value")     # drop the buffer, then a plain attribute
+            self.loss_module.clip_value = float(clip)
         self._ac_params = list(self.actor_net.parameters()) + list(self.critic_net.parameters())
 
     def _build_optimiser(self) -> None:

@@ -3,7 +3,6 @@ and recent-biased (a small store of the newest transitions mixed into every batc
 
 from __future__ import annotations
 
-import inspect
 from typing import Any, Iterator
 
 import torch
@@ -145,8 +144,10 @@ class Replay:
             # TorchRL's tree lives on the CPU: indices and priorities cross the bus every batch.
             # Pinned to the CPU: for a CUDA storage TorchRL would otherwise build its CUDA tree, which
             # its PyPI wheels lack ("require a TorchRL CUDA wheel", measured with 0.13.3 on an H100).
-            kw = {"device": "cpu"} if "device" in inspect.signature(PrioritizedSampler).parameters else {}
-            return PrioritizedSampler(c.capacity, c.alpha, c.beta, eps=c.priority_eps, **kw)
+            try:
+                return PrioritizedSampler(c.capacity, c.alpha, c.beta, eps=c.priority_eps, device="cpu")
+            except TypeError:   # a TorchRL without the argument keeps its tree on the CPU anyway
+                return PrioritizedSampler(c.capacity, c.alpha, c.beta, eps=c.priority_eps)
         raise ValueError(f"replay.sampler must be auto | torch | torchrl, got {c.sampler!r}")
 
     def __len__(self) -> int:
