@@ -271,3 +271,20 @@ def test_graphed_minibatch_steps_match_eager_on_cuda():
     for pe, pg in zip(eager.optim.param_groups, graphed.optim.param_groups):
         for a, b in zip(pe["params"], pg["params"]):
             torch.testing.assert_close(b, a, rtol=1e-3, atol=1e-5)
+
+
+def test_value_loss_is_clipped_around_the_old_value_by_hand():
+    """Critic loss = value_coef * mean(max((V - R)^2, (V_old + clip(V - V_old, -eps, eps) - R)^2))."""
+    cfg = PPOConfig(actor=SMALL, critic=SMALL)
+    learner = PPOLearner(make_env(8), cfg, None, 0)
+    obs = torch.randn(8, 2)
+    with torch.no_grad():
+        v = learner.critic(TensorDict(observation=obs, batch_size=[8]))["state_value"]
+    v_old = v + torch.tensor([0.5, -0.5, 0.05, -0.05, 1.0, -1.0, 0.0, 0.3]).unsqueeze(-1)
+    target = v + torch.linspace(-1, 1, 8).unsqueeze(-1)
+    batch = TensorDict(observation=obs, state_value=v_old, value_target=target, batch_size=[8])
+    loss = learner.loss_module.loss_critic(batch)[0]    # (loss, clip fraction, explained variance)
+    eps = cfg.clip
+    clipped = v_old + (v - v_old).clamp(-eps, eps)
+    expected = cfg.value_coef * torch.maximum((v - target) ** 2, (clipped - target) ** 2)
+    torch.testing.assert_close(loss.reshape(-1), expected.reshape(-1), rtol=1e-5, atol=1e-6)
