@@ -16,6 +16,7 @@ from ampbench.envs import terms as T
 from ampbench.envs.backends.base import make_backend
 from ampbench.envs.backends.graph import TorchGraph
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
+from ampbench.envs.errors import NonFiniteActionError
 from ampbench.envs.features import AMP_LAYOUT
 from ampbench.envs.go2 import model as M
 from ampbench.envs.go2 import robot
@@ -223,14 +224,14 @@ class Go2Env(EnvBase):
             self._finite_host.copy_(finite, non_blocking=True)
             self._finite_event.record()
         elif not bool(finite):
-            raise ValueError("action contains NaN or inf")
+            raise NonFiniteActionError("action contains NaN or inf")
         return torch.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0).clamp(-1.0, 1.0)
 
     def _raise_if_not_finite(self) -> None:
         if self.device.type == "cuda":
             self._finite_event.synchronize()
             if not bool(self._finite_host):
-                raise ValueError("action contains NaN or inf")
+                raise NonFiniteActionError("action contains NaN or inf")
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         self._action.copy_(self._check_action(tensordict["action"]))

@@ -7,3 +7,7 @@ class UserError(Exception):
 
 class RunPruned(Exception):
     """Raised from a trainer callback (e.g. an Optuna pruner) to stop a run with status ``pruned``."""
+
+
+class TrainingDiverged(RuntimeError):
+    """A run's losses or actions became NaN or inf: the run stops, marked ``failed`` with this reason."""

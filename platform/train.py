@@ -16,7 +16,8 @@ from omegaconf import DictConfig
 
 from ampbench import provenance
 from ampbench.builders import build_env, build_run, resolve_device
-from ampbench.errors import RunPruned, UserError
+from ampbench.envs.errors import NonFiniteActionError
+from ampbench.errors import RunPruned, TrainingDiverged, UserError
 from ampbench.progress import TrainProgress
 from ampbench.runstore import RunStore
 from ampbench.warmstart import warm_start
@@ -123,7 +124,11 @@ class _Trainer:
         next_eval = _next_multiple(learner.step, cfg.eval.interval) if cfg.eval.interval > 0 else math.inf
         row: dict[str, float] = {}
         while learner.step < self.total_steps:
-            learner.iterate()
+            try:
+                learner.iterate()
+            except NonFiniteActionError as e:
+                raise TrainingDiverged(f"the policy's actions became NaN or inf at step {learner.step} ({e}); "
+                                       "the losses before it are in metrics.csv") from None
             self.progress.advance(learner.step)
             done = learner.step >= self.total_steps
             extra = {}
@@ -156,6 +161,10 @@ class _Trainer:
             self.tb.flush()
         for cb in self.callbacks:
             cb.on_log(step, row)
+        bad = non_finite_losses(metrics)
+        if bad:   # the row is written first: it shows the blow-up
+            raise TrainingDiverged(f"training diverged at step {step}: " +
+                                   ", ".join(f"{k} = {v}" for k, v in bad.items()))
         return row
 
     def _evaluate(self) -> float:
@@ -184,6 +193,11 @@ class _Trainer:
         self.episodes = int(tr.get("episodes", 0))
         torch.set_rng_state(tr["torch_rng"])
         self.writer.truncate_after(self.learner.step)
+
+
+def non_finite_losses(metrics: dict[str, float]) -> dict[str, float]:
+    """The ``loss*`` entries of a metrics row that are NaN or inf (a diverged learner)."""
+    return {k: v for k, v in metrics.items() if k.startswith("loss") and not math.isfinite(v)}
 
 
 def _env_stats(env) -> dict[str, float]:

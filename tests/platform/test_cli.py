@@ -55,6 +55,19 @@ def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, pendulum_sac, args, nee
     assert not (tmp_path / "runs" / "bad").exists() or not any((tmp_path / "runs" / "bad").rglob("meta.json"))
 
 
+def test_a_diverging_run_stops_with_its_reason(cli, tmp_path, pendulum_sac):
+    """Absurd learning rates make every loss NaN by the first log: the run stops there, failed, saying why."""
+    proc = cli("run", *pendulum_sac, "experiment=div", "algo.critic_lr=1e30", "algo.actor_lr=1e30",
+               cwd=tmp_path, check=False)
+    assert proc.returncode == 1 and "seed=0: failed" in proc.stdout
+    run = tmp_path / "runs" / "div" / "seed=0"
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["status"] == "failed" and "TrainingDiverged: training diverged at step 20" in meta["error"]
+    assert "loss_qvalue = nan" in meta["error"]
+    rows = read_metrics(run / "metrics.csv")
+    assert [r["step"] for r in rows] == [20]      # the row that shows the blow-up is kept
+
+
 def test_existing_run_needs_resume_and_resume_needs_a_run(cli, tmp_path, pendulum_sac):
     cli("run", *pendulum_sac, "experiment=e2", cwd=tmp_path)
     before = (tmp_path / "runs/e2/seed=0/metrics.csv").read_text()
