@@ -58,7 +58,7 @@ def _model_and_step(seed: int, graphed: bool):
 
 @pytest.mark.gpu
 @cuda
-def test_replays_match_eager_updates_and_two_graphs_share_parameters():
+def test_two_graphs_over_shared_parameters_replay_like_eager_on_cuda():
     """Two graphs (as SAC's plain and discriminator updates) over one model, replayed = eager."""
     data = [TensorDict(x=torch.randn(32, 4, device="cuda"), y=torch.randn(32, 1, device="cuda"), batch_size=[])
             for _ in range(12)]
@@ -80,7 +80,7 @@ def test_replays_match_eager_updates_and_two_graphs_share_parameters():
 
 @pytest.mark.gpu
 @cuda
-def test_failed_capture_warns_with_its_cause_and_leaves_random_draws_working():
+def test_failed_capture_warns_with_its_cause_and_random_draws_still_work_on_cuda():
     def syncing(batch):
         x = batch["x"] * 2
         if float(x.sum()) > 0:    # a host read: not capturable
