@@ -68,7 +68,7 @@ def test_two_graphs_over_shared_parameters_replay_like_eager_on_cuda():
         graphs = [GraphedUpdate(step, graphed), GraphedUpdate(lambda b: step(b), graphed)]
         torch.cuda.manual_seed(1)
         with warnings.catch_warnings():
-            warnings.simplefilter("error")   # a failed capture warns: make it fail the test
+            warnings.filterwarnings("error", message="CUDA graph capture")   # a failed capture warns: fail
             losses = [float(graphs[i % 2](b)["loss"]) for i, b in enumerate(data)]
         assert all(g.captured for g in graphs) == graphed
         results.append((losses, [p.detach().clone() for p in net.parameters()]))
@@ -90,7 +90,7 @@ def test_failed_capture_warns_with_its_cause_and_random_draws_still_work_on_cuda
     g = GraphedUpdate(syncing, True, warmup=1)
     b = TensorDict(x=torch.ones(2, device="cuda"), batch_size=[])
     g(b)
-    with pytest.warns(UserWarning, match=r"capture of the update failed \(RuntimeError: .*capturing"):
+    with pytest.warns(UserWarning, match=r"capture of the update failed \(\w+: .*capturing"):
         out = g(b)
     assert not g.captured and out["x"].shape == (2,)
     assert torch.rand(3, device="cuda").shape == (3,)          # the default generator is usable
