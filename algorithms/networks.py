@@ -8,6 +8,7 @@ from typing import Any, Sequence
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
+from torch.distributions.utils import _sum_rightmost
 from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 
 from ampbench.algorithms.config import MLPConfig
@@ -147,13 +148,44 @@ class _Concat(nn.Module):
         return self.mlp(torch.cat((obs, action), dim=-1))
 
 
+class ExactScoreTanhNormal(TanhNormal):
+    """TorchRL's ``TanhNormal`` that scores its own reparameterised samples by the Normal value that made them.
+
+    Why: TorchRL 0.13 (the one that runs with the GPU machine's torch) scores ``log_prob(rsample())``
+    by inverting tanh on the float32 action; once tanh saturates, that inverse lands far from the
+    generating value and the log-probability (SAC's entropy term and its gradient) is off by orders
+    of magnitude. Measured as the AMP+SAC divergence on the H200 (entropy estimate 2.9e7, critic
+    loss 3.7e12 at 2.9 M env steps); TorchRL 0.14 fixes it in ``rsample_and_log_prob``, which
+    its SACLoss calls instead (this class then changes nothing). Other values go the usual way.
+    """
+
+    def rsample(self, sample_shape: torch.Size | tuple = torch.Size()) -> torch.Tensor:
+        chain = [self.base_dist.rsample(torch.Size(sample_shape))]
+        for t in self.transforms:
+            chain.append(t(chain[-1]))
+        self._chain = chain          # the sample and the values that made it
+        return chain[-1]
+
+    def log_prob(self, value: torch.Tensor) -> torch.Tensor:
+        chain = getattr(self, "_chain", None)
+        if chain is None or value is not chain[-1]:
+            return super().log_prob(value)
+        # the change of variables of TransformedDistribution.log_prob, on the forward values
+        event_dim = len(self.event_shape)
+        lp = 0.0
+        for t, x, y in reversed(list(zip(self.transforms, chain[:-1], chain[1:]))):
+            event_dim += t.domain.event_dim - t.codomain.event_dim
+            lp = lp - _sum_rightmost(t.log_abs_det_jacobian(x, y), event_dim - t.domain.event_dim)
+        return lp + _sum_rightmost(self.base_dist.log_prob(chain[0]), event_dim - len(self.base_dist.event_shape))
+
+
 def make_sac_actor(obs_dim: int, act_dim: int, cfg: MLPConfig, floor: torch.Tensor, max_std: float,
                    low: torch.Tensor, high: torch.Tensor) -> ProbabilisticActor:
     """Tanh-Gaussian actor reading ``observation_norm``; the std floor acts before the tanh."""
     net = GaussianActorNet(obs_dim, act_dim, cfg, floor, max_std, state_dependent=True)
     module = TensorDictModule(net, in_keys=[NORM_OBS_KEY], out_keys=["loc", "scale"])
     return ProbabilisticActor(
-        module, in_keys=["loc", "scale"], out_keys=["action"], distribution_class=TanhNormal,
+        module, in_keys=["loc", "scale"], out_keys=["action"], distribution_class=ExactScoreTanhNormal,
         distribution_kwargs={"low": low, "high": high}, return_log_prob=False)
 
 

@@ -95,3 +95,40 @@ def test_load_widened_zero_new_columns():
     torch.testing.assert_close(wide[1](x_wide), small[1](x))
     with pytest.raises(ValueError, match="shape"):
         load_widened(small, wide.state_dict())
+
+
+def _tanh_normal_log_prob_by_hand(x, loc, scale):
+    """log N(x; loc, scale) - log(1 - tanh(x)^2), summed over the last dim (the stable form of the Jacobian)."""
+    import math
+    normal = -0.5 * ((x - loc) / scale) ** 2 - torch.log(scale) - 0.5 * math.log(2 * math.pi)
+    log_det = 2 * (math.log(2.0) - x - torch.nn.functional.softplus(-2 * x))
+    return (normal - log_det).sum(-1)
+
+
+@pytest.mark.parametrize("bound", [1.0, 2.0])   # 2: TanhNormal adds an affine map to [-2, 2]
+def test_exact_score_tanh_normal_scores_saturated_samples_by_their_preimage(bound):
+    import math
+    from ampbench.algorithms.networks import ExactScoreTanhNormal
+    torch.manual_seed(0)
+    loc = torch.tensor([[20.0, -20.0, 0.3]], requires_grad=True)     # two saturated dimensions
+    scale = torch.tensor([[0.1, 0.1, 0.5]])
+    dist = ExactScoreTanhNormal(loc, scale, low=-bound * torch.ones(3), high=bound * torch.ones(3))
+    a = dist.rsample()
+    x = dist._chain[0]
+    torch.testing.assert_close(a, bound * torch.tanh(x))
+    lp = dist.log_prob(a)
+    by_hand = _tanh_normal_log_prob_by_hand(x, loc, scale) - 3 * math.log(bound)
+    torch.testing.assert_close(lp, by_hand, rtol=1e-4, atol=1e-3)
+    naive = dist.log_prob(a.clone())     # the inverse-tanh path: wrong by orders of magnitude here
+    assert (naive - lp).abs().item() > 100
+    lp.sum().backward()
+    assert torch.isfinite(loc.grad).all()
+
+
+def test_exact_score_tanh_normal_matches_the_inverse_path_away_from_saturation():
+    from ampbench.algorithms.networks import ExactScoreTanhNormal
+    torch.manual_seed(1)
+    loc, scale = torch.randn(64, 4) * 0.5, torch.rand(64, 4) * 0.5 + 0.1
+    dist = ExactScoreTanhNormal(loc, scale, low=-torch.ones(4), high=torch.ones(4))
+    a = dist.rsample()
+    torch.testing.assert_close(dist.log_prob(a), dist.log_prob(a.clone()), rtol=1e-4, atol=1e-4)
