@@ -31,8 +31,9 @@ class GraphedUpdate:
     Outputs come back detached: a captured graph's outputs live as long as the graph, and with their
     autograd history they would keep each parameter's gradient accumulator alive, tied to this
     capture's stream; another graph's capture over the same parameters (SAC has two) would then
-    synchronise with that stream mid-capture, which invalidates it. Warm-up and capture share one
-    stream for the same reason.
+    synchronise with that stream mid-capture, which can invalidate it. Warm-up and capture share one
+    stream for the same reason. (Measured: SAC's second graph failed to capture on an H100 before
+    these two changes; with them both capture, on an H200.)
     """
 
     def __init__(self, fn: UpdateFn, enabled: bool, warmup: int = 3, generators: tuple = ()) -> None:
