@@ -32,8 +32,8 @@ class GraphedUpdate:
     autograd history they would keep each parameter's gradient accumulator alive, tied to this
     capture's stream; another graph's capture over the same parameters (SAC has two) would then
     synchronise with that stream mid-capture, which can invalidate it. Warm-up and capture share one
-    stream for the same reason. (Measured: SAC's second graph failed to capture on an H100 before
-    these two changes; with them both capture, on an H200.)
+    stream for the same reason (with a new stream per warm-up call, torch warned of exactly this
+    mismatch on an H100).
     """
 
     def __init__(self, fn: UpdateFn, enabled: bool, warmup: int = 3, generators: tuple = ()) -> None:
