@@ -94,8 +94,9 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
         result["phase_share"] = {k: v / total for k, v in phases.items()} if total > 0 else {}
         result["update_ms"] = 1e3 * phases["update"] / max(1, n_updates)
         result["sample_ms"] = 1e3 * phases["sample"] / max(1, n_updates)
-    if learner.cuda_graphs():
-        result["cuda_graphs_captured"] = learner.cuda_graphs()
+    graphs = learner.cuda_graphs()
+    if graphs:
+        result["cuda_graphs_captured"] = graphs
     if device.type == "cuda":
         result["peak_memory_gib"] = torch.cuda.max_memory_allocated(device) / 2 ** 30
     return result

@@ -82,10 +82,9 @@ class GraphedUpdate:
         return out
 
     def _capture(self) -> None:
-        side = self._side_stream()
-        side.wait_stream(torch.cuda.current_stream())
-        self.graph, self.outputs = capture(lambda: detached(self.fn(self.static)), self.generators, side)
-        torch.cuda.current_stream().wait_stream(side)
+        # no stream joins: torch.cuda.graph synchronises the device on entry, and capture runs nothing
+        self.graph, self.outputs = capture(lambda: detached(self.fn(self.static)), self.generators,
+                                           self._side_stream())
 
 
 def detached(out):
