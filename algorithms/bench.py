@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
+from pathlib import Path
 from typing import Any, Callable
 
 import torch
@@ -100,6 +101,39 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
     if device.type == "cuda":
         result["peak_memory_gib"] = torch.cuda.max_memory_allocated(device) / 2 ** 30
     return result
+
+
+def profile_learner(learner: Learner, iterations: int, out_dir: Path, top: int = 12) -> dict[str, Any]:
+    """torch.profiler over ``iterations`` iterations: ops.txt (table), trace.json (Chrome) and the top kernels.
+
+    On CUDA the shares are of the summed kernel time (kernels replayed from CUDA graphs included); on the
+    CPU of the summed self time of the ops. Run once more with algo.cuda_graph=false to see the ops that
+    launch each kernel."""
+    from torch.profiler import ProfilerActivity, profile
+
+    device = getattr(learner, "device", None) or torch.device("cpu")
+    cuda = device.type == "cuda"
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
+    _sync(device)
+    with profile(activities=activities) as prof:
+        for _ in range(iterations):
+            learner.iterate()
+        _sync(device)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sort = "self_device_time_total" if cuda else "self_cpu_time_total"
+    events = prof.key_averages()
+    (out_dir / "ops.txt").write_text(events.table(sort_by=sort, row_limit=80) + "\n")
+    prof.export_chrome_trace(str(out_dir / "trace.json"))
+    if cuda:   # kernels only: an op's device time is also counted in its kernels' rows
+        rows = [(e.key, e.self_device_time_total) for e in events if e.device_type == torch.autograd.DeviceType.CUDA]
+    else:
+        rows = [(e.key, e.self_cpu_time_total) for e in events]
+    total_us = sum(t for _, t in rows) or 1.0
+    rows.sort(key=lambda r: -r[1])
+    return {"iterations": iterations, "dir": str(out_dir), "clock": "kernels" if cuda else "cpu_ops",
+            "total_ms_per_iteration": total_us / 1e3 / iterations,
+            "top": [{"name": k[:120], "ms_per_iteration": t / 1e3 / iterations, "share": t / total_us}
+                    for k, t in rows[:top]]}
 
 
 def _synthetic_transitions(n: int, obs_dim: int, act_dim: int, device: torch.device) -> TensorDict:

@@ -37,6 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     t.add_argument("overrides", nargs="*")
     t.add_argument("--seconds", type=float, default=30.0, help="timed seconds after warm-up")
     t.add_argument("--out", type=Path, default=None)
+    t.add_argument("--profile", type=Path, default=None, metavar="DIR",
+                   help="after timing, profile --profile-iterations iterations into DIR (ops.txt, trace.json)")
+    t.add_argument("--profile-iterations", type=int, default=3)
     r = sub.add_parser("replay", help="uniform vs prioritized (device tree, TorchRL CPU tree) replay sampling")
     r.add_argument("--capacity", type=int, default=1_000_000)
     r.add_argument("--batch-size", type=int, default=16384)
@@ -64,16 +67,21 @@ def _bench_env(args: argparse.Namespace) -> dict:
 
 
 def _bench_train(args: argparse.Namespace) -> dict:
-    from ampbench.algorithms.bench import bench_learner
+    from ampbench.algorithms.bench import bench_learner, profile_learner
     from ampbench.builders import build_run
     from ampbench.cmd_run import _with_scale
     from ampbench.compose import compose_run
+    from ampbench.errors import UserError
     from ampbench.provenance import device_name
 
+    if args.profile is not None and args.profile_iterations <= 0:
+        raise UserError(f"--profile-iterations must be positive, got {args.profile_iterations}")
     cfg = compose_run(_with_scale(list(args.overrides)))
     objs = build_run(cfg)
     result = bench_learner(objs.learner, seconds=args.seconds)
     result.update(_physics_baseline(objs.learner, result["env_steps_per_s"]))
+    if args.profile is not None:
+        result["profile"] = profile_learner(objs.learner, args.profile_iterations, args.profile)
     return {"algo": cfg.algo.name, "env": cfg.env.name, "num_envs": objs.learner.num_envs,
             "device": device_name(str(objs.device)), "overrides": list(args.overrides), **result}
 

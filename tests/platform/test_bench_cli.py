@@ -20,10 +20,23 @@ def test_bench_env_json_on_cpu(cli, tmp_path):
 
 def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
     args = [a for a in pendulum_sac if a != "--quiet" and not a.startswith(("total_env_steps", "log."))]
-    out = cli("bench", "train", *args, "--seconds", "2", cwd=tmp_path).stdout
+    out = cli("bench", "train", *args, "--seconds", "2", "--profile", "prof", cwd=tmp_path).stdout
     result = json.loads(out[out.index("{"):])
     assert result["algo"] == "sac" and result["num_envs"] == 2 and result["device"].startswith("cpu")
     assert result["env_steps_per_s"] > 0 and result["updates_per_s"] > 0
+    prof = result["profile"]
+    assert prof["iterations"] == 3 and prof["clock"] == "cpu_ops"
+    shares = [r["share"] for r in prof["top"]]
+    assert shares == sorted(shares, reverse=True) and 0 < sum(shares) <= 1 + 1e-9
+    assert any("mm" in r["name"] for r in prof["top"])          # the networks' matmuls are there
+    assert "Self CPU" in (tmp_path / "prof" / "ops.txt").read_text()
+    assert json.loads((tmp_path / "prof" / "trace.json").read_text())["traceEvents"]
+
+
+def test_bench_train_bad_profile_iterations(cli, tmp_path, pendulum_sac):
+    args = [a for a in pendulum_sac if a != "--quiet" and not a.startswith(("total_env_steps", "log."))]
+    r = cli("bench", "train", *args, "--profile", "p", "--profile-iterations", "0", cwd=tmp_path, check=False)
+    assert r.returncode != 0 and "--profile-iterations must be positive, got 0" in r.stderr.strip().splitlines()[-1]
 
 
 @pytest.mark.parametrize("args, needle", [(["--num-envs", "0"], "--num-envs"),
