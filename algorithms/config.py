@@ -107,7 +107,7 @@ class ReplayConfig:
     beta: float = 0.4                      # prioritized: initial IS exponent, annealed to 1
     beta_steps: int = 100_000              # vectorised steps over which beta goes to 1
     priority_eps: float = 1e-6
-    sampler: str = "torch"                 # prioritized: torch (GPU-native sum tree) | torchrl
+    sampler: str = "torch"                 # prioritized: torch (GPU-native 64-ary sum tree) | torchrl
     recent_capacity: int = 65_536          # recent: size of the store of newest transitions
     recent_fraction: float = 0.25          # recent: share of each batch drawn from it
     save_in_checkpoint: bool = False       # include replay contents in checkpoints

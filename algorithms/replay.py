@@ -20,33 +20,49 @@ class TorchPrioritizedSampler(Sampler):
 
     # Why: TorchRL's PrioritizedSampler keeps its segment trees in C++ on the CPU (PyPI wheels
     # carry no CUDA tree), so every batch and every priority update crosses the host-device
-    # boundary. Here the trees are flat float64 arrays (leaves at [P, 2P)), sampled by a
-    # vectorised descent and updated by recomputing each touched parent from its two children
-    # (exact, no drift), so nothing leaves the device. Semantics match TorchRL's: stored value
+    # boundary. Here the trees live on the device as one flat tensor per level. They are 64-ary,
+    # not binary: a batch's descent and a priority update then cost ~4 levels of a few wide
+    # kernels (gather a [batch, 64] block, cumsum / sum / amin it) instead of ~24 levels of tiny
+    # ones at 1e7 items, and a GPU's time here is kernel launches, not arithmetic. A touched parent
+    # is recomputed from its children (exact, no drift). Semantics match TorchRL's: stored value
     # (p + eps) ** alpha, new items get the max priority seen, weight (p_i / p_min) ** -beta.
+    FANOUT = 64
 
     def __init__(self, max_capacity: int, alpha: float, beta: float, eps: float = 1e-8,
                  device: torch.device | str | None = None) -> None:
         super().__init__()
         self._max_capacity, self._alpha, self._beta, self._eps = int(max_capacity), alpha, beta, eps
         self.device = torch.device(device or "cpu")
-        self._depth = max(1, (self._max_capacity - 1).bit_length())
         self._init()
 
     def _init(self) -> None:
-        size = 2 ** self._depth
-        self._sum = torch.zeros(2 * size, dtype=torch.float64, device=self.device)
-        self._min = torch.full((2 * size,), float("inf"), dtype=torch.float64, device=self.device)
+        # level 0 holds the leaves; each level is padded to whole blocks of FANOUT children
+        k, n, self._sums, self._mins = self.FANOUT, self._max_capacity, [], []
+        while True:
+            size = -(-n // k) * k if n > 1 else 1      # the root needs no padding
+            self._sums.append(torch.zeros(size, dtype=torch.float64, device=self.device))
+            self._mins.append(torch.full((size,), float("inf"), dtype=torch.float64, device=self.device))
+            if n == 1:
+                break
+            n = -(-n // k)
         self._max_priority = torch.ones((), dtype=torch.float64, device=self.device)
 
+    def total(self) -> torch.Tensor:
+        """Sum of the stored values (the root)."""
+        return self._sums[-1][0]
+
+    def min_value(self) -> torch.Tensor:
+        """Smallest stored value (inf while empty)."""
+        return self._mins[-1][0]
+
     def _write(self, index: torch.Tensor, value: torch.Tensor) -> None:
-        node = index.to(self.device, torch.long).reshape(-1) + 2 ** self._depth
-        self._sum[node] = value
-        self._min[node] = value
-        for _ in range(self._depth):
-            node = node // 2
-            self._sum[node] = self._sum[2 * node] + self._sum[2 * node + 1]
-            self._min[node] = torch.minimum(self._min[2 * node], self._min[2 * node + 1])
+        node = index.to(self.device, torch.long).reshape(-1)
+        self._sums[0][node] = value
+        self._mins[0][node] = value
+        for level in range(1, len(self._sums)):
+            node = node // self.FANOUT      # duplicates write the same recomputed value
+            self._sums[level][node] = self._sums[level - 1].view(-1, self.FANOUT)[node].sum(1)
+            self._mins[level][node] = self._mins[level - 1].view(-1, self.FANOUT)[node].amin(1)
 
     def extend(self, index: torch.Tensor) -> None:
         index = torch.as_tensor(index, device=self.device).reshape(-1)
@@ -57,17 +73,18 @@ class TorchPrioritizedSampler(Sampler):
         self.extend(torch.as_tensor([index]))
 
     def sample(self, storage: Any, batch_size: int) -> tuple[torch.Tensor, dict]:
-        mass = torch.rand(batch_size, device=self.device, dtype=torch.float64) * self._sum[1]
-        node = torch.ones(batch_size, dtype=torch.long, device=self.device)
-        for _ in range(self._depth):
-            left = self._sum[2 * node]
-            # never descend into an empty right subtree (rounding at the upper edge)
-            right = (mass >= left) & (self._sum[2 * node + 1] > 0)
-            mass = torch.where(right, mass - left, mass)
-            node = 2 * node + right.long()
-        index = (node - 2 ** self._depth).clamp_max(len(storage) - 1)
-        p = self._sum[index + 2 ** self._depth]
-        weight = (p / self._min[1]).pow(-self._beta).float()
+        mass = torch.rand(batch_size, device=self.device, dtype=torch.float64) * self.total()
+        node = torch.zeros(batch_size, dtype=torch.long, device=self.device)
+        slot = torch.arange(self.FANOUT, device=self.device)
+        for level in range(len(self._sums) - 2, -1, -1):
+            children = self._sums[level].view(-1, self.FANOUT)[node]           # [batch, FANOUT]
+            below = children.cumsum(1) - children                              # mass before each child
+            # the last child whose preceding mass is within the draw, never an empty one (rounding)
+            child = torch.where((below <= mass.unsqueeze(1)) & (children > 0), slot, 0).amax(1)
+            mass = mass - below.gather(1, child.unsqueeze(1)).squeeze(1)
+            node = node * self.FANOUT + child
+        index = node.clamp_max(len(storage) - 1)
+        weight = (self._sums[0][index] / self.min_value()).pow(-self._beta).float()
         return index, {WEIGHT_KEY: weight}
 
     @torch.no_grad()
@@ -78,17 +95,17 @@ class TorchPrioritizedSampler(Sampler):
 
     def leaf_values(self, n: int) -> torch.Tensor:
         """Stored ``(p + eps) ** alpha`` of the first ``n`` items."""
-        return self._sum[2 ** self._depth: 2 ** self._depth + n]
+        return self._sums[0][:n]
 
     def _empty(self) -> None:
         self._init()
 
     def state_dict(self) -> dict[str, Any]:
-        return {"sum": self._sum, "min": self._min, "max_priority": self._max_priority}
+        return {"sums": list(self._sums), "mins": list(self._mins), "max_priority": self._max_priority}
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        self._sum.copy_(state_dict["sum"])
-        self._min.copy_(state_dict["min"])
+        for own, saved in zip(self._sums + self._mins, state_dict["sums"] + state_dict["mins"]):
+            own.copy_(saved)
         self._max_priority.copy_(state_dict["max_priority"])
 
     def dumps(self, path: str) -> None:

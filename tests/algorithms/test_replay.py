@@ -41,7 +41,7 @@ def test_torch_sampler_new_items_get_max_priority_and_beta_anneals():
     rb.update_priority(torch.tensor([0, 1]), torch.tensor([3.0, 0.5]))
     rb.extend(_data(2, 2))  # new items take the max priority so far (3)
     torch.testing.assert_close(rb.sampler.leaf_values(4), torch.tensor([3.0, 0.5, 3.0, 3.0], dtype=torch.float64))
-    assert rb.sampler._sum[1].item() == pytest.approx(9.5) and rb.sampler._min[1].item() == pytest.approx(0.5)
+    assert rb.sampler.total().item() == pytest.approx(9.5) and rb.sampler.min_value().item() == pytest.approx(0.5)
     rb.set_progress(5)
     assert rb.sampler._beta == pytest.approx(0.75)
     rb.set_progress(50)
@@ -55,7 +55,55 @@ def test_tree_matches_non_power_of_two_and_duplicates():
     expected = torch.ones(10, dtype=torch.float64)
     expected[3], expected[7] = 5.0, 2.0
     torch.testing.assert_close(s.leaf_values(10), expected)
-    assert s._sum[1].item() == pytest.approx(expected.sum().item())
+    assert s.total().item() == pytest.approx(expected.sum().item())
+
+
+def test_three_level_tree_samples_in_proportion_and_keeps_sum_and_min():
+    """5000 items, three descents (64**2 < 5000): frequencies against p / sum by hand."""
+    torch.manual_seed(0)
+    n = 5000
+    s = TorchPrioritizedSampler(n, alpha=1.0, beta=1.0, eps=0.0)
+    assert [t.numel() for t in s._sums] == [79 * 64, 2 * 64, 64, 1]   # 79 parents, 2 grandparents, root
+    s.extend(torch.arange(n))
+    p = torch.rand(n, dtype=torch.float64) ** 4          # skewed, some near zero
+    p[[17, 4097]] = 0.0
+    s.update_priority(torch.arange(n), p)
+    assert s.total().item() == pytest.approx(p.sum().item(), rel=1e-12)
+    assert s.min_value().item() == 0.0
+    idx, _ = s.sample(range(n), 400_000)
+    freq = torch.bincount(idx, minlength=n).double() / idx.numel()
+    expected = p / p.sum()
+    assert freq[[17, 4097]].sum() == 0                    # zero priority is never drawn
+    heavy = expected > 1e-3                               # items with >= 400 expected draws
+    torch.testing.assert_close(freq[heavy], expected[heavy], rtol=0.2, atol=0)
+    # block totals (64 items each): tighter, many draws each
+    blocks = torch.arange(n) // 64
+    fb = torch.zeros(blocks.max() + 1, dtype=torch.float64).index_add_(0, blocks, freq)
+    eb = torch.zeros_like(fb).index_add_(0, blocks, expected)
+    torch.testing.assert_close(fb, eb, rtol=0.05, atol=2e-4)
+
+
+@pytest.mark.parametrize("only", [0, 63, 64, 4999])
+def test_tree_draws_the_single_positive_item_at_block_edges(only):
+    s = TorchPrioritizedSampler(5000, alpha=1.0, beta=1.0, eps=0.0)
+    s.extend(torch.arange(5000))
+    s.update_priority(torch.arange(5000), (torch.arange(5000) == only).double())
+    idx, _ = s.sample(range(5000), 10_000)
+    assert torch.all(idx == only)
+
+
+def test_sampler_state_round_trip():
+    a = TorchPrioritizedSampler(300, alpha=0.7, beta=0.5)
+    a.extend(torch.arange(300))
+    a.update_priority(torch.arange(0, 300, 7), torch.linspace(0.1, 5.0, 43))
+    b = TorchPrioritizedSampler(300, alpha=0.7, beta=0.5)
+    b.load_state_dict(a.state_dict())
+    torch.manual_seed(3)
+    ia, wa = a.sample(range(300), 64)
+    torch.manual_seed(3)
+    ib, wb = b.sample(range(300), 64)
+    assert torch.equal(ia, ib) and torch.equal(wa[WEIGHT_KEY], wb[WEIGHT_KEY])
+    assert b.total() == a.total() and b._max_priority == a._max_priority
 
 
 def test_recent_mixing_ratio():
