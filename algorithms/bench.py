@@ -25,8 +25,11 @@ def _device_name(device: torch.device) -> str:
     return torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
 
 
-def _has_phases(learner: Learner) -> bool:
-    return all(hasattr(learner, a) for a in ("collect", "replay", "train_step"))
+def _phase_kind(learner: Learner) -> str:
+    """``off_policy`` (collect / sample / update), ``on_policy`` (collect / update) or ``""``."""
+    if all(hasattr(learner, a) for a in ("collect", "replay", "train_step")):
+        return "off_policy"
+    return "on_policy" if all(hasattr(learner, a) for a in ("collect", "learn")) else ""
 
 
 def _timed(fn: Callable[[], Any], device: torch.device) -> float:
@@ -56,10 +59,18 @@ def _phase_iteration(learner: Any, phases: dict[str, float]) -> int:
     return n
 
 
+def _on_policy_iteration(learner: Any, phases: dict[str, float]) -> int:
+    """One PPO-style iteration split into collect (the rollout) / update (GAE and minibatches)."""
+    dev, updates0, box = learner.device, learner.updates, {}
+    phases["collect"] += _timed(lambda: box.setdefault("rollout", learner.collect()), dev)
+    phases["update"] += _timed(lambda: learner.learn(box["rollout"]), dev)
+    return learner.updates - updates0
+
+
 def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
     """Env steps/s and updates/s over ``seconds`` (after warm-up), then phase timings."""
     # The first half runs iterate() untouched (one sync at each end: the honest throughput); the
-    # second half, for learners with collect/replay/train_step phases, synchronises at every
+    # second half, for learners with collect/sample/update or collect/update phases, synchronises at every
     # phase boundary to attribute time (this removes overlap, so its total is a bit slower).
     device = getattr(learner, "device", None) or learner.env.device or torch.device("cpu")
     warmup = int(getattr(getattr(learner, "cfg", None), "warmup_steps", 0))
@@ -84,17 +95,21 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
         "iterations": steps, "env_steps_per_s": steps * learner.num_envs / wall,
         "updates_per_s": (getattr(learner, "updates", 0) - updates0) / wall,
     }
-    if _has_phases(learner):
-        phases, n_updates, n_iters = {"collect": 0.0, "sample": 0.0, "update": 0.0}, 0, 0
+    kind = _phase_kind(learner)
+    if kind:
+        phases = {"collect": 0.0, "sample": 0.0, "update": 0.0} if kind == "off_policy" else {"collect": 0.0, "update": 0.0}
+        step_fn = _phase_iteration if kind == "off_policy" else _on_policy_iteration
+        n_updates, n_iters = 0, 0
         start = time.perf_counter()
         while time.perf_counter() - start < seconds / 2:
-            n_updates += _phase_iteration(learner, phases)
+            n_updates += step_fn(learner, phases)
             n_iters += 1
         total = sum(phases.values())
         result["phase_s_per_iteration"] = {k: v / max(1, n_iters) for k, v in phases.items()}
         result["phase_share"] = {k: v / total for k, v in phases.items()} if total > 0 else {}
         result["update_ms"] = 1e3 * phases["update"] / max(1, n_updates)
-        result["sample_ms"] = 1e3 * phases["sample"] / max(1, n_updates)
+        if "sample" in phases:
+            result["sample_ms"] = 1e3 * phases["sample"] / max(1, n_updates)
     graphs = learner.cuda_graphs()
     if graphs:
         result["cuda_graphs_captured"] = graphs

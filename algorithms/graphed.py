@@ -48,6 +48,12 @@ class GraphedUpdate:
     def captured(self) -> bool:
         return self.graph is not None
 
+    @property
+    def used(self) -> bool:
+        """Called at least once (a learner may never need one of its graphs, e.g. PPO's plain minibatch
+        when AMP steps the discriminator on every minibatch)."""
+        return self.calls > 0 or self.graph is not None
+
     def __call__(self, batch: TensorDictBase) -> dict:
         if not self.enabled:
             return self.fn(batch)

@@ -187,18 +187,17 @@ class PPOLearner(Learner):
     def cuda_graphs(self) -> dict[str, bool]:
         if not self._use_graph:
             return {}
-        return {"minibatch": self._graphs[False].captured, "minibatch_with_amp": self._graphs[True].captured}
+        names = {False: "minibatch", True: "minibatch_with_amp"}
+        return {names[k]: g.captured for k, g in self._graphs.items() if g.used}
 
     def policy(self) -> TensorDictModule:
         return self._policy
 
     def iterate(self) -> None:
-        self._learn(self._collect())
-        self.step += self.steps_per_iteration
-        self.iteration += 1
+        self.learn(self.collect())
 
-    def _learn(self, rollout: TensorDictBase) -> None:
-        """Everything after collection: rewards, GAE, minibatch updates, normaliser updates."""
+    def learn(self, rollout: TensorDictBase) -> None:
+        """Everything after collection: rewards, GAE, minibatch updates, normalisers, counters."""
         self._log_rollout(rollout)
         if self.amp is not None:
             self._apply_style_reward(rollout)
@@ -212,10 +211,13 @@ class PPOLearner(Learner):
         self.obs_norm.update(rollout.get("observation"))
         if self.amp is not None:
             self._update_amp_normalizer(rollout)
+        self.step += self.steps_per_iteration
+        self.iteration += 1
 
     # --- collection ----------------------------------------------------------------------------
     @torch.no_grad()
-    def _collect(self) -> TensorDictBase:
+    def collect(self) -> TensorDictBase:
+        """``num_steps`` vectorised env steps into the preallocated rollout (returned, reused next time)."""
         td = self._td if self._td is not None else self.env.reset()
         with set_exploration_type(ExplorationType.RANDOM):
             for t in range(self.cfg.num_steps):

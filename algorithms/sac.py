@@ -128,7 +128,8 @@ class SACLearner(Learner):
     def cuda_graphs(self) -> dict[str, bool]:
         if not self._use_graph:
             return {}
-        return {"update": self._graphs[False].captured, "update_with_discriminator": self._graphs[True].captured}
+        names = {False: "update", True: "update_with_discriminator"}
+        return {names[k]: g.captured for k, g in self._graphs.items() if g.used}
 
     def policy(self) -> TensorDictModule:
         return self._policy

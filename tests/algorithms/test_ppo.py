@@ -236,11 +236,11 @@ def test_update_has_no_host_sync_on_cuda():
     amp = AMPComponent(1, amp_cfg, lambda n: expert_speed(n, "cuda"), "cuda")
     learner = PPOLearner(make_env(64, device="cuda"), cfg, amp, 0)
     learner.iterate()   # first iteration: allocations, lazy storage initialisation
-    ro = learner._collect()
+    ro = learner.collect()
     torch.cuda.synchronize()
     torch.cuda.set_sync_debug_mode("error")
     try:
-        learner._learn(ro)
+        learner.learn(ro)
     finally:
         torch.cuda.set_sync_debug_mode("default")
     assert set(learner.metrics.pop()) >= {"loss_amp", "kl", "lr", "style_score"}

@@ -226,6 +226,7 @@ def test_bf16_autocast_within_tolerance():
         torch.testing.assert_close(bf16[k], fp32[k], rtol=5e-2, atol=5e-2)
 
 
+@pytest.mark.gpu
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="TF32 needs a CUDA device")
 @pytest.mark.parametrize("precision", ["high", "bf16"])
 def test_reduced_precision_on_cuda_within_tolerance(precision):  # pragma: no cover - GPU only
@@ -253,6 +254,7 @@ def test_inductor_compiled_losses_match_eager(monkeypatch, device):
         torch.testing.assert_close(compiled[k], eager[k], rtol=1e-4, atol=1e-4)
 
 
+@pytest.mark.gpu
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="host-device syncs only exist with CUDA")
 @pytest.mark.parametrize("kind", ["uniform", "prioritized", "recent"])
 def test_update_and_storage_paths_do_not_sync_on_cuda(kind):  # pragma: no cover - GPU only

@@ -59,6 +59,8 @@ def test_bench_train_go2_reports_physics_under_policy_actions(cli, tmp_path):
     result = json.loads(out[out.index("{"):])
     assert result["algo"] == "ppo_amp" and result["num_envs"] == 4
     assert result["physics_steps_per_s_policy_actions"] > 0
+    assert set(result["phase_share"]) == {"collect", "update"}          # PPO: rollout vs learning
+    assert sum(result["phase_share"].values()) == pytest.approx(1.0) and result["update_ms"] > 0
     assert result["env_steps_over_physics"] == pytest.approx(
         result["env_steps_per_s"] / result["physics_steps_per_s_policy_actions"])
 
