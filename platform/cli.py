@@ -37,7 +37,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    # argparse ends a positional list at the first option: `bench train algo=x --seconds 5 seed=1`
+    # leaves `seed=1` over. Overrides after options belong to the command's override list.
+    if extra and isinstance(getattr(args, "overrides", None), list) and all(
+            "=" in a and not a.startswith("-") for a in extra):
+        args.overrides.extend(extra)
+    elif extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     # Hydra's launchers see a rewritten argv: keep the user's command for provenance.
     os.environ.setdefault("AMPBENCH_COMMAND", " ".join(["ampbench", *(sys.argv[1:] if argv is None else argv)]))
     if not getattr(args, "_main", None):

@@ -20,8 +20,10 @@ def test_bench_env_json_on_cpu(cli, tmp_path):
 
 def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
     args = [a for a in pendulum_sac if a != "--quiet" and not a.startswith(("total_env_steps", "log."))]
-    out = cli("bench", "train", *args, "--seconds", "2", "--profile", "prof", cwd=tmp_path).stdout
+    # an override after the options still counts as an override
+    out = cli("bench", "train", *args, "--seconds", "2", "--profile", "prof", "seed=3", cwd=tmp_path).stdout
     result = json.loads(out[out.index("{"):])
+    assert result["overrides"][-1] == "seed=3"
     assert result["algo"] == "sac" and result["num_envs"] == 2 and result["device"].startswith("cpu")
     assert result["env_steps_per_s"] > 0 and result["updates_per_s"] > 0
     prof = result["profile"]
@@ -31,6 +33,11 @@ def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
     assert any("mm" in r["name"] for r in prof["top"])          # the networks' matmuls are there
     assert "Self CPU" in (tmp_path / "prof" / "ops.txt").read_text()
     assert json.loads((tmp_path / "prof" / "trace.json").read_text())["traceEvents"]
+
+
+def test_bench_unknown_option_is_an_error(cli, tmp_path):
+    r = cli("bench", "train", "algo=sac", "--secnds", "2", cwd=tmp_path, check=False)
+    assert r.returncode == 2 and "unrecognized arguments: --secnds 2" in r.stderr.strip().splitlines()[-1]
 
 
 def test_bench_train_bad_profile_iterations(cli, tmp_path, pendulum_sac):
