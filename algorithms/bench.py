@@ -97,7 +97,8 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
     }
     kind = _phase_kind(learner)
     if kind:
-        phases = {"collect": 0.0, "sample": 0.0, "update": 0.0} if kind == "off_policy" else {"collect": 0.0, "update": 0.0}
+        names = ("collect", "sample", "update") if kind == "off_policy" else ("collect", "update")
+        phases = dict.fromkeys(names, 0.0)
         step_fn = _phase_iteration if kind == "off_policy" else _on_policy_iteration
         n_updates, n_iters = 0, 0
         start = time.perf_counter()
@@ -141,6 +142,8 @@ def profile_learner(learner: Learner, iterations: int, out_dir: Path, top: int =
     prof.export_chrome_trace(str(out_dir / "trace.json"))
     if cuda:   # kernels only: an op's device time is also counted in its kernels' rows
         rows = [(e.key, e.self_device_time_total) for e in events if e.device_type == torch.autograd.DeviceType.CUDA]
+        # a profiler that files kernels under the CPU: every row with device time (ops included)
+        rows = rows or [(e.key, e.self_device_time_total) for e in events if e.self_device_time_total > 0]
     else:
         rows = [(e.key, e.self_cpu_time_total) for e in events]
     total_us = sum(t for _, t in rows) or 1.0
