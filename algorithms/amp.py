@@ -23,13 +23,17 @@ class AMPComponent(nn.Module):
     """Discriminator D(s, s') with its own feature normaliser, least-squares loss and style reward."""
 
     def __init__(self, feature_dim: int, cfg: AMPConfig, expert_sampler: ExpertSampler,
-                 device: torch.device | str) -> None:
+                 device: torch.device | str, blocks: dict[str, slice] | None = None) -> None:
         super().__init__()
         if not cfg.discriminator.hidden:
             raise ValueError("amp.discriminator.hidden needs at least one layer (trunk and head)")
         self.cfg, self.feature_dim = cfg, int(feature_dim)
         self.expert_sampler = expert_sampler
         self.device = torch.device(device)
+        # named feature blocks (the env's AMP layout): each gets a logged expert-policy gap, which
+        # tells which quantities the discriminator can separate on
+        self.blocks = dict(blocks or {})
+        self.gap_names = tuple(f"amp_gap_{name}" for name in self.blocks)
         # one normaliser per state, shared by s and s' (the same quantities, one step apart)
         self.normalizer = RunningNorm(self.feature_dim, min_std=cfg.normalizer_min_std)
         mlp = build_mlp(2 * self.feature_dim, 1, cfg.discriminator)
@@ -90,10 +94,18 @@ class AMPComponent(nn.Module):
         (grad,) = torch.autograd.grad(d_e.sum(), x_e, create_graph=True)
         grad_penalty = 0.5 * grad.square().sum(-1).mean()   # L_grad, before its coefficient
         loss_grad = self.cfg.grad_penalty * grad_penalty
-        return TensorDict(
+        out = TensorDict(
             loss_amp=loss_amp, loss_grad=loss_grad, grad_penalty=grad_penalty,
             d_expert=d_e.detach().mean(), d_policy=d_p.detach().mean(),
             grad_norm_expert=grad.detach().norm(dim=-1).mean(), batch_size=[])
+        out.update(self.feature_gaps(x_p.detach()[:, : self.feature_dim], x_e.detach()[:, : self.feature_dim]))
+        return out
+
+    def feature_gaps(self, z_policy: torch.Tensor, z_expert: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Per block, the mean over its features of |mean_policy - mean_expert| of normalised s (in
+        running stds): large where the discriminator has an easy cue."""
+        diff = (z_policy.mean(0) - z_expert.mean(0)).abs()
+        return {name: diff[sl].mean() for name, sl in zip(self.gap_names, self.blocks.values())}
 
     @torch.no_grad()
     def update_normalizer(self, features: torch.Tensor) -> None:

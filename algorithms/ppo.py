@@ -309,7 +309,7 @@ class PPOLearner(Learner):
             inputs["amp"] = TensorDict(s=pol.get("s"), s_next=pol.get("s_next"), s_e=s_e, s_next_e=s_next_e,
                                        batch_size=pol.shape)
         out = self._graphs[with_amp](inputs)
-        names = _PPO_METRICS + (_AMP_METRICS if with_amp else ())
+        names = _PPO_METRICS + (_AMP_METRICS + self.amp.gap_names if with_amp else ())
         values = torch.stack([out[k].detach().float().reshape(()) for k in names])   # a copy of graph outputs
         for i, k in enumerate(names):
             self.metrics.add(k, values[i])
@@ -334,7 +334,7 @@ class PPOLearner(Learner):
             amp_in = inputs["amp"]
             amp_out = self.amp.loss(amp_in["s"], amp_in["s_next"], expert=(amp_in["s_e"], amp_in["s_next_e"]))
             loss = loss + amp_out["loss_amp"] + amp_out["loss_grad"]
-            metrics.update({k: amp_out[k] for k in _AMP_METRICS})
+            metrics.update({k: amp_out[k] for k in _AMP_METRICS + self.amp.gap_names})
         self.optim.zero_grad(set_to_none=True)
         loss.backward()
         # the discriminator is left out of the clip, as in Escontrela et al.

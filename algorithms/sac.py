@@ -246,7 +246,7 @@ class SACLearner(Learner):
             # eager: the gradient penalty needs double backward, which compiled graphs lack
             amp_out = self.amp.loss(td["amp_obs"][: self.amp_cfg.batch_size],
                                     td["amp_next"][: self.amp_cfg.batch_size], expert=expert)
-            out.update({k: amp_out[k] for k in _AMP_METRICS})
+            out.update({k: amp_out[k] for k in _AMP_METRICS + self.amp.gap_names})
             if self.amp_cfg.coupling == "actor":
                 # the paper's actor objective J + λ_AMP·L_AMP + λ_grad·L_grad: λ_grad weighs the raw
                 # penalty (amp.grad_penalty is the separate discriminator objective's w_gp)
@@ -285,7 +285,8 @@ class SACLearner(Learner):
         if self.replay.prioritized:
             self.replay.update_priority(batch["index"], out["td_error"])
         self.updates += 1
-        names = _LOSS_METRICS + (_AMP_METRICS if disc else ()) + (("reward",) if "reward" in out else ())
+        amp_names = _AMP_METRICS + self.amp.gap_names if disc else ()
+        names = _LOSS_METRICS + amp_names + (("reward",) if "reward" in out else ())
         # one stacked copy: graph outputs are overwritten by the next replay
         values = torch.stack([out[k].detach().float().reshape(()) for k in names])
         for i, k in enumerate(names):

@@ -107,8 +107,11 @@ def build_amp(cfg: DictConfig, env, motion_lib, device: torch.device):
     from ampbench.envs.motions.library import ExpertBuffer
 
     expert = ExpertBuffer(motion_lib, amp_cfg.expert_transitions, seed=cfg.seed)
+    from ampbench.envs.features import AMP_LAYOUT
+
     feature_dim = env.observation_spec["amp_obs"].shape[-1]
-    return AMPComponent(feature_dim, amp_cfg, expert.sample, device)
+    blocks = AMP_LAYOUT.slices() if feature_dim == AMP_LAYOUT.dim else None
+    return AMPComponent(feature_dim, amp_cfg, expert.sample, device, blocks=blocks)
 
 
 # schema class -> factory(env, algo_cfg, amp, seed): learners added by plugins (docs/extending.md)

@@ -118,3 +118,22 @@ def test_discriminator_separates_expert_from_policy():
     p_s = torch.randn(512, 3) * 0.3 - 1.0
     assert amp.style_score(e_s, e_n).mean().item() > 0.8
     assert amp.style_score(p_s, p_s - shift).mean().item() < 0.2
+
+
+def test_feature_gaps_per_block_by_hand():
+    """|mean_policy - mean_expert| of the normalised state, averaged within each named block."""
+    cfg = AMPConfig(discriminator=MLPConfig(hidden=[4], activation="relu"))
+    blocks = {"height": slice(0, 1), "vel": slice(1, 3)}
+    s_e = torch.tensor([[1.0, 1.0, 1.0], [1.0, -1.0, 1.0]])
+    amp = AMPComponent(3, cfg, lambda n: (s_e[:n], s_e[:n]), "cpu", blocks=blocks)
+    with torch.no_grad():
+        amp.normalizer.mean.fill_(0.0)
+        amp.normalizer.var.fill_(4.0)        # std 2: gaps in units of the running std
+        amp.normalizer.count.fill_(100.0)
+    s_p = torch.tensor([[0.0, 2.0, 4.0], [4.0, 6.0, 8.0]])   # means [2, 4, 6] -> normalised [1, 2, 3]
+    out = amp.loss(s_p, s_p)
+    # expert means [1, 0, 1] -> normalised [0.5, 0, 0.5]; |diff| = [0.5, 2, 2.5]
+    assert amp.gap_names == ("amp_gap_height", "amp_gap_vel")
+    assert out["amp_gap_height"].item() == pytest.approx(0.5)
+    assert out["amp_gap_vel"].item() == pytest.approx((2.0 + 2.5) / 2)
+    assert "amp_gap_height" not in AMPComponent(3, cfg, lambda n: (s_e[:n], s_e[:n]), "cpu").loss(s_p, s_p).keys()
