@@ -34,6 +34,8 @@ class AMPComponent(nn.Module):
         # tells which quantities the discriminator can separate on
         self.blocks = dict(blocks or {})
         self.gap_names = tuple(f"amp_gap_{name}" for name in self.blocks)
+        # what a learner logs from each discriminator update's :meth:`loss`
+        self.metric_names = ("loss_amp", "loss_grad", "d_expert", "d_policy") + self.gap_names
         # one normaliser per state, shared by s and s' (the same quantities, one step apart)
         self.normalizer = RunningNorm(self.feature_dim, min_std=cfg.normalizer_min_std)
         mlp = build_mlp(2 * self.feature_dim, 1, cfg.discriminator)

@@ -25,11 +25,14 @@ def _device_name(device: torch.device) -> str:
     return torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
 
 
-def _phase_kind(learner: Learner) -> str:
-    """``off_policy`` (collect / sample / update), ``on_policy`` (collect / update) or ``""``."""
+def _phase_plan(learner: Learner) -> tuple[tuple[str, ...], Callable[[Any, dict], int]] | None:
+    """Phase names and the timed iteration: off-policy (collect / sample / update), on-policy
+    (collect / update), or None for a learner without those parts."""
     if all(hasattr(learner, a) for a in ("collect", "replay", "train_step")):
-        return "off_policy"
-    return "on_policy" if all(hasattr(learner, a) for a in ("collect", "learn")) else ""
+        return ("collect", "sample", "update"), _phase_iteration
+    if all(hasattr(learner, a) for a in ("collect", "learn")):
+        return ("collect", "update"), _on_policy_iteration
+    return None
 
 
 def _timed(fn: Callable[[], Any], device: torch.device) -> float:
@@ -95,11 +98,10 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
         "iterations": steps, "env_steps_per_s": steps * learner.num_envs / wall,
         "updates_per_s": (getattr(learner, "updates", 0) - updates0) / wall,
     }
-    kind = _phase_kind(learner)
-    if kind:
-        names = ("collect", "sample", "update") if kind == "off_policy" else ("collect", "update")
+    plan = _phase_plan(learner)
+    if plan is not None:
+        names, step_fn = plan
         phases = dict.fromkeys(names, 0.0)
-        step_fn = _phase_iteration if kind == "off_policy" else _on_policy_iteration
         n_updates, n_iters = 0, 0
         start = time.perf_counter()
         while time.perf_counter() - start < seconds / 2:

@@ -52,7 +52,7 @@ class GraphedUpdate:
     def used(self) -> bool:
         """Called at least once (a learner may never need one of its graphs, e.g. PPO's plain minibatch
         when AMP steps the discriminator on every minibatch)."""
-        return self.calls > 0 or self.graph is not None
+        return self.calls > 0      # counted up to and including the capturing call
 
     def __call__(self, batch: TensorDictBase) -> dict:
         if not self.enabled:
@@ -91,6 +91,11 @@ class GraphedUpdate:
         # no stream joins: torch.cuda.graph synchronises the device on entry, and capture runs nothing
         self.graph, self.outputs = capture(lambda: detached(self.fn(self.static)), self.generators,
                                            self._side_stream())
+
+
+def captured_of(graphs: dict[str, GraphedUpdate]) -> dict[str, bool]:
+    """``{name: captured}`` for the graphs that were used (what ``Learner.cuda_graphs`` reports)."""
+    return {name: g.captured for name, g in graphs.items() if g.used}
 
 
 def detached(out):

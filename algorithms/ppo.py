@@ -28,7 +28,7 @@ from torchrl.objectives.value import GAE
 from ampbench.algorithms.amp import AMPComponent
 from ampbench.algorithms.base import Learner, MetricAccumulator
 from ampbench.algorithms.config import PPOConfig
-from ampbench.algorithms.graphed import GraphedUpdate
+from ampbench.algorithms.graphed import GraphedUpdate, captured_of
 from ampbench.algorithms.networks import (NORM_OBS_KEY, GaussianActorNet, action_std_floor, build_mlp,
                                           load_widened, make_obs_norm, norm_module)
 
@@ -36,7 +36,6 @@ RAW_ACTION = "raw_action"    # the Gaussian sample the log-prob belongs to; "act
 LOG_PROB = "raw_action_log_prob"
 _MIN_LR, _MAX_LR = 1e-5, 1e-2  # rsl_rl's bounds of the adaptive learning rate
 _PPO_METRICS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl", "lr")
-_AMP_METRICS = ("loss_amp", "loss_grad", "d_expert", "d_policy")
 _HALF_LOG_2PI_E = 0.5 * math.log(2 * math.pi * math.e)   # entropy of N(0, 1) per dimension
 _LOSS_KEYS = ("observation", RAW_ACTION, "loc", "scale", LOG_PROB, "advantage", "value_target", "state_value")
 
@@ -187,8 +186,7 @@ class PPOLearner(Learner):
     def cuda_graphs(self) -> dict[str, bool]:
         if not self._use_graph:
             return {}
-        names = {False: "minibatch", True: "minibatch_with_amp"}
-        return {names[k]: g.captured for k, g in self._graphs.items() if g.used}
+        return captured_of({"minibatch": self._graphs[False], "minibatch_with_amp": self._graphs[True]})
 
     def policy(self) -> TensorDictModule:
         return self._policy
@@ -309,7 +307,7 @@ class PPOLearner(Learner):
             inputs["amp"] = TensorDict(s=pol.get("s"), s_next=pol.get("s_next"), s_e=s_e, s_next_e=s_next_e,
                                        batch_size=pol.shape)
         out = self._graphs[with_amp](inputs)
-        names = _PPO_METRICS + (_AMP_METRICS + self.amp.gap_names if with_amp else ())
+        names = _PPO_METRICS + (self.amp.metric_names if with_amp else ())
         values = torch.stack([out[k].detach().float().reshape(()) for k in names])   # a copy of graph outputs
         for i, k in enumerate(names):
             self.metrics.add(k, values[i])
@@ -334,7 +332,7 @@ class PPOLearner(Learner):
             amp_in = inputs["amp"]
             amp_out = self.amp.loss(amp_in["s"], amp_in["s_next"], expert=(amp_in["s_e"], amp_in["s_next_e"]))
             loss = loss + amp_out["loss_amp"] + amp_out["loss_grad"]
-            metrics.update({k: amp_out[k] for k in _AMP_METRICS + self.amp.gap_names})
+            metrics.update({k: amp_out[k] for k in self.amp.metric_names})
         self.optim.zero_grad(set_to_none=True)
         loss.backward()
         # the discriminator is left out of the clip, as in Escontrela et al.

@@ -15,7 +15,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 
 from ampbench.algorithms.base import Learner, MetricAccumulator
 from ampbench.algorithms.config import ReplayConfig, SACConfig
-from ampbench.algorithms.graphed import GraphedUpdate
+from ampbench.algorithms.graphed import GraphedUpdate, captured_of
 from ampbench.algorithms.networks import (
     NORM_OBS_KEY, action_std_floor, load_widened, make_obs_norm, make_qvalue, make_sac_actor,
     policy_with_norm)
@@ -23,7 +23,6 @@ from ampbench.algorithms.nstep import NStepWindow, nstep_return
 from ampbench.algorithms.replay import WEIGHT_KEY, Replay
 
 _LOSS_METRICS = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
-_AMP_METRICS = ("loss_amp", "loss_grad", "d_expert", "d_policy")
 
 
 def _action_bounds(env: EnvBase) -> tuple[torch.Tensor, torch.Tensor]:
@@ -128,8 +127,7 @@ class SACLearner(Learner):
     def cuda_graphs(self) -> dict[str, bool]:
         if not self._use_graph:
             return {}
-        names = {False: "update", True: "update_with_discriminator"}
-        return {names[k]: g.captured for k, g in self._graphs.items() if g.used}
+        return captured_of({"update": self._graphs[False], "update_with_discriminator": self._graphs[True]})
 
     def policy(self) -> TensorDictModule:
         return self._policy
@@ -246,7 +244,7 @@ class SACLearner(Learner):
             # eager: the gradient penalty needs double backward, which compiled graphs lack
             amp_out = self.amp.loss(td["amp_obs"][: self.amp_cfg.batch_size],
                                     td["amp_next"][: self.amp_cfg.batch_size], expert=expert)
-            out.update({k: amp_out[k] for k in _AMP_METRICS + self.amp.gap_names})
+            out.update({k: amp_out[k] for k in self.amp.metric_names})
             if self.amp_cfg.coupling == "actor":
                 # the paper's actor objective J + λ_AMP·L_AMP + λ_grad·L_grad: λ_grad weighs the raw
                 # penalty (amp.grad_penalty is the separate discriminator objective's w_gp)
@@ -285,8 +283,7 @@ class SACLearner(Learner):
         if self.replay.prioritized:
             self.replay.update_priority(batch["index"], out["td_error"])
         self.updates += 1
-        amp_names = _AMP_METRICS + self.amp.gap_names if disc else ()
-        names = _LOSS_METRICS + amp_names + (("reward",) if "reward" in out else ())
+        names = _LOSS_METRICS + (self.amp.metric_names if disc else ()) + (("reward",) if "reward" in out else ())
         # one stacked copy: graph outputs are overwritten by the next replay
         values = torch.stack([out[k].detach().float().reshape(()) for k in names])
         for i, k in enumerate(names):

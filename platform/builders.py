@@ -104,11 +104,10 @@ def build_amp(cfg: DictConfig, env, motion_lib, device: torch.device):
         raise UserError(f"algo={cfg.algo.name} uses AMP, which needs an env with AMP observations "
                         f"(env=go2); got env={cfg.env.name}")
     from ampbench.algorithms.amp import AMPComponent
+    from ampbench.envs.features import AMP_LAYOUT
     from ampbench.envs.motions.library import ExpertBuffer
 
     expert = ExpertBuffer(motion_lib, amp_cfg.expert_transitions, seed=cfg.seed)
-    from ampbench.envs.features import AMP_LAYOUT
-
     feature_dim = env.observation_spec["amp_obs"].shape[-1]
     blocks = AMP_LAYOUT.slices() if feature_dim == AMP_LAYOUT.dim else None
     return AMPComponent(feature_dim, amp_cfg, expert.sample, device, blocks=blocks)
