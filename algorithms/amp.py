@@ -114,6 +114,18 @@ class AMPComponent(nn.Module):
         """Merge single-state features ``[..., F]`` (policy and/or expert) into the normaliser."""
         self.normalizer.update(features.to(self.device))
 
+    @torch.no_grad()
+    def observe_policy(self, s_policy: torch.Tensor) -> None:
+        """Merge policy states ``[B, F]`` and as many expert states into the normaliser.
+
+        Both sources shape the statistics (as in Escontrela et al.): fitted to policy states
+        alone, the units of the expert's inputs follow whatever the policy does, and the
+        discriminator may then rank off-distribution pairs above near-expert ones (a probe on
+        the Go2 rated standing still above tracking the reference clip that way; docs/results.md).
+        """
+        s_e, _ = self.sample_expert(s_policy.shape[0])
+        self.update_normalizer(torch.cat((s_policy.to(self.device, torch.float32), s_e), 0))
+
     def parameter_groups(self) -> list[dict]:
         """Optimiser groups: trunk and head, each with its weight decay (no lr: the caller's)."""
         return [

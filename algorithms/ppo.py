@@ -208,7 +208,7 @@ class PPOLearner(Learner):
         self._update(rollout.select(*_LOSS_KEYS).reshape(-1))
         self.obs_norm.update(rollout.get("observation"))
         if self.amp is not None:
-            self._update_amp_normalizer(rollout)
+            self.amp.observe_policy(rollout.get("amp_obs").flatten(0, 1))
         self.step += self.steps_per_iteration
         self.iteration += 1
 
@@ -276,12 +276,6 @@ class PPOLearner(Learner):
         self.metrics.add("reward", reward.mean())
         self._amp_buffer.extend(TensorDict(s=s.flatten(0, 1), s_next=s_next.flatten(0, 1),
                                            batch_size=[s.shape[0] * s.shape[1]], device=self.device))
-
-    def _update_amp_normalizer(self, ro: TensorDictBase) -> None:
-        """Policy and expert states both shape the discriminator's feature statistics."""
-        s = ro.get("amp_obs").flatten(0, 1)
-        s_e, _ = self.amp.sample_expert(s.shape[0])
-        self.amp.update_normalizer(torch.cat((s, s_e), 0))
 
     # --- update --------------------------------------------------------------------------------
     def _update(self, flat: TensorDictBase) -> None:

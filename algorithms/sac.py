@@ -181,7 +181,7 @@ class SACLearner(Learner):
         """Store the 1-step AMP pair; style reward with the current discriminator (stored if collect)."""
         s, s_next = out["amp_obs"], out["next", "amp_obs"]
         step["amp_obs"], step["amp_next"] = s, s_next
-        self.amp.update_normalizer(s)
+        self.amp.observe_policy(s)
         style = self.amp.style_reward(s, s_next)
         self.metrics.add("disc_reward", style.mean())
         self.metrics.add("style_score", style.mean() / self.amp_cfg.reward_coef)

@@ -83,6 +83,16 @@ def test_normalizer_update_changes_inputs():
     assert torch.allclose(amp.normalizer.std, torch.tensor([1.0, 0.01]))
 
 
+def test_observe_policy_merges_as_many_expert_states():
+    """The normaliser sees the policy's states and an equal number of expert states."""
+    amp = AMPComponent(2, AMPConfig(discriminator=MLPConfig(hidden=[4], activation="relu")),
+                       lambda n: (torch.full((n, 2), 4.0), torch.zeros(n, 2)), "cpu")
+    amp.observe_policy(torch.tensor([[0.0, 2.0], [2.0, 2.0]]))
+    # four rows: (0, 2), (2, 2), (4, 4), (4, 4) -> means (2.5, 3), population vars (2.75, 1)
+    assert torch.allclose(amp.normalizer.mean, torch.tensor([2.5, 3.0]))
+    assert torch.allclose(amp.normalizer.std, torch.tensor([2.75, 1.0]).sqrt())
+
+
 def test_parameter_groups_cover_discriminator_with_weight_decays():
     cfg = AMPConfig(weight_decay_trunk=1e-3, weight_decay_head=1e-1)
     amp = AMPComponent(5, cfg, lambda n: (torch.zeros(n, 5), torch.zeros(n, 5)), "cpu")
