@@ -21,6 +21,20 @@ from tensordict.nn import TensorDictModule
 from torchrl.envs import EnvBase
 
 
+def apply_matmul_precision(precision: str, allowed: tuple[str, ...] = ("highest", "high", "bf16")) -> None:
+    """Set this process's float32 matmul mode: TF32 for ``high``, full float32 otherwise.
+
+    ``bf16`` (autocast) is applied by the learner around its losses; its matmuls outside autocast
+    stay full float32. The flags are process-wide, so they are set both ways (a learner built
+    with ``highest`` after one with ``high`` must not inherit TF32).
+    """
+    if precision not in allowed:
+        raise ValueError(f"matmul_precision must be {' | '.join(allowed)}, got {precision!r}")
+    tf32 = precision == "high"
+    torch.backends.cuda.matmul.allow_tf32 = tf32
+    torch.backends.cudnn.allow_tf32 = tf32
+
+
 class MetricAccumulator:
     """Sums metric tensors on the device and reduces them only when logged.
 

@@ -95,6 +95,7 @@ class PPOConfig:
     min_std: list[float] = field(default_factory=lambda: [0.0])
     obs_norm: bool = True
     compile: bool = False
+    matmul_precision: str = "highest"      # highest | high (TF32 matmuls, CUDA)
     cuda_graph: bool = True                # replay each minibatch update as a CUDA graph (CUDA only)
     amp: AMPConfig = field(default_factory=AMPConfig)
 

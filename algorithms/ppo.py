@@ -26,7 +26,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ampbench.algorithms.amp import AMPComponent
-from ampbench.algorithms.base import Learner, MetricAccumulator
+from ampbench.algorithms.base import Learner, MetricAccumulator, apply_matmul_precision
 from ampbench.algorithms.config import PPOConfig
 from ampbench.algorithms.graphed import GraphedUpdate, captured_of
 from ampbench.algorithms.networks import (NORM_OBS_KEY, GaussianActorNet, action_std_floor, build_mlp,
@@ -100,6 +100,7 @@ class PPOLearner(Learner):
     def __init__(self, env: EnvBase, cfg: PPOConfig, amp: AMPComponent | None = None, seed: int = 0) -> None:
         if cfg.compile:
             raise NotImplementedError("ppo.compile: a compiled PPO update is not implemented; use compile=false")
+        apply_matmul_precision(cfg.matmul_precision, allowed=("highest", "high"))
         torch.manual_seed(int(seed))
         self.env, self.cfg, self.amp, self.seed = env, cfg, amp, int(seed)
         self.device = torch.device(env.device)

@@ -13,7 +13,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import SACLoss, SoftUpdate
 
-from ampbench.algorithms.base import Learner, MetricAccumulator
+from ampbench.algorithms.base import Learner, MetricAccumulator, apply_matmul_precision
 from ampbench.algorithms.config import ReplayConfig, SACConfig
 from ampbench.algorithms.graphed import GraphedUpdate, captured_of
 from ampbench.algorithms.networks import (
@@ -60,11 +60,7 @@ class SACLearner(Learner):
         self._sac_losses_fn = self._sac_losses
         if cfg.compile:
             self._sac_losses_fn = torch.compile(self._sac_losses, backend=cfg.compile_backend, mode=cfg.compile_mode)
-        if cfg.matmul_precision not in ("highest", "high", "bf16"):
-            raise ValueError(f"matmul_precision must be highest | high | bf16, got {cfg.matmul_precision!r}")
-        if cfg.matmul_precision == "high":
-            torch.backends.cuda.matmul.allow_tf32 = True   # TF32 matmuls (GPU); numerics tested
-            torch.backends.cudnn.allow_tf32 = True
+        apply_matmul_precision(cfg.matmul_precision)   # TF32 / bf16: numerics tested on CUDA
         # one graph per kind of update: discriminator updates run extra kernels (double backward)
         self._graphs = {disc: GraphedUpdate(lambda b, d=disc: self._update(b, d), self._use_graph)
                         for disc in (False, True)}

@@ -288,3 +288,39 @@ def test_value_loss_is_clipped_around_the_old_value_by_hand():
     clipped = v_old + (v - v_old).clamp(-eps, eps)
     expected = cfg.value_coef * torch.maximum((v - target) ** 2, (clipped - target) ** 2)
     torch.testing.assert_close(loss.reshape(-1), expected.reshape(-1), rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="TF32 needs a CUDA device")
+def test_tf32_iteration_within_tolerance_on_cuda():
+    """One AMP+PPO iteration on the same rollout in TF32 and in full float32 agrees to a few percent."""
+    rows = []
+    for precision in ("highest", "high"):
+        amp_cfg = AMPConfig(enabled=True, discriminator=MLPConfig([256, 256], "relu"), batch_size=0,
+                            updates_per_iteration=4, policy_buffer_size=10_000)
+        torch.manual_seed(0)
+        amp = AMPComponent(1, amp_cfg, lambda n: expert_speed(n, "cuda"), "cuda")
+        cfg = PPOConfig(actor=MLPConfig([256, 256], "elu"), critic=MLPConfig([256, 256], "elu"), amp=amp_cfg,
+                        matmul_precision=precision)
+        try:
+            learner = PPOLearner(make_env(256, device="cuda"), cfg, amp, 0)
+            learner.iterate()
+            rows.append(learner.metrics.pop())
+        finally:
+            torch.backends.cuda.matmul.allow_tf32 = False
+            torch.backends.cudnn.allow_tf32 = False
+    for k in ("loss_objective", "loss_critic", "entropy", "loss_amp", "d_expert", "d_policy"):
+        assert rows[1][k] == pytest.approx(rows[0][k], rel=5e-2, abs=5e-2), k
+
+
+def test_matmul_precision_is_validated_and_set_both_ways():
+    with pytest.raises(ValueError, match="bf16"):
+        PPOLearner(make_env(4), PPOConfig(actor=SMALL, critic=SMALL, matmul_precision="bf16"), None, 0)
+    try:
+        PPOLearner(make_env(4), PPOConfig(actor=SMALL, critic=SMALL, matmul_precision="high"), None, 0)
+        assert torch.backends.cuda.matmul.allow_tf32
+        PPOLearner(make_env(4), PPOConfig(actor=SMALL, critic=SMALL), None, 0)
+        assert not torch.backends.cuda.matmul.allow_tf32   # a later full-precision learner resets it
+    finally:
+        torch.backends.cuda.matmul.allow_tf32 = False
+        torch.backends.cudnn.allow_tf32 = False

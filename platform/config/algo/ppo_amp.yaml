@@ -20,6 +20,7 @@ entropy_coef: 0.01
 value_coef: 1.0
 max_grad_norm: 1.0
 min_std: [0.05, 0.02, 0.05]       # hip, thigh, calf: units of each joint's range
+matmul_precision: high            # TF32 matmuls on CUDA (numerics test on the GPU); no effect on the CPU
 amp:
   enabled: true
   discriminator: {hidden: [1024, 512], activation: relu}

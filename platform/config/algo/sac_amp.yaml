@@ -22,6 +22,7 @@ updates_per_step: 8
 warmup_steps: 100
 min_std: [0.01, 0.01, 0.01]       # hip, thigh, calf: units of each joint's range
 obs_norm: true
+matmul_precision: high            # TF32 matmuls on CUDA (numerics test on the GPU); no effect on the CPU
 amp:
   enabled: true
   discriminator: {hidden: [1024, 512], activation: relu}
