@@ -12,6 +12,7 @@ from torchrl.envs import Compose, EnvBase, RewardSum, StepCounter, TransformedEn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ampbench.algorithms.amp import AMPComponent
+from ampbench.algorithms.base import apply_matmul_precision
 from ampbench.algorithms.config import AMPConfig, MLPConfig, PPOConfig
 from ampbench.algorithms.ppo import PPOLearner, adapt_lr, gaussian_kl
 
@@ -307,8 +308,7 @@ def test_tf32_iteration_within_tolerance_on_cuda():
             learner.iterate()
             rows.append(learner.metrics.pop())
         finally:
-            torch.backends.cuda.matmul.allow_tf32 = False
-            torch.backends.cudnn.allow_tf32 = False
+            apply_matmul_precision("highest")   # the flags are process-wide
     for k in ("loss_objective", "loss_critic", "entropy", "loss_amp", "d_expert", "d_policy"):
         assert rows[1][k] == pytest.approx(rows[0][k], rel=5e-2, abs=5e-2), k
 
@@ -322,5 +322,4 @@ def test_matmul_precision_is_validated_and_set_both_ways():
         PPOLearner(make_env(4), PPOConfig(actor=SMALL, critic=SMALL), None, 0)
         assert not torch.backends.cuda.matmul.allow_tf32   # a later full-precision learner resets it
     finally:
-        torch.backends.cuda.matmul.allow_tf32 = False
-        torch.backends.cudnn.allow_tf32 = False
+        apply_matmul_precision("highest")   # the flags are process-wide

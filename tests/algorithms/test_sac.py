@@ -8,6 +8,7 @@ from torchrl.envs import CatTensors, Compose, RewardSum, StepCounter, Transforme
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ampbench.algorithms.amp import AMPComponent
+from ampbench.algorithms.base import apply_matmul_precision
 from ampbench.algorithms.config import AMPConfig, MLPConfig, ReplayConfig, SACConfig
 from ampbench.algorithms.replay import WEIGHT_KEY
 from ampbench.algorithms.sac import SACLearner
@@ -234,8 +235,7 @@ def test_reduced_precision_on_cuda_within_tolerance(precision):  # pragma: no co
     try:
         low = _fixed_update({"matmul_precision": precision}, device="cuda")
     finally:
-        torch.backends.cuda.matmul.allow_tf32 = False
-        torch.backends.cudnn.allow_tf32 = False
+        apply_matmul_precision("highest")   # the flags are process-wide
     for k in fp32:
         torch.testing.assert_close(low[k], fp32[k], rtol=5e-2, atol=5e-2)
 
