@@ -27,7 +27,7 @@ def _sync(device: torch.device) -> None:
 
 
 def action_sequence(kind: str, steps: int, n: int, device: torch.device, motion_lib=None,
-                    seed: int = 0) -> torch.Tensor:
+                    seed: int = 0, scale: torch.Tensor | None = None) -> torch.Tensor:
     """[steps, n, 12] actions: held default pose, uniform random, or reference-clip joint targets."""
     gen = torch.Generator(device=device).manual_seed(seed)
     if kind == "hold":
@@ -35,13 +35,13 @@ def action_sequence(kind: str, steps: int, n: int, device: torch.device, motion_
     if kind == "random":
         return torch.rand(steps, n, robot.NUM_JOINTS, device=device, generator=gen) * 2 - 1
     if kind == "reference":
-        if motion_lib is None:
-            raise ValueError("actions 'reference' need a motion library")
+        if motion_lib is None or scale is None:
+            raise ValueError("actions 'reference' need a motion library and the env's action scale")
         clip = motion_lib.sample_clips(n)
         t0 = motion_lib.sample_times(clip)
         default = torch.tensor(robot.DEFAULT_POSE, dtype=torch.float32, device=device)
         out = [(motion_lib.state_at(clip, t0 + i * robot.CONTROL_DT).joint_pos.to(device) - default)
-               / robot.ACTION_SCALE for i in range(steps)]
+               / scale for i in range(steps)]
         return torch.stack(out).clamp(-1, 1)
     raise ValueError(f"unknown action sequence {kind!r} (expected one of {list(ACTIONS)})")
 
@@ -53,7 +53,7 @@ def _time_physics(env: Go2Env, actions: torch.Tensor) -> float:
     _sync(env.device)
     t = time.perf_counter()
     for a in acts:
-        phys.ctrl.copy_(default + robot.ACTION_SCALE * a)
+        phys.ctrl.copy_(default + env.action_scale * a)
         phys.step()
     _sync(env.device)
     return time.perf_counter() - t
@@ -86,7 +86,7 @@ def physics_rate_under_policy(env: Go2Env, policy, steps: int = 100) -> float:
 
 def bench_case(env: Go2Env, kind: str, steps: int, warmup: int, motion_lib=None, seed: int = 0) -> dict:
     """Physics and env rates of one action sequence on one env."""
-    acts = action_sequence(kind, steps + warmup, env.n, env.device, motion_lib, seed)
+    acts = action_sequence(kind, steps + warmup, env.n, env.device, motion_lib, seed, env.action_scale)
     env.reset()
     _time_physics(env, acts[:warmup])
     t_phys = _time_physics(env, acts[warmup:])
@@ -140,6 +140,7 @@ def solver_study(num_envs: int = 4096, steps: int = 50, backend: BackendConfig |
     """
     from ampbench.envs.backends.base import make_backend
     from ampbench.envs.go2_env import build_scene
+    from ampbench.envs.go2_setup import action_scale_per_joint
     backend = backend or BackendConfig()
     out = {}
     for name, over in (variants or SOLVER_VARIANTS).items():
@@ -154,6 +155,7 @@ def solver_study(num_envs: int = 4096, steps: int = 50, backend: BackendConfig |
                     model.geom_conaffinity[g] = 0
         phys = make_backend(cfg, model, num_envs, robot.DECIMATION)
         home = torch.tensor(robot.HOME_POSE, dtype=phys.ctrl.dtype, device=phys.device)
+        scale = action_scale_per_joint(EnvConfig(), phys.device).to(phys.ctrl.dtype)
         row = {}
         for kind in ("hold", "random"):
             acts = action_sequence(kind, steps + 5, num_envs, phys.device).to(phys.ctrl.dtype)
@@ -163,7 +165,7 @@ def solver_study(num_envs: int = 4096, steps: int = 50, backend: BackendConfig |
                 if i == 5:
                     _sync(phys.device)
                     t = time.perf_counter()
-                phys.ctrl.copy_(home + robot.ACTION_SCALE * a)
+                phys.ctrl.copy_(home + scale * a)
                 phys.step()
             _sync(phys.device)
             row[kind] = steps * num_envs / (time.perf_counter() - t)

@@ -45,6 +45,10 @@ class EnvConfig:
     soft_dof_pos_limit: float = 0.9
     command_margin: float = 0.1            # m/s added on both sides of the clips' speed range
     reset_from_motion: bool = True         # reference-state initialisation
+    # PD target = default pose + scale x action, action in [-1, 1]; rad per joint type (hip, thigh,
+    # calf). The box must hold the reference clips' joint angles with room for the PD sag under load:
+    # legged-gym's 0.25 reaches only 0.25 rad and leaves the clips unreachable (docs/results.md).
+    action_scale: list[float] = field(default_factory=lambda: [0.5, 1.5, 1.0])
     obs_extra: list[str] = field(default_factory=list)  # e.g. [last_action, base_lin_vel, base_ang_vel]
     termination_height: float = 0.15
     termination_tilt: float = 0.8          # max |projected gravity xy| before termination

@@ -20,7 +20,8 @@ from ampbench.envs.errors import NonFiniteActionError
 from ampbench.envs.features import AMP_LAYOUT
 from ampbench.envs.go2 import model as M
 from ampbench.envs.go2 import robot
-from ampbench.envs.go2_setup import OBS_EXTRA, build_scene, check_config
+from ampbench.envs.go2_setup import (OBS_EXTRA, action_scale_per_joint, build_scene, check_config,
+                                     warn_if_clips_unreachable)
 from ampbench.envs.terrain import level_distribution, update_levels
 
 class Go2Env(EnvBase):
@@ -44,10 +45,14 @@ class Go2Env(EnvBase):
         self.body_names = self.kin.body_names
         f32 = dict(dtype=torch.float32, device=device)
         self.default_pose = torch.tensor(robot.DEFAULT_POSE, **f32)
+        self.action_scale = action_scale_per_joint(cfg, device)
+        if motion_lib is not None:
+            warn_if_clips_unreachable(motion_lib, self.default_pose, self.action_scale)
         lower, upper = (torch.tensor(x, **f32) for x in (robot.JOINT_LOWER, robot.JOINT_UPPER))
         # as in Escontrela et al.'s AMP code, the "minimum normalised std" multiplies each joint's
-        # range in radians and floors the std of the action itself (not of the scaled target)
-        self.action_joint_range = upper - lower
+        # range in radians and floors the std of the action itself; their action scale was 0.25, so
+        # the range is rescaled to keep each floor's size in radians of PD target at our scale
+        self.action_joint_range = (upper - lower) * (robot.STD_FLOOR_ACTION_SCALE / self.action_scale)
         self.action_joint_type = torch.tensor(robot.JOINT_TYPE_INDEX, dtype=torch.long, device=device)
         self.command_range = self._command_range()
         self.term_params = T.TermParams(cfg.tracking_sigma, self._height_target(), cfg.contact_force_limit,
@@ -235,7 +240,7 @@ class Go2Env(EnvBase):
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         self._action.copy_(self._check_action(tensordict["action"]))
-        self.physics.ctrl.copy_(self.default_pose + robot.ACTION_SCALE * self._action)
+        self.physics.ctrl.copy_(self.default_pose + self.action_scale * self._action)
         self.physics.step()
         out = self._post_step() if self._step_graph is None else self._step_graph()
         self._raise_if_not_finite()

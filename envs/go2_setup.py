@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import torch
 
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
@@ -24,9 +26,34 @@ def check_config(cfg: EnvConfig, num_envs: int) -> None:
         lo, hi = getattr(cfg.randomization, name)
         if not lo <= hi:
             raise ValueError(f"env.randomization.{name} must be [low, high] with low <= high, got {[lo, hi]}")
+    if len(cfg.action_scale) != len(robot.JOINT_TYPES) or not all(x > 0 for x in cfg.action_scale):
+        raise ValueError(f"env.action_scale must be {len(robot.JOINT_TYPES)} positive values "
+                         f"{robot.JOINT_TYPES}, got {list(cfg.action_scale)}")
     unknown = [k for k in cfg.obs_extra if k not in OBS_EXTRA]
     if unknown:
         raise ValueError(f"unknown env.obs_extra entries {unknown} (expected some of {list(OBS_EXTRA)})")
+
+
+def action_scale_per_joint(cfg: EnvConfig, device) -> torch.Tensor:
+    """[12] rad per unit action: ``env.action_scale`` (hip, thigh, calf) spread over the joints."""
+    per_type = torch.tensor(cfg.action_scale, dtype=torch.float32, device=device)
+    return per_type[torch.as_tensor(robot.JOINT_TYPE_INDEX, device=device)]
+
+
+def reference_action_extent(motion_lib, default_pose: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """[12] largest |action| that commands a joint to an angle of the reference clips (PD sag not counted)."""
+    lo, hi = (x.to(default_pose.device) for x in motion_lib.joint_pos_bounds)
+    return torch.maximum((lo - default_pose).abs(), (hi - default_pose).abs()) / scale
+
+
+def warn_if_clips_unreachable(motion_lib, default_pose: torch.Tensor, scale: torch.Tensor) -> None:
+    """Warn when the action box cannot command the clips' joint angles: imitation is then impossible."""
+    extent = reference_action_extent(motion_lib, default_pose, scale)
+    worst = int(extent.argmax())
+    if float(extent[worst]) > 1.0:
+        warnings.warn(f"env.action_scale {scale.tolist()} cannot reach the reference clips: "
+                      f"{robot.JOINT_NAMES[worst]} needs |action| {float(extent[worst]):.2f} > 1 "
+                      f"(the discriminator will separate policy from clips); raise env.action_scale")
 
 
 def build_scene(terrain: TerrainConfig, backend: BackendConfig, device: torch.device):

@@ -42,7 +42,7 @@ def collect(env, mode: str, horizon: int, rounds: int) -> tuple[torch.Tensor, to
             for k in range(horizon):
                 if mode == "track":
                     q = state_at(clip, t0 + (k + 1) * robot.CONTROL_DT).joint_pos
-                    action = ((q - env.default_pose) / robot.ACTION_SCALE).clamp(-1, 1)
+                    action = ((q - env.default_pose) / env.action_scale).clamp(-1, 1)
                 elif mode == "stand":
                     action = torch.zeros(env.n, robot.NUM_JOINTS)
                 else:

@@ -55,7 +55,10 @@ SPAWN_HEIGHT = 0.445
 # Control (PD position servos).
 KP = 20.0
 KD = 0.5
-ACTION_SCALE = 0.25
+# Action scale (rad per unit action) of Escontrela et al.'s AMP code, where the "minimum normalised
+# std" floors were set: the floors are rescaled so they keep their size in radians at any
+# env.action_scale (the action scale itself is an env config value).
+STD_FLOOR_ACTION_SCALE = 0.25
 PHYSICS_DT = 0.005
 DECIMATION = 6                  # 6 x 5 ms = 0.03 s -> 33.3 Hz policy
 CONTROL_DT = PHYSICS_DT * DECIMATION

@@ -100,6 +100,12 @@ class MotionLibrary:
         self._cdf = torch.cumsum(self._weights, 0)
 
     @property
+    def joint_pos_bounds(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Smallest and largest angle of each joint over every frame of every clip ([12] each)."""
+        q = self._frames["joint_pos"]
+        return q.min(0).values, q.max(0).values
+
+    @property
     def weights(self) -> torch.Tensor:
         """Normalised sampling weight per clip [C]."""
         return self._weights

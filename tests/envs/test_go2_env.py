@@ -28,8 +28,11 @@ def test_check_env_specs(terrain, obs_dim):
     assert env.observation_spec["observation"].shape == (3, obs_dim)
     assert env.observation_spec["amp_obs"].shape == (3, AMP_LAYOUT.dim)
     assert env.control_dt == pytest.approx(0.03)
-    # joint ranges in radians: the std floor is min_std x range, as in Escontrela et al.'s code
-    torch.testing.assert_close(env.action_joint_range, torch.tensor(robot.JOINT_RANGE, dtype=torch.float32))
+    # the std floor is min_std x range (radians) at Escontrela et al.'s action scale 0.25: at the
+    # default scale (0.5, 1.5, 1.0) the range in action units is range x 0.25 / scale
+    hip, front_thigh, rear_thigh, calf = 2.0944 / 2, 5.0615 / 6, 5.0615 / 6, 1.88494 / 4
+    expected = torch.tensor([hip, front_thigh, calf] * 2 + [hip, rear_thigh, calf] * 2)
+    torch.testing.assert_close(env.action_joint_range, expected, atol=1e-4, rtol=0)
 
 
 def test_obs_extra_widens_observation():
@@ -200,6 +203,7 @@ def test_reset_from_motion_library_state():
                             joint_pos=torch.tensor(robot.DEFAULT_POSE[None], dtype=torch.float32),
                             joint_vel=torch.full((1, 12), 0.5))
     lib = SimpleNamespace(clip_speeds=torch.tensor([0.5, 1.4]), mean_base_height=0.31,
+                          joint_pos_bounds=(state.joint_pos[0], state.joint_pos[0]),
                           sample_reset_states=lambda n: SimpleNamespace(**{k: v.expand(n, -1).clone()
                                                                            for k, v in vars(state).items()}))
     env = Go2Env(EnvConfig(), TerrainConfig(), BACKEND, 2, motion_lib=lib, seed=0)
@@ -217,10 +221,40 @@ def test_reset_from_motion_library_state():
     (dict(n=0), "num_envs must be a positive integer"),
     (dict(n=-3), "num_envs must be a positive integer"),
     (dict(obs_extra=["foo"]), "unknown env.obs_extra"),
+    (dict(action_scale=[0.5, 1.5]), r"env.action_scale must be 3 positive values .* got \[0.5, 1.5\]"),
+    (dict(action_scale=[0.5, 0.0, 1.0]), "env.action_scale must be 3 positive values"),
 ])
 def test_bad_construction(kwargs, msg):
     with pytest.raises(ValueError, match=msg):
         make(**kwargs)
+
+
+def test_action_is_a_pd_target_offset_per_joint_type_clamped_to_the_box():
+    env = make(2, action_scale=[0.5, 1.5, 1.0])
+    td = env.reset()
+    action = torch.zeros(2, 12)
+    action[0, :3] = torch.tensor([0.2, -0.4, 0.6])      # FL hip, thigh, calf
+    action[1, 9:] = torch.tensor([3.0, -2.0, 0.5])      # RR: out of the box on hip and thigh
+    td["action"] = action
+    env.step(td)
+    target = torch.tensor(robot.DEFAULT_POSE, dtype=torch.float32).repeat(2, 1)
+    target[0, :3] += torch.tensor([0.5 * 0.2, 1.5 * -0.4, 1.0 * 0.6])
+    target[1, 9:] += torch.tensor([0.5 * 1.0, 1.5 * -1.0, 1.0 * 0.5])
+    torch.testing.assert_close(env.physics.ctrl.float(), target)
+
+
+def test_shipped_clips_are_inside_the_action_box_and_a_narrow_box_warns():
+    from ampbench.envs.go2_setup import reference_action_extent
+    from ampbench.envs.motions.library import MotionLibrary
+    lib = MotionLibrary.from_names(["walk", "trot"], [1, 1], "cpu", 0.03)
+    default = torch.tensor(robot.DEFAULT_POSE, dtype=torch.float32)
+    lo, hi = lib.joint_pos_bounds
+    # rear thigh: default 1.0, the trot clip reaches -0.083 -> |action| 1.083 / 1.5 at the default scale
+    extent = reference_action_extent(lib, default, make(1).action_scale)
+    assert float(extent[7]) == pytest.approx(max(1.0 - float(lo[7]), float(hi[7]) - 1.0) / 1.5)
+    assert float(extent.max()) < 0.8      # room left for the PD sag under load (~0.2 rad on the calf)
+    with pytest.warns(UserWarning, match=r"cannot reach the reference clips: \w+_thigh needs \|action\| [3-9]\."):
+        Go2Env(EnvConfig(action_scale=[0.25] * 3), TerrainConfig(), BACKEND, 1, motion_lib=lib, seed=0)
 
 
 def test_bad_actions():
@@ -285,7 +319,7 @@ def test_reset_features_match_the_motion_librarys():
     lib = library.MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], "cpu", 0.03)
 
     class Recorder:
-        clip_speeds, mean_base_height = lib.clip_speeds, lib.mean_base_height
+        clip_speeds, mean_base_height, joint_pos_bounds = lib.clip_speeds, lib.mean_base_height, lib.joint_pos_bounds
 
         def sample_reset_states(self, n):
             self.last = lib.sample_reset_states(n)
