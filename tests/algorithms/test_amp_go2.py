@@ -11,6 +11,11 @@ trajectory turned out to depend on the machine's float arithmetic (seed 0 rose 0
 iterations on one 2-core machine and peaked at 0.189 in 274 on another; seeds 1 and 2 rose 0.20
 within ~110 iterations there), and with the discriminator still learning, a policy that does not
 imitate only falls, so a rise of 0.2 in either run is still the effect of imitation.
+
+The initial action std 0.1 is in action units: with the default action box (hip 0.5, thigh 1.5,
+calf 1.0 rad per unit) that is 0.05-0.15 rad of PD-target noise (0.3 suited legged-gym's 0.25 rad
+box; in the wider box it rose only 0.135 / 0.124 in 270 s, while 0.1 rose 0.201 / 0.203 in
+263 / 195 s for seeds 1 / 2 on a 2-core machine).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import torch
 
 OVERRIDES = [
     "algo=ppo_amp", "scale=cpu", "backend=mujoco", "backend.threads=1", "seed=0",
-    "algo.min_std=[0.0]", "algo.init_std=0.3", "algo.entropy_coef=0.0",
+    "algo.min_std=[0.0]", "algo.init_std=0.1", "algo.entropy_coef=0.0",
     "algo.amp.style_weight=1.0", "algo.amp.task_weight=0.0",
     "algo.amp.updates_per_iteration=2", "algo.amp.grad_penalty=50",
 ]
