@@ -27,6 +27,8 @@ class AMPComponent(nn.Module):
         super().__init__()
         if not cfg.discriminator.hidden:
             raise ValueError("amp.discriminator.hidden needs at least one layer (trunk and head)")
+        if not cfg.input_noise >= 0.0:
+            raise ValueError(f"amp.input_noise must be >= 0 (a std in running stds), got {cfg.input_noise}")
         self.cfg, self.feature_dim = cfg, int(feature_dim)
         self.expert_sampler = expert_sampler
         self.device = torch.device(device)
@@ -89,8 +91,9 @@ class AMPComponent(nn.Module):
         (as many as policy pairs); otherwise they are drawn from the expert sampler.
         """
         s_e, s_next_e = self.sample_expert(s_policy.shape[0]) if expert is None else expert
-        x_e = self._inputs(s_e, s_next_e).detach().requires_grad_(True)
-        x_p = self._inputs(s_policy.detach(), s_next_policy.detach())
+        z_e = self._inputs(s_e, s_next_e).detach()
+        z_p = self._inputs(s_policy.detach(), s_next_policy.detach())
+        x_e, x_p = self._add_input_noise(z_e).requires_grad_(True), self._add_input_noise(z_p)
         d_e, d_p = self._d(x_e), self._d(x_p)
         loss_amp = (d_e - 1.0).square().mean() + (d_p + 1.0).square().mean()
         (grad,) = torch.autograd.grad(d_e.sum(), x_e, create_graph=True)
@@ -100,8 +103,14 @@ class AMPComponent(nn.Module):
             loss_amp=loss_amp, loss_grad=loss_grad, grad_penalty=grad_penalty,
             d_expert=d_e.detach().mean(), d_policy=d_p.detach().mean(),
             grad_norm_expert=grad.detach().norm(dim=-1).mean(), batch_size=[])
-        out.update(self.feature_gaps(x_p.detach()[:, : self.feature_dim], x_e.detach()[:, : self.feature_dim]))
+        out.update(self.feature_gaps(z_p[:, : self.feature_dim], z_e[:, : self.feature_dim]))
         return out
+
+    def _add_input_noise(self, z: torch.Tensor) -> torch.Tensor:
+        """``z`` plus N(0, input_noise^2) per element (the loss's instance noise); ``z`` when it is 0."""
+        if self.cfg.input_noise <= 0.0:
+            return z
+        return z + self.cfg.input_noise * torch.randn_like(z)
 
     def feature_gaps(self, z_policy: torch.Tensor, z_expert: torch.Tensor) -> dict[str, torch.Tensor]:
         """Per block, the mean over its features of |mean_policy - mean_expert| of normalised s (in

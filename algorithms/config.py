@@ -40,6 +40,10 @@ class AMPConfig:
     expert_transitions: int = 200_000      # pre-loaded expert (s, s') pairs (paper 2e7)
     policy_buffer_size: int = 1_000_000    # PPO: policy-transition buffer for the discriminator
     normalizer_min_std: float = 0.01
+    # std (in running stds) of Gaussian noise added to the discriminator's normalised inputs in its
+    # loss only ("instance noise"): differences smaller than it cannot be told apart, so clips that
+    # are narrower than any physical motion do not let D separate the policy by tiny deviations
+    input_noise: float = 0.0
 
 
 @dataclass

@@ -7,7 +7,7 @@ states: ``track`` (PD targets = the clip's next joint angles: near-expert motion
 style score of held-out pairs of each source. A reward that helps imitation ranks
 expert > track > stand, random. Used in docs/results.md for the normaliser and penalty choices.
 
-    python scripts/probe_discriminator.py --grad-penalty 1 10 --normalizer both policy
+    python scripts/probe_discriminator.py --grad-penalty 1 10 --normalizer both policy --input-noise 0 0.5
 """
 
 from __future__ import annotations
@@ -60,11 +60,11 @@ def collect(env, mode: str, horizon: int, rounds: int) -> tuple[torch.Tensor, to
 
 
 def probe(amp_template: AMPComponent, data: dict, grad_penalty: float, normalizer: str, steps: int,
-          batch: int, lr: float) -> dict[str, float]:
+          batch: int, lr: float, input_noise: float = 0.0) -> dict[str, float]:
     """Train a fresh discriminator on expert vs ``track``; mean style score of each held-out source."""
     torch.manual_seed(0)
     cfg = copy.deepcopy(amp_template.cfg)
-    cfg.grad_penalty = grad_penalty
+    cfg.grad_penalty, cfg.input_noise = grad_penalty, input_noise
     amp = AMPComponent(amp_template.feature_dim, cfg, amp_template.expert_sampler, "cpu")
     split = {m: (s.shape[0] * 4 // 5) for m, (s, _) in data.items()}
     s_p, s_next_p = (x[: split["track"]] for x in data["track"])
@@ -88,6 +88,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grad-penalty", type=float, nargs="+", default=[0.1, 10.0])
     ap.add_argument("--normalizer", nargs="+", default=["both", "policy"], choices=["both", "policy"])
+    ap.add_argument("--input-noise", type=float, nargs="+", default=[0.0])
     ap.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--num-envs", type=int, default=64)
@@ -101,9 +102,10 @@ def main() -> None:
     print({m: s.shape[0] for m, (s, _) in data.items()}, "pairs")
     for norm in args.normalizer:
         for gp in args.grad_penalty:
-            scores = probe(amp, data, gp, norm, args.steps, batch=1024, lr=1e-3)
-            print(f"normalizer={norm} grad_penalty={gp}: " + " ".join(f"{k}={v:.3f}" for k, v in scores.items()),
-                  flush=True)
+            for noise in args.input_noise:
+                scores = probe(amp, data, gp, norm, args.steps, batch=1024, lr=1e-3, input_noise=noise)
+                print(f"normalizer={norm} grad_penalty={gp} input_noise={noise}: "
+                      + " ".join(f"{k}={v:.3f}" for k, v in scores.items()), flush=True)
 
 
 if __name__ == "__main__":

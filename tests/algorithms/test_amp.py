@@ -50,6 +50,32 @@ def test_loss_and_gradient_penalty_by_hand():
     assert out["d_policy"].item() == pytest.approx(0.375)
 
 
+def test_input_noise_shifts_the_losss_inputs_only(monkeypatch):
+    amp = _tiny(grad_penalty=10.0)
+    amp.cfg.input_noise = 0.5
+    clean_d_policy = _tiny().loss(POLICY_S, POLICY_S_NEXT)["d_policy"]   # noise-free reference
+    monkeypatch.setattr(torch, "randn_like", torch.ones_like)         # noise = 0.5 on every input
+    out = amp.loss(POLICY_S, POLICY_S_NEXT)
+    # expert x + 0.5: (1.5, 0.5) -> 0.5 * 3 - 0.25 = 1.25; (2.5, 3.5) -> 0.5 * 10 - 0.25 = 4.75
+    # policy x + 0.5: (0.5, 1.5) -> 1.75; (-0.5, 0.5) -> 0.5 * 1 - 0.25 = 0.25
+    # E_e[(D - 1)^2] = (0.0625 + 14.0625) / 2; E_p[(D + 1)^2] = (7.5625 + 1.5625) / 2
+    assert out["loss_amp"].item() == pytest.approx(7.0625 + 4.5625)
+    assert out["d_expert"].item() == pytest.approx(3.0) and out["d_policy"].item() == pytest.approx(1.0)
+    assert out["loss_grad"].item() == pytest.approx(6.25)        # ReLU still active: same gradient
+    assert clean_d_policy.item() == pytest.approx(0.375)
+    # the reward sees clean inputs: D as without noise
+    assert torch.allclose(amp.discriminate(POLICY_S, POLICY_S_NEXT), torch.tensor([1.0, -0.25]))
+
+
+def test_input_noise_is_random_and_must_not_be_negative():
+    amp = _tiny()
+    amp.cfg.input_noise = 0.3
+    assert amp.loss(POLICY_S, POLICY_S_NEXT)["loss_amp"] != amp.loss(POLICY_S, POLICY_S_NEXT)["loss_amp"]
+    cfg = AMPConfig(discriminator=MLPConfig(hidden=[1]), input_noise=-0.1)
+    with pytest.raises(ValueError, match=r"amp.input_noise must be >= 0 .* got -0.1"):
+        AMPComponent(1, cfg, lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]), "cpu")
+
+
 def test_gradient_penalty_scales_with_coefficient_and_backpropagates():
     amp = _tiny(grad_penalty=0.01)
     out = amp.loss(POLICY_S, POLICY_S_NEXT)
