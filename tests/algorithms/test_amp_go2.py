@@ -31,6 +31,7 @@ OVERRIDES = [
     "algo.min_std=[0.0]", "algo.init_std=0.1", "algo.entropy_coef=0.0",
     "algo.amp.style_weight=1.0", "algo.amp.task_weight=0.0",
     "algo.amp.updates_per_iteration=2", "algo.amp.grad_penalty=50",
+    "algo.amp.input_noise=0",   # the plain discriminator: the rise must come from the policy alone
 ]
 WINDOW, RISE, BUDGET_S = 10, 0.2, 270.0
 SEEDS = (1, 2)

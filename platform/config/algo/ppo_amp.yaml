@@ -37,3 +37,8 @@ amp:
   task_weight: 0.4
   policy_buffer_size: 1000000
   expert_transitions: 2000000
+  # Not in the paper: instance noise (std 2 running stds) on the discriminator's inputs in its loss.
+  # The shipped clips are synthetic and narrower than any physical gait, so without it D separates
+  # the policy within the first million steps and the style score stays ~0.01 (docs/results.md,
+  # fifth measurement); algo.amp.input_noise=0 is the paper's discriminator.
+  input_noise: 2.0
