@@ -21,7 +21,7 @@ from ampbench.envs.features import AMP_LAYOUT
 from ampbench.envs.go2 import model as M
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2_setup import (OBS_EXTRA, action_scale_per_joint, build_scene, check_config,
-                                     warn_if_clips_unreachable)
+                                     std_floor_ranges, warn_if_clips_unreachable)
 from ampbench.envs.terrain import level_distribution, update_levels
 
 class Go2Env(EnvBase):
@@ -49,10 +49,7 @@ class Go2Env(EnvBase):
         if motion_lib is not None:
             warn_if_clips_unreachable(motion_lib, self.default_pose, self.action_scale)
         lower, upper = (torch.tensor(x, **f32) for x in (robot.JOINT_LOWER, robot.JOINT_UPPER))
-        # as in Escontrela et al.'s AMP code, the "minimum normalised std" multiplies each joint's
-        # range in radians and floors the std of the action itself; their action scale was 0.25, so
-        # the range is rescaled to keep each floor's size in radians of PD target at our scale
-        self.action_joint_range = (upper - lower) * (robot.STD_FLOOR_ACTION_SCALE / self.action_scale)
+        self.action_joint_range = std_floor_ranges(self.action_scale)
         self.action_joint_type = torch.tensor(robot.JOINT_TYPE_INDEX, dtype=torch.long, device=device)
         self.command_range = self._command_range()
         self.term_params = T.TermParams(cfg.tracking_sigma, self._height_target(), cfg.contact_force_limit,

@@ -40,6 +40,17 @@ def action_scale_per_joint(cfg: EnvConfig, device) -> torch.Tensor:
     return per_type[torch.as_tensor(robot.JOINT_TYPE_INDEX, device=device)]
 
 
+def std_floor_ranges(scale: torch.Tensor) -> torch.Tensor:
+    """[12] each joint's range as the "minimum normalised std" multiplies it (``env.action_joint_range``).
+
+    As in Escontrela et al.'s AMP code the floor is min_std x the joint's range in radians, applied
+    to the std of the action itself; their action scale was 0.25 rad, so the range is rescaled by
+    0.25 / scale to keep each floor's size in radians of PD target at any ``env.action_scale``.
+    """
+    joint_range = torch.as_tensor(robot.JOINT_RANGE, dtype=torch.float32, device=scale.device)
+    return joint_range * (robot.STD_FLOOR_ACTION_SCALE / scale)
+
+
 def reference_action_extent(motion_lib, default_pose: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
     """[12] largest |action| that commands a joint to an angle of the reference clips (PD sag not counted)."""
     lo, hi = (x.to(default_pose.device) for x in motion_lib.joint_pos_bounds)
@@ -51,7 +62,7 @@ def warn_if_clips_unreachable(motion_lib, default_pose: torch.Tensor, scale: tor
     extent = reference_action_extent(motion_lib, default_pose, scale)
     worst = int(extent.argmax())
     if float(extent[worst]) > 1.0:
-        warnings.warn(f"env.action_scale {scale.tolist()} cannot reach the reference clips: "
+        warnings.warn(f"the action box (env.action_scale) cannot reach the reference clips: "
                       f"{robot.JOINT_NAMES[worst]} needs |action| {float(extent[worst]):.2f} > 1 "
                       f"(the discriminator will separate policy from clips); raise env.action_scale")
 
