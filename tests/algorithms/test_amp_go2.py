@@ -15,7 +15,7 @@ imitate only falls, so a rise of 0.2 in either run is still the effect of imitat
 The initial action std 0.1 is in action units: with the default action box (hip 0.5, thigh 1.5,
 calf 1.0 rad per unit) that is 0.05-0.15 rad of PD-target noise (0.3 suited legged-gym's 0.25 rad
 box; in the wider box it rose only 0.135 / 0.124 in 270 s, while 0.1 rose 0.201 / 0.203 in
-263 / 195 s for seeds 1 / 2 on a 2-core machine).
+263 / 195 s for seeds 1 / 2 on a 2-core machine, and 0.05 only 0.051 / 0.151).
 """
 
 from __future__ import annotations
