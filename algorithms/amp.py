@@ -7,6 +7,7 @@ actor's AdamW through :meth:`parameter_groups` (``amp.coupling=actor``) or gives
 
 from __future__ import annotations
 
+import contextlib
 from typing import Callable
 
 import torch
@@ -14,7 +15,7 @@ from tensordict import TensorDict
 from torch import nn
 
 from ampbench.algorithms.config import AMPConfig
-from ampbench.algorithms.networks import RunningNorm, build_mlp
+from ampbench.algorithms.networks import RunningNorm, build_mlp, mlp_with_input_grad
 
 ExpertSampler = Callable[[int], tuple[torch.Tensor, torch.Tensor]]
 
@@ -27,6 +28,8 @@ class AMPComponent(nn.Module):
         super().__init__()
         if not cfg.discriminator.hidden:
             raise ValueError("amp.discriminator.hidden needs at least one layer (trunk and head)")
+        if cfg.precision not in ("default", "bf16"):
+            raise ValueError(f"amp.precision must be default | bf16, got {cfg.precision!r}")
         if not cfg.input_noise >= 0.0:
             raise ValueError(f"amp.input_noise must be >= 0 (a std in running stds), got {cfg.input_noise}")
         self.cfg, self.feature_dim = cfg, int(feature_dim)
@@ -43,6 +46,11 @@ class AMPComponent(nn.Module):
         mlp = build_mlp(2 * self.feature_dim, 1, cfg.discriminator)
         # the final linear map is the head (its own, larger weight decay, as in Escontrela et al.)
         self.trunk, self.head = mlp[:-1], mlp[-1]
+        # the layers in order, unregistered (a plain list): the gradient penalty's written-out input
+        # gradient walks them; without LayerNorm it needs no double backward, so it can be compiled
+        self._layers = list(mlp)
+        self._explicit_grad = not cfg.discriminator.layer_norm
+        self._loss_terms_fn = self._loss_terms
         self.to(self.device)
 
     # --- discriminator -----------------------------------------------------------------------
@@ -93,18 +101,45 @@ class AMPComponent(nn.Module):
         s_e, s_next_e = self.sample_expert(s_policy.shape[0]) if expert is None else expert
         z_e = self._inputs(s_e, s_next_e).detach()
         z_p = self._inputs(s_policy.detach(), s_next_policy.detach())
-        x_e, x_p = self._add_input_noise(z_e).requires_grad_(True), self._add_input_noise(z_p)
-        d_e, d_p = self._d(x_e), self._d(x_p)
-        loss_amp = (d_e - 1.0).square().mean() + (d_p + 1.0).square().mean()
-        (grad,) = torch.autograd.grad(d_e.sum(), x_e, create_graph=True)
-        grad_penalty = 0.5 * grad.square().sum(-1).mean()   # L_grad, before its coefficient
-        loss_grad = self.cfg.grad_penalty * grad_penalty
+        with self._precision():
+            loss_amp, grad_penalty, d_e, d_p, grad_norm = self._loss_terms_fn(
+                self._add_input_noise(z_e), self._add_input_noise(z_p))
         out = TensorDict(
-            loss_amp=loss_amp, loss_grad=loss_grad, grad_penalty=grad_penalty,
-            d_expert=d_e.detach().mean(), d_policy=d_p.detach().mean(),
-            grad_norm_expert=grad.detach().norm(dim=-1).mean(), batch_size=[])
+            loss_amp=loss_amp.float(), loss_grad=self.cfg.grad_penalty * grad_penalty.float(),
+            grad_penalty=grad_penalty.float(), d_expert=d_e.float(), d_policy=d_p.float(),
+            grad_norm_expert=grad_norm.float(), batch_size=[])
         out.update(self.feature_gaps(z_p[:, : self.feature_dim], z_e[:, : self.feature_dim]))
         return out
+
+    def _loss_terms(self, x_e: torch.Tensor, x_p: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """LSQ loss, raw gradient penalty and the logged means, from (noisy) normalised inputs."""
+        d_e, grad = self._d_and_input_grad(x_e)
+        d_p = self._d(x_p)
+        loss_amp = (d_e.float() - 1.0).square().mean() + (d_p.float() + 1.0).square().mean()
+        grad_penalty = 0.5 * grad.float().square().sum(-1).mean()   # L_grad, before its coefficient
+        return (loss_amp, grad_penalty, d_e.detach().float().mean(), d_p.detach().float().mean(),
+                grad.detach().float().norm(dim=-1).mean())
+
+    def _d_and_input_grad(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """D(x) and dD/dx: written out through the layers, or by autograd (with LayerNorm)."""
+        if self._explicit_grad:
+            return mlp_with_input_grad(self._layers, x)
+        x = x.detach().requires_grad_(True)
+        d = self._d(x)
+        (grad,) = torch.autograd.grad(d.sum(), x, create_graph=True)
+        return d, grad
+
+    def _precision(self) -> contextlib.AbstractContextManager:
+        if self.cfg.precision == "bf16":
+            return torch.autocast(self.device.type, dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+    def compile_loss(self, backend: str = "inductor", mode: str | None = None) -> None:
+        """``torch.compile`` the discriminator's loss terms (fused elementwise work; no double backward)."""
+        if not self._explicit_grad:
+            raise ValueError("compiling the AMP loss needs amp.discriminator.layer_norm=false "
+                             "(its gradient penalty would need double backward, which torch.compile lacks)")
+        self._loss_terms_fn = torch.compile(self._loss_terms, backend=backend, mode=mode)
 
     def _add_input_noise(self, z: torch.Tensor) -> torch.Tensor:
         """``z`` plus N(0, input_noise^2) per element (the loss's instance noise); ``z`` when it is 0."""

@@ -44,6 +44,9 @@ class AMPConfig:
     # loss only ("instance noise"): differences smaller than it cannot be told apart, so clips that
     # are narrower than any physical motion do not let D separate the policy by tiny deviations
     input_noise: float = 0.0
+    # bf16: the discriminator's loss under bf16 autocast (CUDA; its GEMMs dominate AMP+PPO's update);
+    # default: the learner's float32 matmul mode (matmul_precision). The style reward stays float32.
+    precision: str = "default"
 
 
 @dataclass
@@ -98,7 +101,9 @@ class PPOConfig:
     init_std: float = 1.0
     min_std: list[float] = field(default_factory=lambda: [0.0])
     obs_norm: bool = True
-    compile: bool = False
+    compile: bool = False                  # torch.compile the PPO and discriminator losses
+    compile_backend: str = "inductor"      # torch.compile backend (aot_eager: fast CPU check)
+    compile_mode: Optional[str] = None     # torch.compile mode
     matmul_precision: str = "highest"      # highest | high (TF32 matmuls, CUDA)
     cuda_graph: bool = True                # replay each minibatch update as a CUDA graph (CUDA only)
     amp: AMPConfig = field(default_factory=AMPConfig)

@@ -35,6 +35,46 @@ def build_mlp(in_dim: int, out_dim: int, cfg: MLPConfig) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def _activation_grad(act: nn.Module, pre: torch.Tensor, post: torch.Tensor) -> torch.Tensor:
+    """d act(pre) / d pre, elementwise, for the activations :func:`build_mlp` builds."""
+    if isinstance(act, nn.ReLU):
+        return (pre > 0).to(pre.dtype)
+    if isinstance(act, nn.ELU):
+        return torch.where(pre > 0, torch.ones_like(pre), post + act.alpha)
+    if isinstance(act, nn.Tanh):
+        return 1.0 - post.square()
+    if isinstance(act, nn.SiLU):
+        sig = torch.sigmoid(pre)
+        return sig * (1.0 + pre * (1.0 - sig))
+    if isinstance(act, nn.GELU) and act.approximate == "none":
+        return 0.5 * (1.0 + torch.erf(pre * 0.7071067811865476)) + pre * torch.exp(-0.5 * pre.square()) * 0.3989422804014327
+    raise NotImplementedError(f"no input gradient for {type(act).__name__}")
+
+
+def mlp_with_input_grad(mlp: Sequence[nn.Module], x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(f(x), d f / d x)`` of a scalar-output :func:`build_mlp` network's layers (no LayerNorm), ``[B]`` and ``[B, in]``.
+
+    The input gradient written out (the chain rule through Linear and activation layers) rather
+    than taken by ``torch.autograd.grad(create_graph=True)``: a gradient penalty built on it needs
+    only a first-order backward, which ``torch.compile`` can fuse (AOTAutograd has no double
+    backward). Same matrix products as autograd's double backward; tested against it.
+    """
+    linears = [m for m in mlp if isinstance(m, nn.Linear)]
+    acts = [m for m in mlp if not isinstance(m, nn.Linear)]
+    if linears[-1].out_features != 1 or len(acts) != len(linears) - 1:
+        raise ValueError("mlp_with_input_grad needs Linear/activation pairs and one output (no LayerNorm)")
+    h, saved = x, []
+    for lin, act in zip(linears[:-1], acts):
+        pre = lin(h)
+        h = act(pre)
+        saved.append((pre, h))
+    out = linears[-1](h).squeeze(-1)
+    grad = linears[-1].weight.to(h.dtype).expand(h.shape[0], -1)    # d out / d h_last, [B, H]
+    for lin, act, (pre, post) in zip(reversed(linears[:-1]), reversed(acts), reversed(saved)):
+        grad = (grad * _activation_grad(act, pre, post)) @ lin.weight.to(grad.dtype)
+    return out, grad
+
+
 class RunningNorm(nn.Module):
     """Running mean/variance of the inputs (updated on the device, in place); ``forward`` normalises."""
 

@@ -98,8 +98,6 @@ class PPOLearner(Learner):
     """Clipped PPO with GAE, KL-adaptive learning rate and optional AMP style reward."""
 
     def __init__(self, env: EnvBase, cfg: PPOConfig, amp: AMPComponent | None = None, seed: int = 0) -> None:
-        if cfg.compile:
-            raise NotImplementedError("ppo.compile: a compiled PPO update is not implemented; use compile=false")
         apply_matmul_precision(cfg.matmul_precision, allowed=("highest", "high"))
         torch.manual_seed(int(seed))
         self.env, self.cfg, self.amp, self.seed = env, cfg, amp, int(seed)
@@ -113,6 +111,11 @@ class PPOLearner(Learner):
         self._build_optimiser()
         self.gae = make_gae(cfg, self.critic)
         self._amp_buffer = self._make_amp_buffer() if amp is not None else None
+        self._ppo_terms_fn = self._ppo_terms
+        if cfg.compile:   # the losses only: backward, clipping and Adam run as they are (inside the graph)
+            self._ppo_terms_fn = torch.compile(self._ppo_terms, backend=cfg.compile_backend, mode=cfg.compile_mode)
+            if amp is not None:
+                amp.compile_loss(cfg.compile_backend, cfg.compile_mode)
         # one graph per kind of minibatch step: with the discriminator (double backward) and without
         self._graphs = {a: GraphedUpdate(lambda b, a=a: self._gradient_step(b, a), self._use_graph)
                         for a in (False, True)}
@@ -307,21 +310,24 @@ class PPOLearner(Learner):
         for i, k in enumerate(names):
             self.metrics.add(k, values[i])
 
-    def _gradient_step(self, inputs: TensorDictBase, with_amp: bool) -> dict[str, torch.Tensor]:
-        """PPO (+ discriminator) loss, backward, clipping, Adam step and the KL rule, on the device."""
-        cfg, batch = self.cfg, inputs["batch"]
+    def _ppo_terms(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        """Clipped surrogate, value loss, entropy bonus and KL to the rollout's policy (the compiled part)."""
         out = self.loss_module(batch)
         loc, scale = self.actor_net(self.obs_norm(batch.get("observation")))
         # entropy of the new Gaussian, here rather than ClipPPOLoss's (TorchRL 0.14 checks it for
         # inf on the host each call: a sync that also breaks graph capture)
         entropy = (_HALF_LOG_2PI_E + scale.log()).sum(-1).mean()
-        loss_entropy = -cfg.entropy_coef * entropy
-        loss = out["loss_objective"] + out["loss_critic"] + loss_entropy
-        metrics = {"loss_objective": out["loss_objective"], "loss_critic": out["loss_critic"],
-                   "loss_entropy": loss_entropy, "entropy": entropy}
-        with torch.no_grad():
-            metrics["kl"] = gaussian_kl(batch.get("loc"), batch.get("scale"), loc, scale).mean()
-            if cfg.adaptive_lr:
+        kl = gaussian_kl(batch.get("loc"), batch.get("scale"), loc.detach(), scale.detach()).mean()
+        return {"loss_objective": out["loss_objective"], "loss_critic": out["loss_critic"],
+                "loss_entropy": -self.cfg.entropy_coef * entropy, "entropy": entropy, "kl": kl}
+
+    def _gradient_step(self, inputs: TensorDictBase, with_amp: bool) -> dict[str, torch.Tensor]:
+        """PPO (+ discriminator) loss, backward, clipping, Adam step and the KL rule, on the device."""
+        cfg = self.cfg
+        metrics = dict(self._ppo_terms_fn(inputs["batch"]))
+        loss = metrics["loss_objective"] + metrics["loss_critic"] + metrics["loss_entropy"]
+        if cfg.adaptive_lr:
+            with torch.no_grad():
                 self.lr.copy_(adapt_lr(self.lr, metrics["kl"], cfg.target_kl))
         if with_amp:
             amp_in = inputs["amp"]

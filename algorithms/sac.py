@@ -60,6 +60,8 @@ class SACLearner(Learner):
         self._sac_losses_fn = self._sac_losses
         if cfg.compile:
             self._sac_losses_fn = torch.compile(self._sac_losses, backend=cfg.compile_backend, mode=cfg.compile_mode)
+            if amp is not None:
+                amp.compile_loss(cfg.compile_backend, cfg.compile_mode)
         apply_matmul_precision(cfg.matmul_precision)   # TF32 / bf16: numerics tested on CUDA
         # one graph per kind of update: discriminator updates run extra kernels (double backward)
         self._graphs = {disc: GraphedUpdate(lambda b, d=disc: self._update(b, d), self._use_graph)
@@ -237,7 +239,7 @@ class SACLearner(Learner):
         out = dict(self._sac_losses_fn(td))
         total = out["loss_qvalue"] + out["loss_actor"] + out["loss_alpha"]
         if disc:
-            # eager: the gradient penalty needs double backward, which compiled graphs lack
+            # compiled with algo.compile too: its gradient penalty is written out (no double backward)
             amp_out = self.amp.loss(td["amp_obs"][: self.amp_cfg.batch_size],
                                     td["amp_next"][: self.amp_cfg.batch_size], expert=expert)
             out.update({k: amp_out[k] for k in self.amp.metric_names})

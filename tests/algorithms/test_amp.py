@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 import torch
 
@@ -173,3 +175,57 @@ def test_feature_gaps_per_block_by_hand():
     assert out["amp_gap_height"].item() == pytest.approx(0.5)
     assert out["amp_gap_vel"].item() == pytest.approx((2.0 + 2.5) / 2)
     assert "amp_gap_height" not in AMPComponent(3, cfg, lambda n: (s_e[:n], s_e[:n]), "cpu").loss(s_p, s_p).keys()
+
+
+def _random_amp(**kw) -> tuple[AMPComponent, tuple[torch.Tensor, ...]]:
+    torch.manual_seed(0)
+    cfg = AMPConfig(discriminator=MLPConfig(hidden=[32, 16], activation="relu"), grad_penalty=10.0, **kw)
+    data = tuple(torch.randn(64, 3) for _ in range(4))
+    amp = AMPComponent(3, cfg, lambda n: (data[2][:n], data[3][:n]), "cpu")
+    amp.update_normalizer(torch.cat(data))
+    return amp, data
+
+
+def _loss_and_grads(amp: AMPComponent, data, seed: int = 5) -> dict[str, torch.Tensor]:
+    torch.manual_seed(seed)    # the input noise
+    out = amp.loss(data[0], data[1])
+    amp.zero_grad()
+    (out["loss_amp"] + out["loss_grad"]).backward()
+    grads = {f"grad_{n}": p.grad.clone() for n, p in amp.named_parameters() if p.grad is not None}
+    return {**{k: out[k].detach() for k in ("loss_amp", "loss_grad", "d_expert", "d_policy")}, **grads}
+
+
+def test_written_out_penalty_equals_autograds_double_backward():
+    amp, data = _random_amp(input_noise=0.5)
+    explicit = _loss_and_grads(amp, data)
+    amp._explicit_grad = False           # the autograd path (what LayerNorm discriminators use)
+    for k, v in _loss_and_grads(amp, data).items():
+        torch.testing.assert_close(explicit.get(k, torch.zeros_like(v)), v, rtol=1e-5, atol=1e-6)
+
+
+def test_compiled_loss_matches_eager():
+    amp, data = _random_amp(input_noise=0.5)
+    eager = _loss_and_grads(amp, data)
+    amp.compile_loss(backend="aot_eager")
+    for k, v in _loss_and_grads(amp, data).items():
+        torch.testing.assert_close(v, eager[k], rtol=1e-5, atol=1e-6)
+
+
+def test_bf16_loss_within_tolerance():
+    amp, data = _random_amp()
+    full = _loss_and_grads(amp, data)
+    amp.cfg.precision = "bf16"
+    low = _loss_and_grads(amp, data)
+    for k in ("loss_amp", "loss_grad", "d_expert", "d_policy"):
+        # bf16 keeps 8 mantissa bits: one loss agrees to a few percent
+        torch.testing.assert_close(low[k], full[k], rtol=5e-2, atol=5e-2)
+
+
+def test_precision_and_compile_are_validated():
+    with pytest.raises(ValueError, match=re.escape("amp.precision must be default | bf16, got 'fp8'")):
+        AMPComponent(1, AMPConfig(precision="fp8"), lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]), "cpu")
+    cfg = AMPConfig(discriminator=MLPConfig(hidden=[4], activation="relu", layer_norm=True))
+    amp = AMPComponent(1, cfg, lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]), "cpu")
+    assert amp.loss(POLICY_S, POLICY_S_NEXT)["loss_grad"].item() >= 0.0   # the autograd path
+    with pytest.raises(ValueError, match="layer_norm=false"):
+        amp.compile_loss(backend="aot_eager")

@@ -10,7 +10,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ampbench.algorithms.config import MLPConfig
 from ampbench.algorithms.networks import (
     GaussianHead, RunningNorm, action_std_floor, build_mlp, load_widened, make_qvalue,
-    make_sac_actor, policy_with_norm)
+    make_sac_actor, mlp_with_input_grad, policy_with_norm)
 
 
 def test_build_mlp_layers():
@@ -132,3 +132,27 @@ def test_exact_score_tanh_normal_matches_the_inverse_path_away_from_saturation()
     dist = ExactScoreTanhNormal(loc, scale, low=-torch.ones(4), high=torch.ones(4))
     a = dist.rsample()
     torch.testing.assert_close(dist.log_prob(a), dist.log_prob(a.clone()), rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.parametrize("activation", ["relu", "elu", "tanh", "silu", "gelu"])
+def test_written_out_input_gradient_matches_autograd(activation):
+    """Value, input gradient and the penalty's parameter gradients = autograd's double backward."""
+    torch.manual_seed(0)
+    mlp = build_mlp(6, 1, MLPConfig(hidden=[16, 8], activation=activation)).double()
+    x = torch.randn(50, 6, dtype=torch.double, requires_grad=True)
+    out, grad = mlp_with_input_grad(list(mlp), x)
+    (ref,) = torch.autograd.grad(mlp(x).sum(), x, create_graph=True)
+    torch.testing.assert_close(out, mlp(x).squeeze(-1))
+    torch.testing.assert_close(grad, ref)
+    params = list(mlp.parameters())
+    mine = torch.autograd.grad(grad.square().sum(), params, allow_unused=True)
+    theirs = torch.autograd.grad(ref.square().sum(), params, allow_unused=True)
+    zero = torch.zeros_like
+    for p, a, b in zip(params, mine, theirs):   # None: not reached (the output bias; ReLU's biases)
+        torch.testing.assert_close(zero(p) if a is None else a, zero(p) if b is None else b)
+
+def test_written_out_input_gradient_rejects_layer_norm_and_wide_outputs():
+    with pytest.raises(ValueError, match="LayerNorm"):
+        mlp_with_input_grad(list(build_mlp(3, 1, MLPConfig(hidden=[4], layer_norm=True))), torch.zeros(2, 3))
+    with pytest.raises(ValueError, match="one output"):
+        mlp_with_input_grad(list(build_mlp(3, 2, MLPConfig(hidden=[4]))), torch.zeros(2, 3))

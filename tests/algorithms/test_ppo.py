@@ -291,26 +291,59 @@ def test_value_loss_is_clipped_around_the_old_value_by_hand():
     torch.testing.assert_close(loss.reshape(-1), expected.reshape(-1), rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.gpu
-@pytest.mark.skipif(not torch.cuda.is_available(), reason="TF32 needs a CUDA device")
-def test_tf32_iteration_within_tolerance_on_cuda():
-    """One AMP+PPO iteration on the same rollout in TF32 and in full float32 agrees to a few percent."""
-    rows = []
-    for precision in ("highest", "high"):
-        amp_cfg = AMPConfig(enabled=True, discriminator=MLPConfig([256, 256], "relu"), batch_size=0,
-                            updates_per_iteration=4, policy_buffer_size=10_000)
-        torch.manual_seed(0)
-        amp = AMPComponent(1, amp_cfg, lambda n: expert_speed(n, "cuda"), "cuda")
-        cfg = PPOConfig(actor=MLPConfig([256, 256], "elu"), critic=MLPConfig([256, 256], "elu"), amp=amp_cfg,
-                        matmul_precision=precision)
-        try:
-            learner = PPOLearner(make_env(256, device="cuda"), cfg, amp, 0)
+def _amp_ppo_rows(iterations: int, device: str = "cpu", width: int = 32, num_envs: int = 16,
+                  **cfg_kw) -> list[dict]:
+    """Metrics rows of a seeded AMP+PPO run on the point mass (3 discriminator steps per iteration)."""
+    amp_kw = {k[4:]: cfg_kw.pop(k) for k in list(cfg_kw) if k.startswith("amp_")}
+    amp_cfg = AMPConfig(enabled=True, discriminator=MLPConfig([width, width], "relu"), batch_size=0,
+                        updates_per_iteration=3, policy_buffer_size=10_000, input_noise=0.5, **amp_kw)
+    torch.manual_seed(0)   # the discriminator's initial weights
+    amp = AMPComponent(1, amp_cfg, lambda n: expert_speed(n, device), device)
+    net = MLPConfig([width, width], "elu")
+    try:
+        learner = PPOLearner(make_env(num_envs, device=device), PPOConfig(actor=net, critic=net, amp=amp_cfg,
+                                                                         **cfg_kw), amp, 0)
+        rows = []
+        for _ in range(iterations):
             learner.iterate()
             rows.append(learner.metrics.pop())
-        finally:
-            apply_matmul_precision("highest")   # the flags are process-wide
-    for k in ("loss_objective", "loss_critic", "entropy", "loss_amp", "d_expert", "d_policy"):
-        assert rows[1][k] == pytest.approx(rows[0][k], rel=5e-2, abs=5e-2), k
+    finally:
+        apply_matmul_precision("highest")   # the flags are process-wide
+    return rows
+
+
+_COMPARED = ("loss_objective", "loss_critic", "entropy", "kl", "loss_amp", "loss_grad", "d_expert", "d_policy")
+
+
+def test_compiled_iterations_match_eager():
+    """algo.compile (PPO and discriminator losses; aot_eager here, inductor in the GPU test) = eager."""
+    eager, compiled = _amp_ppo_rows(3), _amp_ppo_rows(3, compile=True, compile_backend="aot_eager")
+    for re_, rc in zip(eager, compiled):
+        for k in _COMPARED:
+            assert rc[k] == pytest.approx(re_[k], rel=1e-5, abs=1e-7), k
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_inductor_compiled_graphed_iterations_match_eager_on_cuda():  # pragma: no cover - GPU only
+    """Inductor-compiled losses inside the captured minibatch graphs = eager float32, to graph tolerance."""
+    eager = _amp_ppo_rows(3, device="cuda", num_envs=64, cuda_graph=False)
+    compiled = _amp_ppo_rows(3, device="cuda", num_envs=64, compile=True)
+    for re_, rc in zip(eager, compiled):
+        for k in _COMPARED:
+            assert rc[k] == pytest.approx(re_[k], rel=1e-3, abs=1e-5), k
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="TF32 needs a CUDA device")
+@pytest.mark.parametrize("amp_precision", ["default", "bf16"])
+def test_reduced_precision_iteration_within_tolerance_on_cuda(amp_precision):  # pragma: no cover - GPU only
+    """One AMP+PPO iteration in TF32 (and the discriminator in bf16) agrees with full float32 to a few percent."""
+    full = _amp_ppo_rows(1, device="cuda", width=256, num_envs=256)
+    low = _amp_ppo_rows(1, device="cuda", width=256, num_envs=256, matmul_precision="high",
+                        amp_precision=amp_precision)
+    for k in _COMPARED:
+        assert low[0][k] == pytest.approx(full[0][k], rel=5e-2, abs=5e-2), k
 
 
 def test_matmul_precision_is_validated_and_set_both_ways():

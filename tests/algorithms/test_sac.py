@@ -203,7 +203,7 @@ def test_compiled_losses_match_eager():
 
 
 def test_compiled_amp_coupled_updates_match_eager():
-    """The compiled SAC part composes with the eager AMP terms (double backward stays eager)."""
+    """Compiled SAC and AMP losses (the penalty written out, no double backward) = the eager coupled update."""
     losses = []
     for compile_ in (False, True):
         acfg = AMPConfig(enabled=True, discriminator=MLPConfig(hidden=[16], activation="relu"), batch_size=16)
