@@ -72,7 +72,7 @@ class SACConfig:
     max_std: float = 1.0
     obs_norm: bool = True
     grad_clip: float = 0.0                 # 0 = off
-    compile: bool = False                  # torch.compile / CUDA-graph the update (GPU)
+    compile: bool = False                  # torch.compile the SAC and discriminator losses
     compile_backend: str = "inductor"      # torch.compile backend (aot_eager: fast CPU check)
     compile_mode: Optional[str] = None     # torch.compile mode (reduce-overhead = CUDA graphs)
     matmul_precision: str = "highest"      # highest | high (TF32) | bf16
