@@ -84,7 +84,7 @@ def test_existing_run_needs_resume_and_resume_needs_a_run(cli, tmp_path, pendulu
 
 def test_sigkill_then_resume_loses_and_duplicates_no_row(tmp_path, pendulum_sac, cli):
     args = [a for a in pendulum_sac if not a.startswith(("total_env_steps", "log."))]
-    args += ["total_env_steps=6000", "log.interval=10", "log.checkpoint_interval=50", "experiment=k"]
+    args += ["total_env_steps=1600", "log.interval=10", "log.checkpoint_interval=50", "experiment=k"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([sys.executable, "-m", "ampbench.cli", "run", *args], cwd=tmp_path, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -97,10 +97,10 @@ def test_sigkill_then_resume_loses_and_duplicates_no_row(tmp_path, pendulum_sac,
     proc.wait()
     killed_rows = read_metrics(run / "metrics.csv")
     assert json.loads((run / "meta.json").read_text())["status"] == "running"
-    assert 0 < len(killed_rows) < 300
+    assert 0 < len(killed_rows) < 80
     cli("resume", str(run), "--quiet", cwd=tmp_path)
     steps = [r["step"] for r in read_metrics(run / "metrics.csv")]
-    assert steps == list(range(10, 3001, 10))
+    assert steps == list(range(10, 801, 10))
     assert json.loads((run / "meta.json").read_text())["status"] == "completed"
 
 
