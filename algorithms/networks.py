@@ -46,13 +46,14 @@ def _activation_grad(act: nn.Module, pre: torch.Tensor, post: torch.Tensor) -> t
     if isinstance(act, nn.SiLU):
         sig = torch.sigmoid(pre)
         return sig * (1.0 + pre * (1.0 - sig))
-    if isinstance(act, nn.GELU) and act.approximate == "none":
-        return 0.5 * (1.0 + torch.erf(pre * 0.7071067811865476)) + pre * torch.exp(-0.5 * pre.square()) * 0.3989422804014327
+    if isinstance(act, nn.GELU) and act.approximate == "none":   # Phi(x) + x phi(x)
+        cdf = 0.5 * (1.0 + torch.erf(pre * 0.7071067811865476))
+        return cdf + pre * torch.exp(-0.5 * pre.square()) * 0.3989422804014327
     raise NotImplementedError(f"no input gradient for {type(act).__name__}")
 
 
 def mlp_with_input_grad(mlp: Sequence[nn.Module], x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """``(f(x), d f / d x)`` of a scalar-output :func:`build_mlp` network's layers (no LayerNorm), ``[B]`` and ``[B, in]``.
+    """``(f(x), df/dx)``, ``[B]`` and ``[B, in]``, of a scalar-output :func:`build_mlp` network (its layers; no LayerNorm).
 
     The input gradient written out (the chain rule through Linear and activation layers) rather
     than taken by ``torch.autograd.grad(create_graph=True)``: a gradient penalty built on it needs

@@ -116,7 +116,7 @@ class PPOLearner(Learner):
             self._ppo_terms_fn = torch.compile(self._ppo_terms, backend=cfg.compile_backend, mode=cfg.compile_mode)
             if amp is not None:
                 amp.compile_loss(cfg.compile_backend, cfg.compile_mode)
-        # one graph per kind of minibatch step: with the discriminator (double backward) and without
+        # one graph per kind of minibatch step: with the discriminator and its gradient penalty, and without
         self._graphs = {a: GraphedUpdate(lambda b, a=a: self._gradient_step(b, a), self._use_graph)
                         for a in (False, True)}
         self._rollout: TensorDictBase | None = None

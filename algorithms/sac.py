@@ -63,7 +63,7 @@ class SACLearner(Learner):
             if amp is not None:
                 amp.compile_loss(cfg.compile_backend, cfg.compile_mode)
         apply_matmul_precision(cfg.matmul_precision)   # TF32 / bf16: numerics tested on CUDA
-        # one graph per kind of update: discriminator updates run extra kernels (double backward)
+        # one graph per kind of update: discriminator updates run extra kernels (its loss and penalty)
         self._graphs = {disc: GraphedUpdate(lambda b, d=disc: self._update(b, d), self._use_graph)
                         for disc in (False, True)}
         # the exploration policy as a graph too: TorchRL's TanhNormal checks its bounds on the host
