@@ -8,8 +8,9 @@ iterations and the score falls to ~0.13 and stays there. The learning policy, op
 style reward alone (task weight 0), keeps its transitions close enough to the clips that D cannot
 do so: measured on a 2-core machine (150 s, 166-188 iterations), a mean score after the first 50
 iterations of 0.452 against the control's 0.133 (seed 2, the one tested) and 0.466 against
-0.116 (seed 1). The check: that gap is at least 0.15, and
-the control's score fell below 0.3 (the discriminator does separate what does not imitate).
+0.116 (seed 1). The check, over 160 iterations (about 170 s there; at most 270 s, so a slower
+machine compares what it reached): that gap is at least 0.15, and the control's score fell
+below 0.3 (the discriminator does separate what does not imitate).
 
 Why not "the score climbs 0.2 back from its trough": on the Go2 within 5 CPU minutes that rise
 depends on float rounding. The same seed rose 0.203 with the gradient penalty taken by autograd's
@@ -30,7 +31,7 @@ import time
 import pytest
 import torch
 
-SEED, WARMUP, BUDGET_S, GAP = 2, 50, 150.0, 0.15
+SEED, WARMUP, ITERATIONS, BUDGET_S, GAP = 2, 50, 160, 270.0, 0.15
 OVERRIDES = [
     "algo=ppo_amp", "scale=cpu", "backend=mujoco", "backend.threads=1", f"seed={SEED}",
     "algo.min_std=[0.0]", "algo.init_std=0.1", "algo.entropy_coef=0.0",
@@ -41,7 +42,7 @@ OVERRIDES = [
 
 
 def style_scores(overrides: list[str], budget_s: float, freeze_policy: bool = False) -> list[float]:
-    """Per-iteration style scores of the rollouts of a run of ``budget_s`` seconds."""
+    """Per-iteration style scores of the rollouts: ``ITERATIONS`` of them, or what ``budget_s`` allows."""
     from ampbench.builders import build_run
     from ampbench.compose import compose_run
 
@@ -51,7 +52,7 @@ def style_scores(overrides: list[str], budget_s: float, freeze_policy: bool = Fa
             p.requires_grad_(False)
     scores = []
     start = time.monotonic()
-    while time.monotonic() - start < budget_s:
+    while len(scores) < ITERATIONS and time.monotonic() - start < budget_s:
         learner.iterate()
         scores.append(learner.metrics.pop()["style_score"])
     return scores
