@@ -7,13 +7,13 @@ actor's AdamW through :meth:`parameter_groups` (``amp.coupling=actor``) or gives
 
 from __future__ import annotations
 
-import contextlib
 from typing import Callable
 
 import torch
 from tensordict import TensorDict
 from torch import nn
 
+from ampbench.algorithms.base import bf16_autocast
 from ampbench.algorithms.config import AMPConfig
 from ampbench.algorithms.networks import RunningNorm, build_mlp, mlp_with_input_grad
 
@@ -101,7 +101,7 @@ class AMPComponent(nn.Module):
         s_e, s_next_e = self.sample_expert(s_policy.shape[0]) if expert is None else expert
         z_e = self._inputs(s_e, s_next_e).detach()
         z_p = self._inputs(s_policy.detach(), s_next_policy.detach())
-        with self._precision():
+        with bf16_autocast(self.device, self.cfg.precision == "bf16"):
             loss_amp, grad_penalty, d_e, d_p, grad_norm = self._loss_terms_fn(
                 self._add_input_noise(z_e), self._add_input_noise(z_p))
         out = TensorDict(
@@ -128,11 +128,6 @@ class AMPComponent(nn.Module):
         d = self._d(x)
         (grad,) = torch.autograd.grad(d.sum(), x, create_graph=True)
         return d, grad
-
-    def _precision(self) -> contextlib.AbstractContextManager:
-        if self.cfg.precision == "bf16":
-            return torch.autocast(self.device.type, dtype=torch.bfloat16)
-        return contextlib.nullcontext()
 
     def compile_loss(self, backend: str = "inductor", mode: str | None = None) -> None:
         """``torch.compile`` the discriminator's loss terms (fused elementwise work; no double backward)."""

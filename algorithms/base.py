@@ -14,6 +14,7 @@ env steps (one step = ``num_envs`` transitions), the unit of every metrics row.
 from __future__ import annotations
 
 import abc
+import contextlib
 from typing import Any
 
 import torch
@@ -33,6 +34,11 @@ def apply_matmul_precision(precision: str, allowed: tuple[str, ...] = ("highest"
     tf32 = precision == "high"
     torch.backends.cuda.matmul.allow_tf32 = tf32
     torch.backends.cudnn.allow_tf32 = tf32
+
+
+def bf16_autocast(device: torch.device, enabled: bool) -> contextlib.AbstractContextManager:
+    """bf16 autocast on ``device`` when ``enabled`` (the learners' and the discriminator's ``bf16``), else nothing."""
+    return torch.autocast(device.type, dtype=torch.bfloat16) if enabled else contextlib.nullcontext()
 
 
 class MetricAccumulator:

@@ -3,7 +3,6 @@ n-step returns from a rolling device window, device replay, optional AMP couplin
 
 from __future__ import annotations
 
-import contextlib
 from typing import Any
 
 import torch
@@ -13,7 +12,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import SACLoss, SoftUpdate
 
-from ampbench.algorithms.base import Learner, MetricAccumulator, apply_matmul_precision
+from ampbench.algorithms.base import Learner, MetricAccumulator, apply_matmul_precision, bf16_autocast
 from ampbench.algorithms.config import ReplayConfig, SACConfig
 from ampbench.algorithms.graphed import GraphedUpdate, captured_of
 from ampbench.algorithms.networks import (
@@ -216,14 +215,9 @@ class SACLearner(Learner):
             td["mixed_reward"] = mixed[:, 0]     # logged as "reward" by train_step
         return td
 
-    def _precision(self) -> contextlib.AbstractContextManager:
-        if self.cfg.matmul_precision == "bf16":
-            return torch.autocast(self.device.type, dtype=torch.bfloat16)
-        return contextlib.nullcontext()
-
     def _sac_losses(self, td: TensorDictBase) -> dict[str, torch.Tensor]:
         """SAC losses, the critic's weighted by the importance weights (the compiled part)."""
-        with self._precision():
+        with bf16_autocast(self.device, self.cfg.matmul_precision == "bf16"):
             q_loss, q_meta = self.loss.qvalue_v2_loss(td)
             a_loss, a_meta = self.loss.actor_loss(td)
         weight = td.get(WEIGHT_KEY, None)

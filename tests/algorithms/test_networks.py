@@ -151,6 +151,7 @@ def test_written_out_input_gradient_matches_autograd(activation):
     for p, a, b in zip(params, mine, theirs):   # None: not reached (the output bias; ReLU's biases)
         torch.testing.assert_close(zero(p) if a is None else a, zero(p) if b is None else b)
 
+
 def test_written_out_input_gradient_rejects_layer_norm_and_wide_outputs():
     with pytest.raises(ValueError, match="LayerNorm"):
         mlp_with_input_grad(list(build_mlp(3, 1, MLPConfig(hidden=[4], layer_norm=True))), torch.zeros(2, 3))
