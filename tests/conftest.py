@@ -27,7 +27,9 @@ def _private_dirs(tmp_path_factory):
 def _threads():
     import torch
 
-    torch.set_num_threads(min(2, os.cpu_count() or 1))
+    # pytest-xdist workers share the cores: each gets its share (at most 2 threads)
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    torch.set_num_threads(max(1, min(2, (os.cpu_count() or 1) // workers)))
     yield
 
 
