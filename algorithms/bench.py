@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import sys
 import time
 from pathlib import Path
@@ -134,9 +135,11 @@ def profile_learner(learner: Learner, iterations: int, out_dir: Path, top: int =
     activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
     _sync(device)
     with profile(activities=activities) as prof:
+        start = time.perf_counter()
         for _ in range(iterations):
             learner.iterate()
         _sync(device)
+        wall_s = time.perf_counter() - start
     out_dir.mkdir(parents=True, exist_ok=True)
     sort = "self_device_time_total" if cuda else "self_cpu_time_total"
     events = prof.key_averages()
@@ -150,10 +153,48 @@ def profile_learner(learner: Learner, iterations: int, out_dir: Path, top: int =
         rows = [(e.key, e.self_cpu_time_total) for e in events]
     total_us = sum(t for _, t in rows) or 1.0
     rows.sort(key=lambda r: -r[1])
-    return {"iterations": iterations, "dir": str(out_dir), "clock": "kernels" if cuda else "cpu_ops",
-            "total_ms_per_iteration": total_us / 1e3 / iterations,
-            "top": [{"name": k[:120], "ms_per_iteration": t / 1e3 / iterations, "share": t / total_us}
-                    for k, t in rows[:top]]}
+    result = {"iterations": iterations, "dir": str(out_dir), "clock": "kernels" if cuda else "cpu_ops",
+              "total_ms_per_iteration": total_us / 1e3 / iterations,
+              "wall_ms_per_iteration": 1e3 * wall_s / iterations,
+              "top": [{"name": k[:120], "ms_per_iteration": t / 1e3 / iterations, "share": t / total_us}
+                      for k, t in rows[:top]]}
+    if cuda:
+        # kernel time over wall time: well below 1, the GPU waits on the host (launches, Python)
+        result["gpu_busy"] = total_us / 1e6 / wall_s if wall_s > 0 else 0.0
+        result["kernel_classes"] = {name: {"ms_per_iteration": t / 1e3 / iterations, "share": t / total_us}
+                                    for name, t in kernel_class_times(rows).items()}
+    return result
+
+
+# Kernel families by name (first match wins): matrix products (cuBLAS / CUTLASS), kernels that
+# torch.compile's inductor generated (fused elementwise work and reductions), Warp kernels (MuJoCo
+# Warp's physics), copies and gathers, optimiser steps, torch's other eager kernels (elementwise
+# and reductions, one launch per op), and the rest.
+_KERNEL_CLASSES = (
+    ("gemm", re.compile(r"gemm|cutlass|xmma|cublas|wgmma|splitk", re.I)),
+    ("fused_triton", re.compile(r"^triton_")),
+    ("warp_physics", re.compile(r"_cuda_kernel_(forward|backward)")),
+    ("copy_gather", re.compile(r"copy|memcpy|memset|index|gather|scatter|fill", re.I)),
+    ("optimizer", re.compile(r"adam|multi_tensor_apply", re.I)),
+    ("eager_elementwise", re.compile(r"at::native::|elementwise|reduce_kernel")),
+)
+
+
+def kernel_class(name: str) -> str:
+    """The family of a CUDA kernel by its name (``_KERNEL_CLASSES``), or ``other``."""
+    for cls, pattern in _KERNEL_CLASSES:
+        if pattern.search(name):
+            return cls
+    return "other"
+
+
+def kernel_class_times(rows: list[tuple[str, float]]) -> dict[str, float]:
+    """Summed time per kernel family of ``(kernel name, time)`` rows, largest first."""
+    totals: dict[str, float] = {}
+    for name, t in rows:
+        cls = kernel_class(name)
+        totals[cls] = totals.get(cls, 0.0) + t
+    return dict(sorted(totals.items(), key=lambda kv: -kv[1]))
 
 
 def _synthetic_transitions(n: int, obs_dim: int, act_dim: int, device: torch.device) -> TensorDict:

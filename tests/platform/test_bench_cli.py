@@ -28,6 +28,8 @@ def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
     assert result["env_steps_per_s"] > 0 and result["updates_per_s"] > 0
     prof = result["profile"]
     assert prof["iterations"] == 3 and prof["clock"] == "cpu_ops"
+    # the ops' self time fits in the wall time of the profiled iterations
+    assert 0 < prof["total_ms_per_iteration"] <= prof["wall_ms_per_iteration"] * 1.05
     shares = [r["share"] for r in prof["top"]]
     assert shares == sorted(shares, reverse=True) and 0 < sum(shares) <= 1 + 1e-9
     assert any("mm" in r["name"] for r in prof["top"])          # the networks' matmuls are there
