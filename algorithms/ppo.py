@@ -288,22 +288,38 @@ class PPOLearner(Learner):
         mb = n // cfg.minibatches
         amp_updates = 0 if self.amp is None else min(int(cfg.amp.updates_per_iteration),
                                                      cfg.epochs * cfg.minibatches)
+        amp_batches = self._amp_batches(amp_updates)
         u = 0
         for _ in range(cfg.epochs):
-            perm = torch.randperm(n, device=self.device)
+            # one gather per epoch; the minibatches are views of the shuffled rollout
+            shuffled = flat[torch.randperm(n, device=self.device)]
             for i in range(cfg.minibatches):
-                self._minibatch_step(flat[perm[i * mb:(i + 1) * mb]], u < amp_updates)
+                amp_batch = amp_batches[u] if u < amp_updates else None
+                self._minibatch_step(shuffled[i * mb:(i + 1) * mb], amp_batch)
                 u += 1
         self.updates += u
 
-    def _minibatch_step(self, batch: TensorDictBase, with_amp: bool) -> None:
-        """One minibatch update: AMP pairs drawn here (eagerly), the gradient step replayed as a graph."""
+    def _amp_batches(self, k: int) -> list[TensorDictBase]:
+        """The iteration's ``k`` discriminator batches of policy and expert pairs, drawn in one call each.
+
+        Both draws are uniform with replacement, so one draw of ``k x batch`` has the law of ``k``
+        draws; TorchRL's per-call sampling overhead (a few hundred microseconds of Python) is paid once.
+        """
+        if k <= 0:
+            return []
+        bs = self._amp_batch_size()
+        pol = self._amp_buffer.sample(k * bs)
+        s_e, s_next_e = self.amp.sample_expert(k * bs)
+        pairs = TensorDict(s=pol.get("s"), s_next=pol.get("s_next"), s_e=s_e, s_next_e=s_next_e,
+                           batch_size=[k * bs])
+        return [pairs[i * bs:(i + 1) * bs] for i in range(k)]
+
+    def _minibatch_step(self, batch: TensorDictBase, amp_batch: TensorDictBase | None) -> None:
+        """One minibatch update (with the discriminator when ``amp_batch`` is given), replayed as a graph."""
+        with_amp = amp_batch is not None
         inputs = TensorDict(batch=batch, batch_size=[])
         if with_amp:
-            pol = self._amp_buffer.sample()
-            s_e, s_next_e = self.amp.sample_expert(pol.shape[0])
-            inputs["amp"] = TensorDict(s=pol.get("s"), s_next=pol.get("s_next"), s_e=s_e, s_next_e=s_next_e,
-                                       batch_size=pol.shape)
+            inputs["amp"] = amp_batch
         out = self._graphs[with_amp](inputs)
         names = _PPO_METRICS + (self.amp.metric_names if with_amp else ())
         values = torch.stack([out[k].detach().float().reshape(()) for k in names])   # a copy of graph outputs
