@@ -172,10 +172,10 @@ class PPOLearner(Learner):
                                       capturable=self._use_graph)
 
     def _make_amp_buffer(self) -> TensorDictReplayBuffer:
-        """Policy (s, s') pairs for the discriminator: a device ring buffer, sampled on the device."""
+        """Policy (s, s') pairs for the discriminator: a device ring buffer, sampled on the device (no
+        batch size here: :meth:`_amp_batches` draws an iteration's batches in one call)."""
         return TensorDictReplayBuffer(
-            storage=LazyTensorStorage(int(self.cfg.amp.policy_buffer_size), device=self.device),
-            batch_size=self._amp_batch_size())
+            storage=LazyTensorStorage(int(self.cfg.amp.policy_buffer_size), device=self.device))
 
     def _amp_batch_size(self) -> int:
         """``amp.batch_size``; 0 means the PPO minibatch size (Escontrela et al.)."""
