@@ -18,7 +18,6 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
@@ -27,10 +26,11 @@ from torchrl.objectives.value import GAE
 
 from ampbench.algorithms.amp import AMPComponent
 from ampbench.algorithms.base import Learner, MetricAccumulator, apply_matmul_precision
-from ampbench.algorithms.config import PPOConfig
+from ampbench.algorithms.config import PPOConfig, ReplayConfig
 from ampbench.algorithms.graphed import GraphedUpdate, captured_of
 from ampbench.algorithms.networks import (NORM_OBS_KEY, GaussianActorNet, action_std_floor, build_mlp,
                                           load_widened, make_obs_norm, norm_module)
+from ampbench.algorithms.replay import Replay
 
 RAW_ACTION = "raw_action"    # the Gaussian sample the log-prob belongs to; "action" is it clamped to the spec
 LOG_PROB = "raw_action_log_prob"
@@ -171,11 +171,11 @@ class PPOLearner(Learner):
         self.optim = torch.optim.Adam(groups, lr=self.lr, fused=self.device.type == "cuda",
                                       capturable=self._use_graph)
 
-    def _make_amp_buffer(self) -> TensorDictReplayBuffer:
-        """Policy (s, s') pairs for the discriminator: a device ring buffer, sampled on the device (no
-        batch size here: :meth:`_amp_batches` draws an iteration's batches in one call)."""
-        return TensorDictReplayBuffer(
-            storage=LazyTensorStorage(int(self.cfg.amp.policy_buffer_size), device=self.device))
+    def _make_amp_buffer(self) -> Replay:
+        """Policy (s, s') pairs for the discriminator: a uniform device ring buffer (the SAC replay's
+        class, so an iteration's batches are drawn in one call and sliced)."""
+        return Replay(ReplayConfig(capacity=int(self.cfg.amp.policy_buffer_size)),
+                      self._amp_batch_size(), self.device)
 
     def _amp_batch_size(self) -> int:
         """``amp.batch_size``; 0 means the PPO minibatch size (Escontrela et al.)."""
@@ -307,12 +307,12 @@ class PPOLearner(Learner):
         """
         if k <= 0:
             return []
-        bs = self._amp_batch_size()
-        pol = self._amp_buffer.sample(k * bs)
+        bs = self._amp_buffer.batch_size
+        policy = list(self._amp_buffer.sample_batches(k))
         s_e, s_next_e = self.amp.sample_expert(k * bs)
-        pairs = TensorDict(s=pol.get("s"), s_next=pol.get("s_next"), s_e=s_e, s_next_e=s_next_e,
-                           batch_size=[k * bs])
-        return [pairs[i * bs:(i + 1) * bs] for i in range(k)]
+        return [TensorDict(s=pol.get("s"), s_next=pol.get("s_next"), s_e=s_e[i * bs:(i + 1) * bs],
+                           s_next_e=s_next_e[i * bs:(i + 1) * bs], batch_size=[bs])
+                for i, pol in enumerate(policy)]
 
     def _minibatch_step(self, batch: TensorDictBase, amp_batch: TensorDictBase | None) -> None:
         """One minibatch update (with the discriminator when ``amp_batch`` is given), replayed as a graph."""
