@@ -36,6 +36,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # TorchRL logs INFO lines (e.g. "Initialized LazyTensorStorage") to stdout unless told otherwise;
+    # stdout is for results (`bench` prints JSON meant for a pipe), so library chatter goes to stderr.
+    # Read once, when torchrl is first imported: set before the sub-commands import anything.
+    os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     # argparse ends a positional list at the first option: `bench train algo=x --seconds 5 seed=1`

@@ -8,7 +8,7 @@ import pytest
 def test_bench_env_json_on_cpu(cli, tmp_path):
     out = cli("bench", "env", "--num-envs", "2", "--terrain", "flat", "--actions", "hold", "random",
               "--steps", "5", "--backend", "mujoco", "--out", str(tmp_path / "b.json"), cwd=tmp_path).stdout
-    result = json.loads(out[out.index("{"):])
+    result = json.loads(out)
     assert result == json.loads((tmp_path / "b.json").read_text())
     assert result["device"] and result["backend"] == "mujoco"
     cases = {(r["terrain"], r["num_envs"], r["actions"] if "actions" in r else r.get("kind")) for r in result["results"]}
@@ -22,7 +22,7 @@ def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
     args = [a for a in pendulum_sac if a != "--quiet" and not a.startswith(("total_env_steps", "log."))]
     # an override after the options still counts as an override
     out = cli("bench", "train", *args, "--seconds", "2", "--profile", "prof", "seed=3", cwd=tmp_path).stdout
-    result = json.loads(out[out.index("{"):])
+    result = json.loads(out)
     assert result["overrides"][-1] == "seed=3"
     assert result["algo"] == "sac" and result["num_envs"] == 2 and result["device"].startswith("cpu")
     assert result["env_steps_per_s"] > 0 and result["updates_per_s"] > 0
@@ -65,7 +65,7 @@ def test_bench_train_go2_reports_physics_under_policy_actions(cli, tmp_path):
               "env.num_envs=4", "algo.num_steps=4", "algo.epochs=1", "algo.minibatches=1",
               "algo.actor.hidden=[16]", "algo.critic.hidden=[16]", "algo.amp.discriminator.hidden=[16]",
               "algo.amp.expert_transitions=1000", "--seconds", "2", cwd=tmp_path).stdout
-    result = json.loads(out[out.index("{"):])
+    result = json.loads(out)
     assert result["algo"] == "ppo_amp" and result["num_envs"] == 4
     assert result["physics_steps_per_s_policy_actions"] > 0
     assert set(result["phase_share"]) == {"collect", "update"}          # PPO: rollout vs learning
@@ -77,7 +77,7 @@ def test_bench_train_go2_reports_physics_under_policy_actions(cli, tmp_path):
 def test_bench_replay_compares_the_three_samplers_on_cpu(cli, tmp_path):
     out = cli("bench", "replay", "--capacity", "2000", "--batch-size", "64", "--seconds", "0.2",
               "--device", "cpu", cwd=tmp_path)
-    result = json.loads(out.stdout[out.stdout.index("{"):])
+    result = json.loads(out.stdout)
     rows = result["results"]
     assert [(r["kind"], r["sampler"]) for r in rows] == [("uniform", ""), ("prioritized", "torch"),
                                                           ("prioritized", "torchrl")]
