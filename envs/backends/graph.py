@@ -11,6 +11,7 @@ illegal copy inside a library) is located too: the report names the last line be
 from __future__ import annotations
 
 import ctypes
+import gc
 import os
 import sys
 import traceback
@@ -41,6 +42,12 @@ def capture(fn: Callable[[], Any], generators: tuple = (), stream: torch.cuda.St
     for g in generators:
         graph.register_generator_state(g)
     tracer = None
+    # No cyclic garbage collection while capturing: torch.cuda.graph collects on entry, but a pass
+    # triggered mid-capture runs finalisers (of events, streams, library objects) on this thread,
+    # whose CUDA calls are illegal during a thread-local capture. Suspected cause of the `recent`
+    # replay's capture failing only late in a long GPU test process (docs/results.md); unconfirmed.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
     try:
         with torch.cuda.graph(graph, stream=stream, capture_error_mode="thread_local"):
             if os.environ.get(TRACE_ENV):
@@ -53,6 +60,9 @@ def capture(fn: Callable[[], Any], generators: tuple = (), stream: torch.cuda.St
     except RuntimeError as err:
         _release_generators(generators)
         raise CaptureError(_describe(err, tracer)) from err
+    finally:
+        if gc_was_enabled:
+            gc.enable()
     return graph, outputs
 
 
