@@ -1,4 +1,4 @@
-"""`ampbench motions build|show|retarget`: reference motion clips for the Go2."""
+"""`ampbench motions build|show|retarget|import|export`: reference motion clips for the Go2."""
 
 from __future__ import annotations
 
@@ -6,12 +6,14 @@ import argparse
 from pathlib import Path
 
 NAME = "motions"
-HELP = "build the shipped reference clips, plot/record a clip, retarget mocap to the Go2"
+HELP = "build the shipped reference clips, plot/record a clip, retarget mocap, import/export motion files"
 DESCRIPTION = """Reference motions (docs/motions.md).
 
   ampbench motions build                       regenerate the shipped walk/trot clips
   ampbench motions show walk --out figs/       joint-angle + foot-contact PNGs and an .rrd
   ampbench motions retarget dog.bvh --mapping map.yaml --out my_clip.npz
+  ampbench motions import trot.json --out trot.npz   AMP_for_hardware JSON -> Go2 clip (toe check)
+  ampbench motions export walk --format amp_hardware --out walk.json
 """
 
 
@@ -29,6 +31,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--mapping", type=Path, default=None, help="BVH joint-name mapping (yaml; needed for .bvh)")
     r.add_argument("--name", default=None, help="clip name (default: the output file's stem)")
     r.add_argument("--no-loop", action="store_true", help="BVH: the clip does not loop")
+    i = sub.add_parser("import", help="AMP_for_hardware motion file (JSON) -> Go2 clip .npz, with the toe check")
+    i.add_argument("input", type=Path, help="AMP_for_hardware motion file (.json, or .txt as in its repository)")
+    i.add_argument("--out", type=Path, required=True, help="Go2 motion clip .npz to write")
+    i.add_argument("--name", default=None, help="clip name (default: the output file's stem)")
+    e = sub.add_parser("export", help="write a clip as an AMP_for_hardware motion file (JSON)")
+    e.add_argument("clip", help="shipped clip name (walk, trot), a Go2 clip .npz or a motion file")
+    e.add_argument("--format", choices=["amp_hardware"], default="amp_hardware", help="output format")
+    e.add_argument("--out", type=Path, required=True, help="file to write (.json)")
 
 
 def _build(args) -> int:
@@ -76,10 +86,38 @@ def _retarget(args) -> int:
     return 0
 
 
+def _import(args) -> int:
+    import sys
+
+    from ampbench.envs.motions.amp_hardware import read_amp_hardware
+
+    if args.out.suffix != ".npz":
+        raise ValueError(f"{args.out}: --out must be a .npz file")
+    clip, check = read_amp_hardware(args.input, name=args.name or args.out.stem)
+    clip.save(args.out)
+    print(f"{args.out}: {clip.num_frames} frames, {clip.duration:.3f} s, {clip.mean_forward_speed:.3f} m/s, "
+          f"LoopMode {'Wrap' if clip.loop else 'Clamp'}, MotionWeight {clip.weight:g}")
+    print(check.summary())
+    if not check.ok:
+        print(f"warning: {check.warning(str(args.input))}", file=sys.stderr)
+    return 0
+
+
+def _export(args) -> int:
+    from ampbench.envs.motions.amp_hardware import write_amp_hardware
+    from ampbench.envs.motions.library import load_clip
+
+    clip = load_clip(args.clip)
+    write_amp_hardware(clip, args.out)
+    print(f"{args.out}: {clip.num_frames} frames, FrameDuration {clip.dt:.6g} s, "
+          f"LoopMode {'Wrap' if clip.loop else 'Clamp'}, MotionWeight {clip.weight:g}")
+    return 0
+
+
 def main(args: argparse.Namespace) -> int:
     from ampbench.errors import UserError
 
-    actions = {"build": _build, "show": _show, "retarget": _retarget}
+    actions = {"build": _build, "show": _show, "retarget": _retarget, "import": _import, "export": _export}
     try:
         return actions[args.motions_command](args)
     except ValueError as e:

@@ -131,10 +131,16 @@ class MotionClip:
     base_ang_vel: np.ndarray   # [T, 3] base frame
     foot_contact: np.ndarray   # [T, 4] bool (foot centre within contact height of the ground)
     ik_clamped: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), bool))  # [T, 4] bool
+    weight: float = 1.0              # sampling weight when the library is given no weights (MotionWeight)
+    cycle_offset_pos: bool = True    # looping: the root's horizontal travel accumulates over cycles
+    cycle_offset_rot: bool = False   # looping: the heading change over a cycle accumulates too
     source: str = "<memory>"
 
     ARRAYS: ClassVar[tuple[str, ...]] = ("root_pos", "root_quat", "joint_pos", "joint_vel", "foot_pos",
                                          "base_lin_vel", "base_ang_vel", "foot_contact", "ik_clamped")
+    # Scalars written only when they differ from these defaults, so files of clips that never
+    # set them (the shipped ones) keep their bytes.
+    OPTIONAL: ClassVar[dict[str, object]] = {"weight": 1.0, "cycle_offset_pos": True, "cycle_offset_rot": False}
 
     def __post_init__(self):
         self.fps = _check_fps(self.source, self.fps)
@@ -147,6 +153,10 @@ class MotionClip:
         if self.ik_clamped.size == 0:
             self.ik_clamped = np.zeros((len(self.root_pos), 4), bool)
         self.ik_clamped = np.asarray(self.ik_clamped, dtype=bool)
+        self.weight = float(self.weight)
+        if not np.isfinite(self.weight) or self.weight < 0:
+            raise ValueError(f"{self.source}: weight must be a number >= 0, got {self.weight}")
+        self.cycle_offset_pos, self.cycle_offset_rot = bool(self.cycle_offset_pos), bool(self.cycle_offset_rot)
         counts = {name: len(getattr(self, name)) for name in self.ARRAYS}
         if len(set(counts.values())) != 1:
             raise ValueError(f"{self.source}: arrays have different frame counts {counts}")
@@ -178,12 +188,17 @@ class MotionClip:
         arrays = {name: getattr(self, name) for name in self.ARRAYS}
         arrays.update(name=np.str_(self.name), fps=np.float64(self.fps), loop=np.bool_(self.loop),
                       mean_forward_speed=np.float64(self.mean_forward_speed))
+        for key, default in self.OPTIONAL.items():
+            if getattr(self, key) != default:
+                arrays[key] = np.asarray(getattr(self, key))
         write_npz(path, arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> "MotionClip":
-        keys = tuple(f.name for f in fields(cls) if f.name not in ("source", "ik_clamped"))
+        skip = ("source", "ik_clamped", *cls.OPTIONAL)
+        keys = tuple(f.name for f in fields(cls) if f.name not in skip)
         a = read_npz(path, keys)
         kwargs = {k: a[k] for k in keys}
         kwargs.update(name=str(a["name"]), loop=bool(a["loop"]), ik_clamped=a.get("ik_clamped", np.zeros((0, 4), bool)))
+        kwargs.update({k: a[k].item() if k in a else default for k, default in cls.OPTIONAL.items()})
         return cls(**kwargs, source=str(path))

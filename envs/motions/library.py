@@ -2,34 +2,50 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 import torch
+from scipy.spatial.transform import Rotation
 
 from ampbench.envs.features import AMP_LAYOUT
+from ampbench.envs.motions.amp_hardware import SUFFIXES, read_amp_hardware
 from ampbench.envs.motions.clip import MotionClip
-from ampbench.envs.rotations import slerp
+from ampbench.envs.rotations import quat_mul, slerp
 
 CLIP_DIR = Path(__file__).resolve().parent / "clips"
 
 
 def clip_path(name: str) -> Path:
-    """Path of a shipped clip name (``walk``) or of an ``.npz`` file given by path."""
-    if name.endswith(".npz") or "/" in name:
+    """Path of a shipped clip name (``walk``) or of a clip file (``.npz``, ``.json``/``.txt``) by path."""
+    if name.endswith((".npz", *SUFFIXES)) or "/" in name:
         return Path(name)
     return CLIP_DIR / f"{name}.npz"
 
 
 def load_clip(name: str) -> MotionClip:
-    """Load a shipped clip by name or a Go2 motion clip file; unknown names list the shipped ones."""
+    """Load a shipped clip by name, a Go2 clip ``.npz`` or an AMP_for_hardware JSON motion file."""
     path = clip_path(name)
     if not path.is_file():
         shipped = sorted(p.stem for p in CLIP_DIR.glob("*.npz"))
         raise ValueError(f"{path}: no motion clip {name!r} (shipped clips: {shipped}; run `ampbench motions build`)")
+    if path.suffix.lower() in SUFFIXES:
+        clip, check = read_amp_hardware(path)
+        if not check.ok:
+            warnings.warn(check.warning(str(path)), stacklevel=2)
+        return clip
     return MotionClip.load(path)
+
+
+def cycle_heading(clip: MotionClip) -> float:
+    """Heading (yaw, rad) the root turns by from the first to the last frame."""
+    q = clip.root_quat
+    turn = Rotation.from_quat(q[-1], scalar_first=True) * Rotation.from_quat(q[0], scalar_first=True).inv()
+    x = turn.apply([1.0, 0.0, 0.0])
+    return float(np.arctan2(x[1], x[0]))
 
 
 @dataclass
@@ -53,9 +69,11 @@ _LERP_FIELDS = ("base_lin_vel", "base_ang_vel", "joint_pos", "joint_vel", "foot_
 class MotionLibrary:
     """Clips concatenated frame-wise on the device; clip weights pick which clip a sample uses."""
 
-    def __init__(self, clips: Sequence[MotionClip], weights: Sequence[float], device, transition_dt: float):
+    def __init__(self, clips: Sequence[MotionClip], weights: Sequence[float] | None, device, transition_dt: float):
         if not clips:
             raise ValueError("motion library: no clips given")
+        if not weights:       # none given: each clip's own weight (an AMP_for_hardware file's MotionWeight)
+            weights = [c.weight for c in clips]
         if len(weights) != len(clips):
             raise ValueError(f"motion library: {len(clips)} clips but {len(weights)} weights")
         w = np.asarray(weights, dtype=np.float64)
@@ -75,8 +93,9 @@ class MotionLibrary:
         self._build_tensors(clips, w)
 
     @classmethod
-    def from_names(cls, names: Sequence[str], weights: Sequence[float], device, transition_dt: float) -> "MotionLibrary":
-        """Library of shipped clip names (``walk``, ``trot``) or clip file paths."""
+    def from_names(cls, names: Sequence[str], weights: Sequence[float] | None, device,
+                   transition_dt: float) -> "MotionLibrary":
+        """Library of shipped clip names (``walk``, ``trot``) or clip file paths; no weights: the clips' own."""
         return cls([load_clip(n) for n in names], weights, device, transition_dt)
 
     def _build_tensors(self, clips: Sequence[MotionClip], w: np.ndarray) -> None:
@@ -93,9 +112,14 @@ class MotionLibrary:
         self._dt = torch.as_tensor([c.dt for c in clips], dtype=f32, device=dev)
         self._duration = torch.as_tensor([c.duration for c in clips], dtype=f32, device=dev)
         self._loop = torch.as_tensor([c.loop for c in clips], dtype=torch.bool, device=dev)
-        # a looping clip's root advances by (last - first) each cycle; height stays continuous
-        self._cycle_offset = torch.as_tensor(
-            np.stack([c.root_pos[-1] - c.root_pos[0] if c.loop else np.zeros(3) for c in clips]), dtype=f32, device=dev)
+        # Looping clips (AMP_for_hardware's EnableCycleOffsetPosition/Rotation): each cycle the root
+        # advances by the first-to-last horizontal travel and turns by the first-to-last heading change.
+        self._cycle_offset = torch.as_tensor(np.stack([
+            np.r_[c.root_pos[-1, :2] - c.root_pos[0, :2], 0.0] if c.loop and c.cycle_offset_pos else np.zeros(3)
+            for c in clips]), dtype=f32, device=dev)
+        self._cycle_heading = torch.as_tensor(
+            [cycle_heading(c) if c.loop and c.cycle_offset_rot else 0.0 for c in clips], dtype=f32, device=dev)
+        self._first_pos = torch.as_tensor(np.stack([c.root_pos[0] for c in clips]), dtype=f32, device=dev)
         self._weights = torch.as_tensor(w / w.sum(), dtype=f32, device=dev)
         self._cdf = torch.cumsum(self._weights, 0)
 
@@ -133,9 +157,29 @@ class MotionLibrary:
         b = a + 1
         fr = self._frames
         out = {name: torch.lerp(fr[name][a], fr[name][b], alpha) for name in _LERP_FIELDS}
-        root_pos = torch.lerp(fr["root_pos"][a], fr["root_pos"][b], alpha) + cycles.unsqueeze(-1) * self._cycle_offset[clip]
+        root_pos = torch.lerp(fr["root_pos"][a], fr["root_pos"][b], alpha)
         root_quat = slerp(fr["root_quat"][a], fr["root_quat"][b], alpha)
+        root_pos, root_quat = self._apply_cycles(clip, cycles, root_pos, root_quat)
         return MotionState(root_pos=root_pos, root_quat=root_quat, clip=clip, phase=t / dur, **out)
+
+    def _apply_cycles(self, clip, cycles, root_pos, root_quat):
+        """Root pose after ``cycles`` whole cycles: turned by k*h about the first frame, moved by the travel."""
+        k, h = cycles, self._cycle_heading[clip]
+        psi = k * h
+        c, s = torch.cos(psi), torch.sin(psi)
+        rel = root_pos - self._first_pos[clip]
+        turned = torch.stack((c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1], rel[:, 2]), -1)
+        # sum_{i<k} Rz(i*h) d: the geometric series of rotations, |.| = sin(k h/2) / sin(h/2) (k when h = 0)
+        half = torch.sin(h / 2)
+        small = half.abs() < 1e-6
+        gain = torch.where(small, k, torch.sin(k * h / 2) / torch.where(small, torch.ones_like(half), half))
+        ang = (k - 1).clamp(min=0) * h / 2
+        d = self._cycle_offset[clip]
+        ca, sa = torch.cos(ang), torch.sin(ang)
+        travel = gain.unsqueeze(-1) * torch.stack((ca * d[:, 0] - sa * d[:, 1], sa * d[:, 0] + ca * d[:, 1],
+                                                   torch.zeros_like(k)), -1)
+        yaw = torch.stack((torch.cos(psi / 2), torch.zeros_like(psi), torch.zeros_like(psi), torch.sin(psi / 2)), -1)
+        return self._first_pos[clip] + turned + travel, quat_mul(yaw, root_quat)
 
     def sample_times(self, clip: torch.Tensor, margin: float = 0.0,
                      generator: torch.Generator | None = None) -> torch.Tensor:

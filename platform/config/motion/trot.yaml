@@ -5,4 +5,4 @@ defaults:
 
 name: trot
 clips: [trot]
-weights: [1.0]
+weights: []   # empty: each clip's own weight (1 for these clips; MotionWeight of a JSON motion file)

@@ -7,4 +7,4 @@ defaults:
 
 name: walk_trot
 clips: [walk, trot]
-weights: [1.0, 1.0]
+weights: []   # empty: each clip's own weight (1 for these clips; MotionWeight of a JSON motion file)
