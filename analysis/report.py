@@ -17,8 +17,10 @@ from ampbench.analysis.runs import Group, Run, group_runs, load_runs
 from ampbench.analysis.stats import final_score, iqm_ci, probability_of_improvement, time_to_threshold
 from ampbench.errors import UserError
 
-DEFAULT_METRICS = ("task_reward", "disc_reward")
+DEFAULT_METRICS = ("task_reward", "disc_reward", "terrain_level_mean")   # the last: wave runs only
+RAW_METRICS = ("terrain_level_mean",)   # plotted in their own units (curriculum level), not normalised
 TITLES = {"task_reward": "Task reward", "disc_reward": "Discriminator (style) reward",
+          "terrain_level_mean": "Mean terrain-curriculum level",
           "eval_return": "Evaluation return", "episode_return": "Episode return"}
 MAX_POI_GROUPS = 8
 
@@ -129,7 +131,7 @@ def _curve_sections(metrics, cfg: AnalysisConfig, fig_dir: Path, out: Path,
     """A figure and a statistics table per metric, and curves.csv with every curve."""
     sections, everything = [], []
     for metric, groups in metrics:
-        cs = curves(groups, metric, cfg.x, cfg.grid_step, cfg.normalise)
+        cs = curves(groups, metric, cfg.x, cfg.grid_step, cfg.normalise and metric not in RAW_METRICS)
         everything += cs
         if len(cs[0].x) < 5:
             notes.append(f"{metric}: only {len(cs[0].x)} grid points at this grid step; "

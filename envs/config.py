@@ -64,17 +64,18 @@ class EnvConfig:
 class TerrainConfig:
     name: str = "flat"                     # flat | wave
     curriculum: bool = False
-    levels: int = 6                        # wave amplitude levels from 0 to max_amplitude
-    max_amplitude: float = 0.03            # m
+    levels: int = 6                        # wave levels, surface height range from 0 (level 0) to max_height
+    max_height: float = 0.03               # m: highest minus lowest point of the top level's surface
     wavelength: list[float] = field(default_factory=lambda: [0.4, 2.0])
     promote_threshold: float = 0.6         # share of the max tracking reward to move up
     demote_threshold: float = 0.3          # below this share a world moves down (0 = never)
-    tile_size: float = 8.0                 # m
+    tile_size: float = 4.0                 # m: width (across y) of one (level, column) strip
+    strip_length: float = 52.0             # m: strip length along +x, the walking direction (envs/terrain.py)
     in_observation: bool = False           # terrain parameters appended to the observation
     dof_pos_limits_scale: Optional[float] = None  # paper: -2 on terrain runs
     columns: int = 4                       # wave: tiles per level, wavelengths log-spaced over `wavelength`
     resolution: float = 0.05               # wave: heightfield sample spacing (m)
-    spawn_jitter: float = 1.0              # wave: spawn up to this far (m) from the tile centre in x and y
+    spawn_jitter: float = 1.0              # wave: spawn up to this far (m) from the strip's spawn point in x and y
 
 
 @dataclass

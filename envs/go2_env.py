@@ -52,6 +52,8 @@ class Go2Env(EnvBase):
         self.action_joint_range = std_floor_ranges(self.action_scale)
         self.action_joint_type = torch.tensor(robot.JOINT_TYPE_INDEX, dtype=torch.long, device=device)
         self.command_range = self._command_range()
+        if self.terrain is not None:   # the fastest command for a whole episode stays on its strip
+            self.terrain.check_reach(self.command_range[1], cfg.max_episode_steps * self.control_dt)
         self.term_params = T.TermParams(cfg.tracking_sigma, self._height_target(), cfg.contact_force_limit,
                                         *T.soft_limits(lower, upper, cfg.soft_dof_pos_limit))
         self.scales = dict(vars(cfg.rewards))
@@ -59,7 +61,8 @@ class Go2Env(EnvBase):
             self.scales["dof_pos_limits"] = terrain.dof_pos_limits_scale
         self.rng = torch.Generator(device=device)    # one object for good: CUDA graphs register it
         self._alloc_buffers(f32)
-        self._terrain_obs_scale = torch.tensor([1.0 / max(terrain.max_amplitude, 1e-6), 1.0], **f32)
+        # amplitude as a share of the top level's (max_height / 2: the surface spans 0 to 2 A)
+        self._terrain_obs_scale = torch.tensor([1.0 / max(0.5 * terrain.max_height, 1e-6), 1.0], **f32)
         self._make_specs()
         self._step_graph = self._reset_graph = None
         if device.type == "cuda" and self.physics.device == device and backend.cuda_graph:
@@ -119,6 +122,7 @@ class Go2Env(EnvBase):
             self._finite_host = torch.ones((), dtype=torch.bool).pin_memory()
             self._finite_event = torch.cuda.Event()
         self._first_reset = True
+        self.terrain_cell: tuple[int, int] | None = None   # set_terrain_cell
 
     def _obs_dim(self) -> int:
         extra = sum(OBS_EXTRA[k] for k in self.cfg.obs_extra)
@@ -358,10 +362,24 @@ class Go2Env(EnvBase):
         """Return and length of each world's episode so far (copies: the buffers change in place)."""
         return {"episode_reward": self.episode_return[:, None].clone(), "step_count": self.episode_steps[:, None].clone()}
 
+    def set_terrain_cell(self, level: int, column: int) -> None:
+        """Pin every later episode to wave strip (level, column), curriculum off (`ampbench eval`).
+
+        Call before the first reset: on CUDA the reset is captured as a graph at that point.
+        """
+        if self.terrain is None or not (0 <= level < self.terrain.levels and 0 <= column < self.terrain.columns):
+            raise ValueError(f"terrain cell ({level}, {column}) is not on this terrain")
+        if not self._first_reset:
+            raise RuntimeError("set_terrain_cell must be called before the env's first reset")
+        self.terrain_cell = (int(level), int(column))
+
     def _update_curriculum(self, where) -> None:
         """Move worlds between levels by their episode's tracking score; the first reset places them."""
         t, n = self.terrain, self.n
-        if self._first_reset:
+        if self.terrain_cell is not None:   # evaluation: every episode on one (level, column)
+            self.levels.fill_(self.terrain_cell[0])
+            self.columns.fill_(self.terrain_cell[1])
+        elif self._first_reset:
             if self.terrain_cfg.curriculum:
                 self.levels.zero_()
             else:

@@ -240,13 +240,13 @@ def test_td3_actor_warm_start_into_wider_inputs(td3_wired):
 def test_wave_5cm_terrain_builds_a_go2_env_with_its_levels():
     cfg = compose_run([f"hydra.searchpath=[file://{EXAMPLES / 'terrain'}]", "terrain=wave_5cm", "scale=cpu",
                        "env.num_envs=2", "algo.num_envs=2"])
-    assert cfg.terrain.name == "wave" and cfg.terrain.levels == 8 and cfg.terrain.max_amplitude == 0.05
+    assert cfg.terrain.name == "wave" and cfg.terrain.levels == 8 and cfg.terrain.max_height == 0.05
     assert cfg.terrain.curriculum and cfg.terrain.in_observation  # inherited from terrain=wave
     device = torch.device("cpu")
     env = builders.build_env(cfg, device, builders.build_motion_library(cfg, device))
     wave = env.terrain
-    assert wave.levels == 8 and math.isclose(float(wave.amplitudes.max()), 0.05, rel_tol=1e-6)
+    assert wave.levels == 8 and math.isclose(float(wave.amplitudes.max()), 0.025, rel_tol=1e-6)
     heights, _size = wave.heightfield()
-    assert 0.0 <= heights.min() and heights.max() <= 2 * 0.05 + 1e-6  # A (1 + (sin + sin) / 2) <= 2 A
+    assert 0.0 <= heights.min() and heights.max() <= 0.05 + 1e-6  # A (1 + (sin + sin) / 2) <= 2 A = max_height
     td = env.rand_step(env.reset())
     assert td["next", "observation"].shape[0] == 2

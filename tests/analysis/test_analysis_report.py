@@ -142,3 +142,17 @@ def test_unfinished_runs_are_named(tmp_path):
     write_run(exp, "crashed", config("sac_amp", seed=1), rows, status="failed")
     md = (build_report([exp], tmp_path / "out", snapshots=False).parent / "report.md").read_text()
     assert "not completed" in md and "exp/crashed (failed)" in md and "exp/done (" not in md
+
+
+def test_wave_runs_get_a_level_curve_in_levels(tmp_path):
+    """A wave run's terrain_level_mean is plotted by default, in levels (not min-max normalised)."""
+    exp = tmp_path / "exp"
+    steps = np.arange(8) * 100.0
+    for seed in (0, 1):
+        rows = metric_rows(steps, task_reward=np.arange(8.0), terrain_level_mean=np.linspace(0, 2.5, 8))
+        write_run(exp, f"wave_s{seed}", config("sac_amp", terrain="wave", seed=seed), rows)
+    out = build_report([exp], tmp_path / "out", snapshots=False).parent
+    assert (out / "figures" / "curve_terrain_level_mean_step.png").is_file()
+    with (out / "curves.csv").open() as fh:
+        level = [float(r["mean"]) for r in csv.DictReader(fh) if r["metric"] == "terrain_level_mean"]
+    assert level and max(level) == pytest.approx(2.5)

@@ -341,7 +341,7 @@ def test_terrain_parameters_in_observation():
     obs = env.reset()["observation"]
     i, j, inside = env.terrain.tile_of(env.inspect()["base_pos"][:, :2])
     assert inside.all()
-    torch.testing.assert_close(obs[:, -2], env.terrain.amplitudes[i] / 0.03)
+    torch.testing.assert_close(obs[:, -2], env.terrain.amplitudes[i] / 0.015)   # share of the top A = 3 cm / 2
     torch.testing.assert_close(obs[:, -1], env.terrain.wavelengths[j])
     assert obs[:, -2].unique().numel() > 1                  # fixed waves: worlds spread over the levels
 

@@ -1,4 +1,4 @@
-# terrain=wave_5cm: the paper's wave curriculum pushed further - 8 levels up to 5 cm (the paper
+# terrain=wave_5cm: the paper's wave curriculum pushed further - 8 levels, surface up to 5 cm high (the paper
 # stops at 3 cm), shorter waves. A new option of the `terrain` group; the heightfield code is
 # the built-in wave terrain (envs/terrain.py), so only values change. docs/extending.md.
 defaults:
@@ -6,5 +6,5 @@ defaults:
   - _self_
 
 levels: 8
-max_amplitude: 0.05
+max_height: 0.05
 wavelength: [0.3, 1.5]
