@@ -7,10 +7,10 @@ import importlib
 import os
 import sys
 
-from ampbench.errors import UserError
+from ampbench.errors import RunFailed, UserError
 
 # Order shown in `ampbench --help`. A module that is not there (a feature not built) is skipped.
-SUBCOMMANDS = ("run", "resume", "ls", "eval", "sweep", "dashboard", "report", "view", "bench", "motions")
+SUBCOMMANDS = ("run", "resume", "unlock", "ls", "eval", "sweep", "dashboard", "report", "view", "bench", "motions")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as e:
         print(f"ampbench: error: {e}", file=sys.stderr)
         return 2
+    except RunFailed as e:  # recorded in the run's meta.json; the traceback too, not printed
+        print(f"ampbench: run {e.run_dir} failed: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("ampbench: interrupted", file=sys.stderr)
         return 130

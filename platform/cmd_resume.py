@@ -24,8 +24,8 @@ def main(args: argparse.Namespace) -> int:
     meta = store.meta()
     if not meta:
         raise UserError(f"cannot resume {args.run}: no run there (meta.json missing)")
-    if not store.checkpoint_path.exists():  # corrupt ones fail in train_run's (single) load
-        raise UserError(f"no checkpoint in {args.run} (expected {store.checkpoint_path.name} under checkpoints/)")
+    # no checkpoint (killed before its first one): train_run starts the run over and says so;
+    # a corrupt one fails in train_run's (single) load, recorded in meta.json
     overrides = [o for o in meta.get("overrides", []) if not o.startswith("resume=")]
     cfg = compose_run(overrides + ["resume=true"] + (["log.progress=false"] if args.quiet else []))
     train_run(cfg, args.run, overrides=overrides)

@@ -97,10 +97,13 @@ def _value(job: list[str], key: str) -> str:
 def _check_run_dir(cfg: DictConfig, run_dir: Path) -> None:
     from ampbench.runstore import RunStore
 
+    from ampbench.runlock import ensure_free
+
     store = RunStore(run_dir)
+    ensure_free(run_dir, cfg.run.lock_stale_s)  # another live writer: exit 2 naming it, at once
     if cfg.resume and not store.exists():
         raise UserError(f"resume=true but there is no run at {run_dir}")
-    if cfg.resume:
+    if cfg.resume and store.checkpoint_path.exists():  # none: killed before it, started over
         store.load_checkpoint()  # a corrupt checkpoint fails here, before anything runs
     elif store.exists():
         raise UserError(f"run folder {run_dir} exists: pass resume=true to continue it, or choose another experiment=")

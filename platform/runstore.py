@@ -21,19 +21,55 @@ from omegaconf import DictConfig, OmegaConf
 
 from ampbench.errors import UserError
 
-STATUSES = ("running", "completed", "failed", "interrupted", "pruned")
+STATUSES = ("running", "completed", "failed", "interrupted", "pruned", "diverged")
 CHECKPOINT = "checkpoints/last.pt"
+_TMP = ".tmp"  # temporary files are ``.<name>.tmp<pid>`` beside their target
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    """Write ``data`` to ``path`` through a temporary file and a rename.
+
+    On any failure (a full disk: ENOSPC) the temporary file is removed and ``path`` keeps its
+    old content. The folder is fsynced after the rename so that the new name survives a crash.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    tmp = path.with_name(f".{path.name}{_TMP}{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    fsync_dir(path.parent)
+
+
+def fsync_dir(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (POSIX); a no-op where folders cannot be opened."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def remove_temp_files(folder: Path) -> list[Path]:
+    """Remove the temporary files an interrupted write left in a run folder (and checkpoints/)."""
+    removed = []
+    for sub in (folder, folder / "checkpoints"):
+        if sub.is_dir():
+            for f in sub.iterdir():
+                if f.name.startswith(".") and _TMP in f.name and f.is_file():
+                    f.unlink(missing_ok=True)
+                    removed.append(f)
+    return removed
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -103,7 +139,8 @@ class RunStore:
                             "or choose another experiment=")
         store.path.mkdir(parents=True, exist_ok=True)
         atomic_write_text(store.path / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-        store.write_meta({"status": "running", "start_time": time.time(), **provenance})
+        now = time.time()
+        store.write_meta({"status": "running", "start_time": now, "start_time_iso": iso_time(now), **provenance})
         return store
 
     def exists(self) -> bool:
@@ -128,11 +165,13 @@ class RunStore:
     def update_meta(self, **fields: Any) -> None:
         self.write_meta({**self.meta(), **fields})
 
-    def set_status(self, status: str, error: str | None = None) -> None:
+    def set_status(self, status: str, error: str | None = None, **extra: Any) -> None:
+        """Record a status (``error``: one line saying why; ``extra``: more meta.json fields)."""
         assert status in STATUSES, status
-        fields: dict[str, Any] = {"status": status}
+        fields: dict[str, Any] = {"status": status, **extra}
         if status != "running":
             fields["end_time"] = time.time()
+            fields["end_time_iso"] = iso_time(fields["end_time"])
         if error is not None:
             fields["error"] = error
         self.update_meta(**fields)
@@ -158,7 +197,64 @@ class RunStore:
         f = self.checkpoint_path
         if not f.exists():
             raise UserError(f"no checkpoint in {self.path} (expected {CHECKPOINT})")
+        if f.stat().st_size == 0:
+            raise UserError(f"corrupt checkpoint {f}: the file is empty")
         try:
-            return torch.load(f, map_location=map_location, weights_only=True)
+            state = torch.load(f, map_location=map_location, weights_only=True)
         except Exception as e:  # torch raises several types for truncated or foreign files
-            raise UserError(f"corrupt checkpoint {f}: {type(e).__name__}: {str(e).splitlines()[0][:200]}") from None
+            raise UserError(f"corrupt checkpoint {f}: {one_line(e)}") from None
+        if not isinstance(state, dict) or not isinstance(state.get("learner"), dict):
+            raise UserError(f"corrupt checkpoint {f}: not an ampbench checkpoint (no 'learner' entry)")
+        return state
+
+
+def one_line(e: BaseException, limit: int = 300) -> str:
+    """``Type: first line of the message`` (some exceptions have an empty message)."""
+    lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+    return f"{type(e).__name__}: {lines[0][:limit]}" if lines else type(e).__name__
+
+
+def iso_time(t: float) -> str:
+    """A time.time() value as ISO 8601 (UTC), stored beside the numeric times in meta.json."""
+    from datetime import datetime, timezone
+
+    return datetime.fromtimestamp(t, timezone.utc).isoformat(timespec="seconds")
+
+
+def _shapes(tree: Any, prefix: str = "") -> dict[str, Any]:
+    """Dotted key -> tensor shape (or value type) of a nested state dict, in its key order."""
+    out: dict[str, Any] = {}
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            out.update(_shapes(v, f"{prefix}{k}."))
+    elif isinstance(tree, torch.Tensor):
+        out[prefix[:-1]] = list(tree.shape)
+    else:
+        out[prefix[:-1]] = type(tree).__name__
+    return out
+
+
+def first_mismatch(expected: dict[str, Any], found: dict[str, Any], parts: str = "all") -> str | None:
+    """The first key where a checkpoint's learner state differs from this run's learner in structure."""
+    want, have = _shapes(expected), _shapes(found)
+    if parts == "actor":
+        keep = ("actor", "norm")
+        want = {k: v for k, v in want.items() if k.split(".")[0] in keep}
+        have = {k: v for k, v in have.items() if k.split(".")[0] in keep}
+    for k, v in want.items():
+        if k not in have:
+            return f"key {k!r} is missing from the checkpoint"
+        if v != have[k]:
+            return f"key {k!r} has shape {have[k]} in the checkpoint, {v} in this run"
+    extra = next((k for k in have if k not in want), None)
+    return f"key {extra!r} of the checkpoint is unknown to this run's learner" if extra else None
+
+
+def load_learner_state(learner, state: dict[str, Any], path: Path, parts: str = "all") -> None:
+    """``learner.load_state_dict`` turning a structure mismatch into one line naming file and key."""
+    try:
+        learner.load_state_dict(state["learner"], parts=parts)
+    except (KeyError, RuntimeError, ValueError, TypeError, AttributeError, IndexError) as e:
+        where = first_mismatch(learner.state_dict(), state["learner"], parts) or one_line(e)
+        raise UserError(f"checkpoint {path} does not fit this run's learner (another algorithm or "
+                        f"network size?): {where}") from None

@@ -28,6 +28,16 @@ class EvalConfig:
 
 
 @dataclass
+class RunConfig:
+    # A run folder's lock (run.lock) is stale, and taken over, when its owner's process is gone
+    # (same host) or its heartbeat is older than this: keep it above the longest pause between
+    # heartbeats (the build, an evaluation) plus the clock skew of hosts sharing the folder.
+    lock_stale_s: float = 600.0
+    max_jobs: int = 1000           # most runs one `ampbench run` may expand to (seed=0..N, sweeps)
+    allow_changes: bool = False    # resume=true with overrides differing from the stored run's
+
+
+@dataclass
 class LogConfig:
     interval: int = 10             # vectorised env steps between metric rows
     checkpoint_interval: int = 50  # vectorised env steps between checkpoints
@@ -67,6 +77,7 @@ class Config:
     resume: bool = False           # continue existing run folders from their last checkpoint
     eval: EvalConfig = field(default_factory=EvalConfig)
     log: LogConfig = field(default_factory=LogConfig)
+    run: RunConfig = field(default_factory=RunConfig)
     tags: dict[str, str] = field(default_factory=dict)  # free labels kept in meta.json (sweeps: study, trial)
 
 

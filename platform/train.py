@@ -1,11 +1,16 @@
-"""The training driver: runs a learner inside a run folder, logging, checkpointing, evaluating."""
+"""The training driver: runs a learner inside a run folder, logging, checkpointing, evaluating.
+
+A run's state never lies: the folder is locked by its writer (``ampbench.runlock``), signals
+stop it between iterations (``ampbench.stop``), every way it ends after the folder exists is
+recorded in meta.json (completed, interrupted, pruned, diverged, failed with a one-line reason),
+and no checkpoint with NaN or inf values replaces a finite one.
+"""
 
 from __future__ import annotations
 
-import contextlib
 import math
-import signal
-import threading
+import os
+import socket
 import time
 import traceback
 from pathlib import Path
@@ -17,9 +22,11 @@ from omegaconf import DictConfig
 from ampbench import provenance
 from ampbench.builders import build_env, build_run, resolve_device
 from ampbench.envs.errors import NonFiniteActionError
-from ampbench.errors import RunPruned, TrainingDiverged, UserError
+from ampbench.errors import RunFailed, RunInterrupted, RunPruned, TrainingDiverged, UserError
 from ampbench.progress import TrainProgress
-from ampbench.runstore import RunStore
+from ampbench.runlock import LockLost, RunLock
+from ampbench.runstore import RunStore, iso_time, load_learner_state, one_line, remove_temp_files
+from ampbench.stop import StopSignals
 from ampbench.warmstart import warm_start
 
 
@@ -32,52 +39,86 @@ def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = ()
     """Train one run into ``run_dir`` (resuming it when ``cfg.resume``); returns the last row.
 
     ``overrides`` (the job's Hydra overrides) are kept in meta.json, so that `ampbench resume`
-    and `ampbench eval` compose exactly the same typed config again.
+    and `ampbench eval` compose exactly the same typed config again. Raises RunLocked (another
+    live writer), UserError (bad input, recorded as `failed` once the folder exists), RunFailed
+    (any other failure, recorded), RunInterrupted, RunPruned or TrainingDiverged (recorded).
     """
     run_dir = Path(run_dir)
-    store = RunStore(run_dir)
     device = resolve_device(cfg)
-    if cfg.resume:
-        if not store.exists():
-            raise UserError(f"cannot resume {run_dir}: no run there")
-        state = store.load_checkpoint() if store.checkpoint_path.exists() else None
-        store.update_meta(resumed_at=time.time(), command=provenance.command())
-    else:
-        state = None
+    lock = RunLock(run_dir, stale_s=cfg.run.lock_stale_s).acquire()
+    stop = StopSignals(lock)
+    try:
+        with stop:
+            store, state = _open_store(cfg, run_dir, device, overrides)
+            stop.store = store
+            try:
+                return _train(cfg, store, state, list(callbacks), quiet, stop, lock)
+            except BaseException as e:
+                _record_end(store, e)
+                if isinstance(e, Exception) and not isinstance(e, (UserError, RunFailed, RunPruned,
+                                                                   TrainingDiverged, LockLost)):
+                    raise RunFailed(one_line(e), run_dir) from e
+                raise
+    finally:
+        lock.release()
+
+
+def _open_store(cfg: DictConfig, run_dir: Path, device, overrides) -> tuple[RunStore, dict | None]:
+    """Create the run folder, or reopen it for a resume (under the lock: nobody else writes it)."""
+    store = RunStore(run_dir)
+    if not cfg.resume:
         meta = provenance.collect(str(device))
         store = RunStore.create(run_dir, cfg, {**meta, "overrides": list(overrides or []),
                                                "experiment": cfg.experiment, "seed": cfg.seed,
                                                "tags": dict(cfg.tags)})
-    try:  # the folder exists from here on: a failure while building is recorded too
-        objs = build_run(cfg)
-    except BaseException as e:
-        store.set_status("failed", error=f"{type(e).__name__}: {e}")
-        raise
-    trainer = _Trainer(cfg, store, objs, list(callbacks), quiet)
-    with _sigterm_as_interrupt():
-        return trainer.run(state)
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM (timeout, SLURM pre-emption, kill) checkpoints and ends as `interrupted`."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    previous = signal.signal(signal.SIGTERM, handler)
+        return store, None
+    if not store.exists():
+        raise UserError(f"cannot resume {run_dir}: no run there")
+    remove_temp_files(run_dir)  # left by a write that a kill cut short
     try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+        state = store.load_checkpoint() if store.checkpoint_path.exists() else None
+    except UserError as e:
+        store.set_status("failed", error=str(e))
+        raise
+    if state is None:
+        print(f"ampbench: {run_dir} has no checkpoint (stopped before its first one): starting it over",
+              flush=True)
+    meta = {k: v for k, v in store.meta().items() if k not in ("error", "traceback", "end_time", "end_time_iso")}
+    now = time.time()
+    store.write_meta({**meta, "resumed_at": now, "resumed_at_iso": iso_time(now),
+                      "command": provenance.command(), "pid": os.getpid(), "host": socket.gethostname()})
+    return store, state
+
+
+def _train(cfg, store: RunStore, state, callbacks, quiet, stop: StopSignals, lock: RunLock) -> dict[str, float]:
+    objs = build_run(cfg)
+    stop.check("during the build: no checkpoint (resume starts the run over)")
+    lock.refresh(force=True)
+    trainer = _Trainer(cfg, store, objs, callbacks, quiet, stop, lock)
+    return trainer.run(state)
+
+
+def _record_end(store: RunStore, e: BaseException) -> None:
+    """The status an exception ends a run with (LockLost: none, the folder is someone else's now)."""
+    if isinstance(e, LockLost):
+        return
+    if isinstance(e, RunPruned):
+        store.set_status("pruned")
+    elif isinstance(e, TrainingDiverged):
+        store.set_status("diverged", error=str(e))
+    elif isinstance(e, KeyboardInterrupt):
+        store.set_status("interrupted", error=str(e) or "interrupted")
+    elif isinstance(e, UserError):
+        store.set_status("failed", error=str(e))
+    else:
+        store.set_status("failed", error=one_line(e), traceback=traceback.format_exc(limit=12))
 
 
 class _Trainer:
-    def __init__(self, cfg: DictConfig, store: RunStore, objs, callbacks: list, quiet: bool) -> None:
+    def __init__(self, cfg: DictConfig, store: RunStore, objs, callbacks: list, quiet: bool,
+                 stop: StopSignals, lock: RunLock) -> None:
         self.cfg, self.store, self.objs, self.callbacks = cfg, store, objs, callbacks
+        self.stop, self.lock = stop, lock
         self.learner = objs.learner
         self.n = self.learner.num_envs
         self.total_steps = max(1, math.ceil(cfg.total_env_steps / self.n))  # vectorised steps
@@ -96,26 +137,32 @@ class _Trainer:
         elif self.cfg.init_from:
             src = warm_start(self.learner, self.cfg.init_from, self.cfg.seed, self.cfg.init_parts)
             self.store.update_meta(init_from=str(src), init_parts=self.cfg.init_parts)
+        self.stop.check("before the training loop: no checkpoint (resume starts the run over)")
         self.store.set_status("running")
         self.t0 = time.perf_counter()
         row: dict[str, float] = {}
         try:
             with self.progress:
                 row = self._loop()
-            self._checkpoint()
-        except RunPruned:
-            self._checkpoint()
-            self.store.set_status("pruned")
+        except (RunPruned, KeyboardInterrupt):
+            self._checkpoint()    # a pruned or interrupted run can be resumed or inspected
             raise
-        except KeyboardInterrupt:
-            self._checkpoint()
-            self.store.set_status("interrupted")
-            raise
-        except BaseException as e:
-            self.store.set_status("failed", error=f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}")
-            raise
+        self._checkpoint()
+        self._record_stop()
         self.store.set_status("completed")
         return row
+
+    def _over_budget(self) -> bool:
+        """budget.seconds of training time reached (counted across resumes through wall_offset)."""
+        limit = self.cfg.budget.seconds
+        return limit is not None and self.wall_offset + time.perf_counter() - self.t0 >= limit
+
+    def _record_stop(self) -> None:
+        """Why the run ended (budget or steps) and, on CUDA, its peak GPU memory."""
+        fields: dict[str, Any] = {"stopped_by": self.stopped_by or "steps"}
+        if self.objs.device.type == "cuda":
+            fields["peak_gpu_memory_bytes"] = int(torch.cuda.max_memory_allocated(self.objs.device))
+        self.store.update_meta(**fields)
 
     def _loop(self) -> dict[str, float]:
         cfg, learner = self.cfg, self.learner
@@ -123,14 +170,19 @@ class _Trainer:
         next_ckpt = _next_multiple(learner.step, cfg.log.checkpoint_interval)
         next_eval = _next_multiple(learner.step, cfg.eval.interval) if cfg.eval.interval > 0 else math.inf
         row: dict[str, float] = {}
-        while learner.step < self.total_steps:
+        self.stopped_by = "budget" if self._over_budget() else None  # resumed past its budget
+        while learner.step < self.total_steps and self.stopped_by is None:
+            self.stop.check(f"at step {learner.step}")
+            self.lock.refresh()  # rate-limited heartbeat: a host clock read, no device sync
             try:
                 learner.iterate()
             except NonFiniteActionError as e:
                 raise TrainingDiverged(f"the policy's actions became NaN or inf at step {learner.step} ({e}); "
                                        "the losses before it are in metrics.csv") from None
             self.progress.advance(learner.step)
-            done = learner.step >= self.total_steps
+            if self._over_budget():   # decided once per iteration: the last one logs and evaluates
+                self.stopped_by = "budget"
+            done = learner.step >= self.total_steps or self.stopped_by is not None
             extra = {}
             if learner.step >= next_eval or (done and cfg.eval.interval > 0):
                 extra["eval_return"] = self._evaluate()
@@ -178,26 +230,60 @@ class _Trainer:
                                    self.cfg.eval.max_steps)
 
     def _checkpoint(self) -> None:
+        """Save, unless a parameter is NaN or inf: then the last finite checkpoint stays."""
         wall = self.wall_offset + time.perf_counter() - self.t0
+        learner_state = self.learner.state_dict()
+        bad = non_finite_entry(learner_state)
+        if bad is not None:
+            raise TrainingDiverged(f"training diverged by step {self.learner.step}: {bad} holds NaN or inf; "
+                                   "the last finite checkpoint is kept")
         self.store.save_checkpoint({
-            "learner": self.learner.state_dict(),
+            "learner": learner_state,
             "trainer": {"step": self.learner.step, "wall_time": wall, "episodes": self.episodes,
                         "torch_rng": torch.get_rng_state()},
         })
+        self.lock.refresh()
 
     def _restore(self, state: dict[str, Any]) -> None:
-        self.learner.load_state_dict(state["learner"], parts="all")
-        tr = state["trainer"]
+        load_learner_state(self.learner, state, self.store.checkpoint_path)
+        tr = state.get("trainer")
+        if not isinstance(tr, dict) or "step" not in tr:
+            raise UserError(f"corrupt checkpoint {self.store.checkpoint_path}: no 'trainer' step")
         self.learner.step = int(tr["step"])
-        self.wall_offset = float(tr["wall_time"])
+        self.wall_offset = float(tr.get("wall_time", 0.0))
         self.episodes = int(tr.get("episodes", 0))
-        torch.set_rng_state(tr["torch_rng"])
+        if "torch_rng" in tr:
+            torch.set_rng_state(tr["torch_rng"])
         self.writer.truncate_after(self.learner.step)
 
 
 def non_finite_losses(metrics: dict[str, float]) -> dict[str, float]:
     """The ``loss*`` entries of a metrics row that are NaN or inf (a diverged learner)."""
     return {k: v for k, v in metrics.items() if k.startswith("loss") and not math.isfinite(v)}
+
+
+def non_finite_entry(state: dict[str, Any], skip: tuple[str, ...] = ("replay",)) -> str | None:
+    """The first floating tensor of a learner state dict holding NaN or inf (dotted key), or None.
+
+    The replay buffer is left out (its size; its observations come from the env, whose exploded
+    worlds are counted by bad_worlds). One host sync per device, at checkpoint time only.
+    """
+    tensors = [(k, t) for k, t in _tensors(state, "", skip) if t.is_floating_point() and t.numel()]
+    by_device: dict[torch.device, list[torch.Tensor]] = {}
+    for _, t in tensors:
+        by_device.setdefault(t.device, []).append(torch.isfinite(t).all())
+    if all(bool(torch.stack(flags).all()) for flags in by_device.values()):
+        return None
+    return next(k for k, t in tensors if not bool(torch.isfinite(t).all()))
+
+
+def _tensors(tree: Any, prefix: str, skip: tuple[str, ...]):
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            if k not in skip:
+                yield from _tensors(v, f"{prefix}{k}.", skip)
+    elif isinstance(tree, torch.Tensor):
+        yield prefix[:-1], tree
 
 
 def _env_stats(env) -> dict[str, float]:

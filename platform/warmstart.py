@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ampbench.errors import UserError
-from ampbench.runstore import RunStore
+from ampbench.runstore import RunStore, load_learner_state
 
 
 def resolve_init_from(init_from: str | Path, seed: int) -> Path:
@@ -27,6 +27,6 @@ def warm_start(learner, init_from: str | Path, seed: int, parts: str) -> Path:
     if parts not in ("actor", "all"):
         raise UserError(f"init_parts={parts!r}: choose actor or all")
     src = resolve_init_from(init_from, seed)
-    state = RunStore(src).load_checkpoint()
-    learner.load_state_dict(state["learner"], parts=parts)
+    store = RunStore(src)
+    load_learner_state(learner, store.load_checkpoint(), store.checkpoint_path, parts)
     return src
