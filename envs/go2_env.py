@@ -122,7 +122,8 @@ class Go2Env(EnvBase):
             self._finite_host = torch.ones((), dtype=torch.bool).pin_memory()
             self._finite_event = torch.cuda.Event()
         self._first_reset = True
-        self.terrain_cell: tuple[int, int] | None = None   # set_terrain_cell
+        self._cell_pinned = torch.zeros((), dtype=torch.bool, device=self.device)   # set_terrain_cell
+        self._cell = torch.zeros(2, dtype=torch.long, device=self.device)
 
     def _obs_dim(self) -> int:
         extra = sum(OBS_EXTRA[k] for k in self.cfg.obs_extra)
@@ -363,23 +364,16 @@ class Go2Env(EnvBase):
         return {"episode_reward": self.episode_return[:, None].clone(), "step_count": self.episode_steps[:, None].clone()}
 
     def set_terrain_cell(self, level: int, column: int) -> None:
-        """Pin every later episode to wave strip (level, column), curriculum off (`ampbench eval`).
-
-        Call before the first reset: on CUDA the reset is captured as a graph at that point.
-        """
+        """Pin every later episode to wave strip (level, column), curriculum off (`ampbench eval`)."""
         if self.terrain is None or not (0 <= level < self.terrain.levels and 0 <= column < self.terrain.columns):
             raise ValueError(f"terrain cell ({level}, {column}) is not on this terrain")
-        if not self._first_reset:
-            raise RuntimeError("set_terrain_cell must be called before the env's first reset")
-        self.terrain_cell = (int(level), int(column))
+        self._cell.copy_(torch.tensor([level, column]))   # in place: a captured reset graph reads them
+        self._cell_pinned.fill_(True)
 
     def _update_curriculum(self, where) -> None:
         """Move worlds between levels by their episode's tracking score; the first reset places them."""
         t, n = self.terrain, self.n
-        if self.terrain_cell is not None:   # evaluation: every episode on one (level, column)
-            self.levels.fill_(self.terrain_cell[0])
-            self.columns.fill_(self.terrain_cell[1])
-        elif self._first_reset:
+        if self._first_reset:
             if self.terrain_cfg.curriculum:
                 self.levels.zero_()
             else:
@@ -390,6 +384,8 @@ class Go2Env(EnvBase):
             new = update_levels(self.levels, score, self.terrain_cfg.promote_threshold,
                                 self.terrain_cfg.demote_threshold, t.levels)
             self.levels.copy_(where(new, self.levels))
+        self.levels.copy_(torch.where(self._cell_pinned, self._cell[0], self.levels))   # evaluation pin
+        self.columns.copy_(torch.where(self._cell_pinned, self._cell[1], self.columns))
 
     def _sample_states(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Reference-state initialisation from the motion library, else the default pose with noise."""

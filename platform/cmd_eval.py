@@ -11,12 +11,13 @@ HELP = "record a deterministic rollout of a run's checkpoint (walk speed, then t
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run", type=Path, help="run folder runs/<experiment>/<run>")
+    p.add_argument("overrides", nargs="*", help="eval.* settings, e.g. eval.terrain_level=0 eval.terrain_column=2")
     p.add_argument("--out", type=Path, default=None, help="output file (default <run>/eval.npz)")
 
 
 def main(args: argparse.Namespace) -> int:
     from ampbench.evaluate import evaluate_run
 
-    path = evaluate_run(args.run, args.out)
+    path = evaluate_run(args.run, args.out, args.overrides)
     print(f"ampbench: wrote {path}")
     return 0

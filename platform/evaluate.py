@@ -63,8 +63,41 @@ def record_rollout(env, policy, amp, schedule: list[tuple[float, float]]) -> dic
     return rec
 
 
+def terrain_cell(cfg, terrain) -> tuple[int, int] | None:
+    """(level, column) of the eval rollout (None on flat ground); a cell off the terrain is a UserError.
+
+    eval.terrain_level defaults to the top level (the paper's wave figures are on its 3 cm waves),
+    eval.terrain_column to 0 (the shortest waves; the paper does not name a wavelength).
+    """
+    level, column = cfg.eval.terrain_level, cfg.eval.terrain_column
+    if terrain is None:
+        for key, v in (("terrain_level", level), ("terrain_column", column)):
+            if v not in (None, 0):
+                raise UserError(f"eval.{key}={v}: the run trained on flat ground, which has only level 0")
+        return None
+    level = terrain.levels - 1 if level is None else level
+    column = 0 if column is None else column
+    if not 0 <= level < terrain.levels:
+        raise UserError(f"eval.terrain_level={level}: the terrain has levels 0..{terrain.levels - 1}")
+    if not 0 <= column < terrain.columns:
+        raise UserError(f"eval.terrain_column={column}: the terrain has columns 0..{terrain.columns - 1}")
+    return level, column
+
+
+def _terrain_frame(env, base_xy: torch.Tensor) -> dict[str, float]:
+    """Terrain parameters under world 0's base: amplitude A (m), wavelength (m), level, column (zeros on flat)."""
+    if env.terrain is None:
+        return {"terrain_amplitude": 0.0, "terrain_wavelength": 0.0, "terrain_level": 0, "terrain_column": 0}
+    amp, lam = env.terrain.params_at(base_xy)[0].tolist()
+    level, column, _ = env.terrain.tile_of(base_xy)
+    return {"terrain_amplitude": amp, "terrain_wavelength": lam, "terrain_level": int(level[0]),
+            "terrain_column": int(column[0])}
+
+
 def _append_frame(frames: dict[str, list], env, out, amp) -> None:
     state = env.inspect()
+    for k, v in _terrain_frame(env, state["base_pos"][:1, :2]).items():
+        frames.setdefault(k, []).append(v)
     for k, v in state.items():
         frames.setdefault(k, []).append(v[0].detach().cpu().numpy())
     frames.setdefault("foot_contact", []).append((state["foot_contact_force"][0] > 1.0).cpu().numpy())
@@ -78,8 +111,11 @@ def _append_frame(frames: dict[str, list], env, out, amp) -> None:
         frames.setdefault("disc_output", []).append(np.nan)
 
 
-def evaluate_run(run_dir: Path, out: Path | None = None) -> Path:
-    """Load a run's last checkpoint and record a rollout of its policy into eval.npz."""
+def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | tuple = ()) -> Path:
+    """Load a run's last checkpoint and record a rollout of its policy into eval.npz.
+
+    ``overrides``: ``eval.*`` settings of this rollout (e.g. eval.terrain_level=0).
+    """
     from ampbench.builders import build_run
     from ampbench.compose import compose_run
     from ampbench.runstore import RunStore, atomic_write_bytes
@@ -88,8 +124,12 @@ def evaluate_run(run_dir: Path, out: Path | None = None) -> Path:
     meta = store.meta()
     if not meta:
         raise UserError(f"no run at {run_dir}: meta.json is missing")
-    overrides = [o for o in meta.get("overrides", []) if not o.startswith(("env.num_envs=", "backend."))]
-    cfg = compose_run(overrides + ["env.num_envs=1", "algo.num_envs=1", "env.randomization.enabled=false"])
+    bad = [o for o in overrides if not o.startswith("eval.")]
+    if bad:
+        raise UserError(f"ampbench eval takes eval.* overrides only, got {bad[0]!r}")
+    stored = [o for o in meta.get("overrides", []) if not o.startswith(("env.num_envs=", "backend."))]
+    cfg = compose_run(stored + ["env.num_envs=1", "algo.num_envs=1", "env.randomization.enabled=false",
+                                *overrides])
     if cfg.env.name != "go2":
         raise UserError(f"ampbench eval records Go2 rollouts; run {run_dir} trained env={cfg.env.name}")
     objs = build_run(cfg)
@@ -101,7 +141,12 @@ def evaluate_run(run_dir: Path, out: Path | None = None) -> Path:
         objs.amp.load_state_dict(state["amp"])
     speeds = [float(v) for v in objs.motion_lib.clip_speeds] if objs.motion_lib is not None else []
     schedule = command_schedule(cfg, objs.env.command_range, speeds)
+    cell = terrain_cell(cfg, objs.env.terrain)
+    if cell is not None:
+        objs.env.set_terrain_cell(*cell)
     rec = record_rollout(objs.env, objs.learner.policy(), objs.amp, schedule)
+    rec["terrain_name"] = np.asarray(cfg.terrain.name)
+    rec["terrain_cell"] = np.asarray(cell if cell is not None else (0, 0))   # (level, column) it ran on
     out = Path(out) if out else store.path / "eval.npz"
     import io
 

@@ -25,6 +25,8 @@ class EvalConfig:
     # `ampbench eval`: command schedule [[vx, seconds], ...]; empty = the clips' speeds in order
     schedule: list[Any] = field(default_factory=list)  # `ampbench eval` commands [[vx, seconds], ...]; [] = the clips' speeds
     seconds_per_command: float = 5.0  # `ampbench eval`: seconds per clip speed when schedule is []
+    terrain_level: Optional[int] = None   # `ampbench eval` on waves: level of the rollout; None = the top level (0 on flat)
+    terrain_column: Optional[int] = None  # `ampbench eval` on waves: column (wavelength); None = 0, the shortest waves
 
 
 @dataclass
