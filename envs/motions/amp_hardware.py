@@ -91,7 +91,8 @@ def _read_json(path: Path) -> dict:
     except UnicodeDecodeError:
         raise ValueError(f"{path}: not a JSON motion file (not text)") from None
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not a JSON motion file ({exc.msg} at line {exc.lineno} column {exc.colno})") from None
+        where = f"line {exc.lineno} column {exc.colno}"
+        raise ValueError(f"{path}: not a JSON motion file ({exc.msg} at {where})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: not an AMP_for_hardware motion file (top level is a {type(data).__name__}, "
                          f"expected an object with LoopMode, FrameDuration, Frames)")
