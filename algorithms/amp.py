@@ -30,6 +30,8 @@ class AMPComponent(nn.Module):
             raise ValueError("amp.discriminator.hidden needs at least one layer (trunk and head)")
         if cfg.precision not in ("default", "bf16"):
             raise ValueError(f"amp.precision must be default | bf16, got {cfg.precision!r}")
+        if cfg.loss not in ("lessa", "escontrela"):
+            raise ValueError(f"amp.loss must be lessa | escontrela, got {cfg.loss!r}")
         if not cfg.input_noise >= 0.0:
             raise ValueError(f"amp.input_noise must be >= 0 (a std in running stds), got {cfg.input_noise}")
         self.cfg, self.feature_dim = cfg, int(feature_dim)
@@ -97,13 +99,17 @@ class AMPComponent(nn.Module):
         normalised features, which is what the network sees. (Escontrela et al. weight the LSQ
         terms by 1/2 and the penalty by w_gp without the 1/2.) ``expert`` pairs may be passed in
         (as many as policy pairs); otherwise they are drawn from the expert sampler.
+        ``amp.loss=escontrela`` gives Escontrela et al.'s form instead (see :meth:`_loss_terms`).
         """
         s_e, s_next_e = self.sample_expert(s_policy.shape[0]) if expert is None else expert
         z_e = self._inputs(s_e, s_next_e).detach()
         z_p = self._inputs(s_policy.detach(), s_next_policy.detach())
+        # amp.loss=escontrela: the penalty on the expert pairs as sampled (their code's quirk: D
+        # is evaluated there on raw features, which it never sees otherwise)
+        x_gp = torch.cat((s_e, s_next_e), -1).detach() if self.cfg.loss == "escontrela" else None
         with bf16_autocast(self.device, self.cfg.precision == "bf16"):
             loss_amp, grad_penalty, d_e, d_p, grad_norm = self._loss_terms_fn(
-                self._add_input_noise(z_e), self._add_input_noise(z_p))
+                self._add_input_noise(z_e), self._add_input_noise(z_p), x_gp)
         out = TensorDict(
             loss_amp=loss_amp.float(), loss_grad=self.cfg.grad_penalty * grad_penalty.float(),
             grad_penalty=grad_penalty.float(), d_expert=d_e.float(), d_policy=d_p.float(),
@@ -111,12 +117,22 @@ class AMPComponent(nn.Module):
         out.update(self.feature_gaps(z_p[:, : self.feature_dim], z_e[:, : self.feature_dim]))
         return out
 
-    def _loss_terms(self, x_e: torch.Tensor, x_p: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """LSQ loss, raw gradient penalty and the logged means, from (noisy) normalised inputs."""
-        d_e, grad = self._d_and_input_grad(x_e)
+    def _loss_terms(self, x_e: torch.Tensor, x_p: torch.Tensor,
+                    x_gp: torch.Tensor | None = None) -> tuple[torch.Tensor, ...]:
+        """LSQ loss, gradient penalty before its coefficient and the logged means.
+
+        x_e, x_p: (noisy) normalised inputs; x_gp: the penalty's inputs when they differ from x_e
+        (amp.loss=escontrela), which also switches to that loss's weights (1/2 on LSQ, none on GP).
+        """
+        if x_gp is None:
+            d_e, grad = self._d_and_input_grad(x_e)
+            lsq_w, gp_w = 1.0, 0.5
+        else:
+            d_e, (_, grad) = self._d(x_e), self._d_and_input_grad(x_gp)
+            lsq_w, gp_w = 0.5, 1.0
         d_p = self._d(x_p)
-        loss_amp = (d_e.float() - 1.0).square().mean() + (d_p.float() + 1.0).square().mean()
-        grad_penalty = 0.5 * grad.float().square().sum(-1).mean()   # L_grad, before its coefficient
+        loss_amp = lsq_w * ((d_e.float() - 1.0).square().mean() + (d_p.float() + 1.0).square().mean())
+        grad_penalty = gp_w * grad.float().square().sum(-1).mean()   # L_grad, before its coefficient
         return (loss_amp, grad_penalty, d_e.detach().float().mean(), d_p.detach().float().mean(),
                 grad.detach().float().norm(dim=-1).mean())
 

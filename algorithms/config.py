@@ -44,6 +44,11 @@ class AMPConfig:
     # loss only ("instance noise"): differences smaller than it cannot be told apart, so clips that
     # are narrower than any physical motion do not let D separate the policy by tiny deviations
     input_noise: float = 0.0
+    # lessa: E_e[(D - 1)^2] + E_p[(D + 1)^2] + w_gp / 2 E_e||grad D||^2, the penalty on the normalised
+    # (noised) inputs D sees (the paper's Eq.). escontrela: Escontrela et al.'s AMP for hardware,
+    # 0.5 (E_e[(D - 1)^2] + E_p[(D + 1)^2]) + w_gp E_e||grad D||^2, the penalty's D taken on the
+    # expert batch as sampled (raw features: no normaliser, no noise)
+    loss: str = "lessa"                    # lessa (the paper's Eq.) | escontrela (AMP for hardware)
     # bf16: the discriminator's loss under bf16 autocast (CUDA; its GEMMs dominate AMP+PPO's update);
     # default: the learner's float32 matmul mode (matmul_precision). The style reward stays float32.
     precision: str = "default"

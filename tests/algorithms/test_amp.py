@@ -52,6 +52,42 @@ def test_loss_and_gradient_penalty_by_hand():
     assert out["d_policy"].item() == pytest.approx(0.375)
 
 
+def test_escontrela_loss_by_hand():
+    """0.5 (E_e[(D - 1)^2] + E_p[(D + 1)^2]) + 10 E_e||grad D||^2, the penalty on the raw expert pairs."""
+    expert = (torch.tensor([[3.0], [0.0]]), torch.tensor([[1.0], [0.0]]))
+    amp = _tiny(grad_penalty=10.0)
+    amp.cfg.loss = "escontrela"
+    out = amp.loss(POLICY_S, POLICY_S_NEXT, expert=expert)
+    # normalised expert x = (1, 0) -> D = 0.5; x = (-0.5, -0.5) -> relu(-1) = 0 -> D = -0.25
+    # E_e[(D - 1)^2] = (0.25 + 1.5625) / 2 = 0.90625; E_p[(D + 1)^2] = 2.28125 (as above); half the sum
+    assert out["loss_amp"].item() == pytest.approx(0.5 * (0.90625 + 2.28125))
+    # raw pairs (3, 1) and (0, 0): 3 + 2 + 0.5 > 0 and 0.5 > 0, ReLU active on both: ||0.5 (1, 2)||^2 = 1.25
+    assert out["loss_grad"].item() == pytest.approx(10.0 * 1.25)
+    assert out["d_expert"].item() == pytest.approx(0.125)
+    # today's form on the same batch: full LSQ, penalty w/2 on normalised inputs (the second pair's ReLU is off)
+    lessa = _tiny(grad_penalty=10.0).loss(POLICY_S, POLICY_S_NEXT, expert=expert)
+    assert lessa["loss_amp"].item() == pytest.approx(0.90625 + 2.28125)
+    assert lessa["loss_grad"].item() == pytest.approx(5.0 * (1.25 + 0.0) / 2)
+
+
+def test_escontrela_loss_compiles_and_matches_eager():
+    amp, data = _random_amp()
+    amp.cfg.loss = "escontrela"
+    eager = _loss_and_grads(amp, data)
+    amp._explicit_grad = False           # autograd's double backward agrees with the written-out gradient
+    for k, v in _loss_and_grads(amp, data).items():
+        torch.testing.assert_close(eager.get(k, torch.zeros_like(v)), v, rtol=1e-5, atol=1e-6)
+    amp._explicit_grad = True
+    amp.compile_loss(backend="aot_eager")
+    for k, v in _loss_and_grads(amp, data).items():
+        torch.testing.assert_close(v, eager[k], rtol=1e-5, atol=1e-6)
+
+
+def test_unknown_loss_form_is_refused():
+    with pytest.raises(ValueError, match="amp.loss must be lessa | escontrela, got 'wgan'"):
+        AMPComponent(1, AMPConfig(loss="wgan"), lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]), "cpu")
+
+
 def test_input_noise_shifts_the_losss_inputs_only(monkeypatch):
     amp = _tiny(grad_penalty=10.0)
     amp.cfg.input_noise = 0.5
