@@ -13,12 +13,15 @@ import sys
 import time
 
 import torch
+from tensordict import TensorDict
 
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2_env import Go2Env
 
 ACTIONS = ("hold", "random", "reference")
+SINGLE_THREAD_WORLDS = 16   # worlds the single-thread mj_step baseline steps (a sample: it runs serially)
+BLOCK_STEPS = 10            # physics, single-thread and env timings alternate in blocks of this many steps
 
 
 def _sync(device: torch.device) -> None:
@@ -59,16 +62,17 @@ def _time_physics(env: Go2Env, actions: torch.Tensor) -> float:
     return time.perf_counter() - t
 
 
-def _time_env(env: Go2Env, actions: torch.Tensor) -> float:
-    """Seconds for len(actions) env steps (step_and_maybe_reset: task code, resets, everything)."""
-    td = env.reset()
+def _time_env(env: Go2Env, actions: torch.Tensor, td=None) -> tuple[float, TensorDict]:
+    """Seconds for len(actions) env steps (step_and_maybe_reset: task code, resets, everything), and
+    the root tensordict to go on from (``td``; a fresh reset when None)."""
+    td = env.reset() if td is None else td
     _sync(env.device)
     t = time.perf_counter()
     for a in actions:
         td["action"] = a
         _, td = env.step_and_maybe_reset(td)
     _sync(env.device)
-    return time.perf_counter() - t
+    return time.perf_counter() - t, td
 
 
 def physics_rate_under_policy(env: Go2Env, policy, steps: int = 100) -> float:
@@ -84,19 +88,59 @@ def physics_rate_under_policy(env: Go2Env, policy, steps: int = 100) -> float:
     return steps * env.n / _time_physics(env, torch.stack(actions))
 
 
+def single_thread_snapshot(env: Go2Env, worlds: int = SINGLE_THREAD_WORLDS) -> list | None:
+    """(model, MjData) of the first ``worlds`` worlds at their current state; None off MuJoCo C."""
+    if getattr(env.physics, "name", None) != "mujoco":
+        return None
+    return [env.physics.world_data(i) for i in range(min(worlds, env.n))]
+
+
+def _time_single_thread(snapshot: list, env: Go2Env, actions: torch.Tensor) -> float:
+    """Seconds of plain ``mj_step`` on this thread for len(actions) control steps of each snapshot world.
+
+    The ideal a threaded backend is held to is threads x this rate (no thread pool, no batching,
+    no torch: MuJoCo's own speed on this model, these states and these targets).
+    """
+    import mujoco
+    ctrl = (env.default_pose + env.action_scale * actions[:, :len(snapshot)].to(env.device)).double().cpu().numpy()
+    nsub = env.physics.nsub
+    t = time.perf_counter()
+    for i, (model, data) in enumerate(snapshot):
+        for c in ctrl[:, i]:
+            data.ctrl[:] = c
+            mujoco.mj_step(model, data, nsub)
+    return time.perf_counter() - t
+
+
 def bench_case(env: Go2Env, kind: str, steps: int, warmup: int, motion_lib=None, seed: int = 0) -> dict:
-    """Physics and env rates of one action sequence on one env."""
+    """Physics and env rates of one action sequence on one env (and, on MuJoCo C, the single-thread
+    ``mj_step`` rate of the same worlds, states and actions).
+
+    The three timings alternate in blocks of BLOCK_STEPS steps, so that other processes on the
+    machine slow them alike and their ratios stay meaningful on a busy machine.
+    """
     acts = action_sequence(kind, steps + warmup, env.n, env.device, motion_lib, seed, env.action_scale)
-    env.reset()
+    td = env.reset()
     _time_physics(env, acts[:warmup])
-    t_phys = _time_physics(env, acts[warmup:])
-    _time_env(env, acts[:warmup])
-    t_env = _time_env(env, acts[warmup:])
+    _, td = _time_env(env, acts[:warmup], td)
+    t_phys = t_env = t_single = 0.0
+    k = 0
+    for block in acts[warmup:].split(BLOCK_STEPS):
+        snapshot = single_thread_snapshot(env)
+        t_phys += _time_physics(env, block)
+        if snapshot is not None:
+            t_single += _time_single_thread(snapshot, env, block)
+            k = len(snapshot)
+        t, td = _time_env(env, block, td)
+        t_env += t
     phys, rate = steps * env.n / t_phys, steps * env.n / t_env
-    return {"actions": kind, "physics_steps_per_s": phys, "env_steps_per_s": rate, "env_over_physics": rate / phys,
-            "bad_worlds": env.bad_world_count}
-
-
+    row = {"actions": kind, "physics_steps_per_s": phys, "env_steps_per_s": rate, "env_over_physics": rate / phys,
+           "bad_worlds": env.bad_world_count}
+    if k:
+        single, threads = steps * k / t_single, env.physics.nthread
+        row.update({"single_thread_steps_per_s": single, "single_thread_worlds": k, "threads": threads,
+                    "physics_over_ideal_threads": phys / (threads * single)})
+    return row
 def bench_env(num_envs=(256, 1024, 4096), terrains=("flat", "wave"), actions=ACTIONS, steps: int = 100,
               warmup: int = 10, backend: BackendConfig | None = None, device=None, motion_lib="auto",
               seed: int = 0) -> dict:
@@ -118,11 +162,19 @@ def bench_env(num_envs=(256, 1024, 4096), terrains=("flat", "wave"), actions=ACT
             for kind in kinds:
                 row = bench_case(env, kind, steps, warmup, motion_lib, seed)
                 results.append({"terrain": terrain, "num_envs": int(n), **row})
-                print(f"bench env: {terrain} {n} worlds {kind}: physics {row['physics_steps_per_s']:.0f}, "
-                      f"env {row['env_steps_per_s']:.0f} steps/s", file=sys.stderr, flush=True)   # progress
+                print(_progress_line(terrain, n, row), file=sys.stderr, flush=True)
             del env
     return {"device": dev_name, "backend": backend.name, "torch": torch.__version__,
             "control_dt": robot.CONTROL_DT, "steps": steps, "results": results}
+
+
+def _progress_line(terrain: str, n: int, row: dict) -> str:
+    line = (f"bench env: {terrain} {n} worlds {row['actions']}: physics {row['physics_steps_per_s']:.0f}, "
+            f"env {row['env_steps_per_s']:.0f} steps/s, env/physics {row['env_over_physics']:.2f}")
+    if "single_thread_steps_per_s" in row:
+        line += (f"; single-thread mj_step {row['single_thread_steps_per_s']:.0f} steps/s, "
+                 f"physics/({row['threads']} x single) {row['physics_over_ideal_threads']:.2f}")
+    return line
 
 
 SOLVER_VARIANTS = {

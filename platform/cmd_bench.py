@@ -13,7 +13,9 @@ DESCRIPTION = """Throughput benchmarks; results are printed as JSON (and written
 
   ampbench bench env --num-envs 1024 4096 --terrain flat wave
       raw physics (captured graph replays only) vs Go2Env.step under the same actions
-      (held default pose, uniform random, reference-clip joint targets)
+      (held default pose, uniform random, reference-clip joint targets); on MuJoCo C also plain
+      single-thread mj_step on the same worlds and actions, with env/physics and
+      physics/(threads x single-thread) printed
   ampbench bench train algo=sac_amp --seconds 60
       env steps/s, gradient updates/s and phase timings (collect, sample, update) of a learner
       built from the same config as `ampbench run`

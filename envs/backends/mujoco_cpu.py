@@ -87,6 +87,14 @@ class MujocoBackend(PhysicsBackend):
         self._diverged[:] = torch.from_numpy(self._state[:, 0] < t0 + 0.5 * self.nsub * self.model.opt.timestep)
         self._sensor[:] = self._out_sensor[:, -1]
 
+    def world_data(self, i: int) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        """World ``i``'s model and a fresh MjData at its current state (for single-thread baselines)."""
+        model = self._models[i] if self._models is not None else self.model
+        data = mujoco.MjData(model)
+        mujoco.mj_setState(model, data, self._state[i], _STATE)
+        data.ctrl[:] = self._ctrl[i]
+        return model, data
+
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
         if self._models is None:
             self._models = [copy.copy(self.model) for _ in range(self.num_envs)]

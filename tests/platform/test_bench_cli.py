@@ -6,9 +6,9 @@ import pytest
 
 
 def test_bench_env_json_on_cpu(cli, tmp_path):
-    out = cli("bench", "env", "--num-envs", "2", "--terrain", "flat", "--actions", "hold", "random",
-              "--steps", "5", "--backend", "mujoco", "--out", str(tmp_path / "b.json"), cwd=tmp_path).stdout
-    result = json.loads(out)
+    proc = cli("bench", "env", "--num-envs", "2", "--terrain", "flat", "--actions", "hold", "random",
+               "--steps", "5", "--backend", "mujoco", "--out", str(tmp_path / "b.json"), cwd=tmp_path)
+    result = json.loads(proc.stdout)
     assert result == json.loads((tmp_path / "b.json").read_text())
     assert result["device"] and result["backend"] == "mujoco"
     cases = {(r["terrain"], r["num_envs"], r["actions"] if "actions" in r else r.get("kind")) for r in result["results"]}
@@ -16,6 +16,13 @@ def test_bench_env_json_on_cpu(cli, tmp_path):
     for r in result["results"]:
         rates = [v for k, v in r.items() if k.endswith("_per_s")]
         assert rates and all(v > 0 for v in rates)
+        # the single-thread mj_step baseline of the same worlds and actions, and the printed ratios
+        assert r["single_thread_worlds"] == 2 and r["threads"] >= 1 and r["single_thread_steps_per_s"] > 0
+        assert r["physics_over_ideal_threads"] == pytest.approx(
+            r["physics_steps_per_s"] / (r["threads"] * r["single_thread_steps_per_s"]))
+        assert r["env_over_physics"] == pytest.approx(r["env_steps_per_s"] / r["physics_steps_per_s"])
+    err = [line for line in proc.stderr.splitlines() if line.startswith("bench env:")]
+    assert len(err) == 2 and all("env/physics" in line and "physics/(" in line for line in err)
 
 
 def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
