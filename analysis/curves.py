@@ -52,11 +52,15 @@ def run_series(run: Run, metric: str, x_key: str) -> tuple[np.ndarray, np.ndarra
     return x[last], y[last]
 
 
+MIN_POINTS = 50  # a curve of a short run still gets this many grid points
+
+
 def default_grid_step(x_key: str, spans: list[float]) -> float:
-    """The paper's 100 steps on the step axis; 1/200 of the longest run on the others."""
-    if x_key == "step":
-        return 100.0
+    """The paper's 100 steps on the step axis where the longest run spans >= 50 of them, else
+    1/50 of that span (short runs get ~50 points, not 5); 1/200 of the longest run on the others."""
     top = max(spans) if spans else 0.0
+    if x_key == "step":
+        return 100.0 if top >= 100.0 * MIN_POINTS or top <= 0 else top / MIN_POINTS
     return top / 200.0 if top > 0 else 1.0
 
 

@@ -50,6 +50,7 @@ class Plan:
 def plan(overrides: list[str]) -> Plan:
     """Expand, compose and check every job before anything is written."""
     from ampbench.compose import compose_run, expand_ranges, split_sweeps
+    from ampbench.launchers import run_dir_of, run_name_for
 
     overrides = _with_scale(expand_ranges(list(overrides)))
     if not any(o.startswith("seed=") for o in overrides):
@@ -68,9 +69,9 @@ def plan(overrides: list[str]) -> Plan:
     fixed_keys = [o.split("=", 1)[0].lstrip("+~") for o in fixed if not o.startswith("seed=")]
     configs, dirs = [], []
     for job in jobs:
-        cfg = compose_run(job)
-        run_name = ",".join(f"{k}={_value(job, k)}" for k in sorted(swept_keys))
-        run_dir = Path(cfg.runs_dir) / cfg.experiment / run_name
+        # the folder name Hydra's job gets too (hydra_job: run_name_for over the same exclusions)
+        cfg = compose_run(job + [f"run_name='{run_name_for(job, fixed_keys + ['experiment'])}'"])
+        run_dir = run_dir_of(cfg)
         _check_run_dir(cfg, run_dir)
         configs.append(cfg)
         dirs.append(run_dir)
@@ -78,20 +79,13 @@ def plan(overrides: list[str]) -> Plan:
 
 
 def _with_scale(overrides: list[str]) -> list[str]:
-    """Without CUDA and without an explicit scale=, use the small CPU settings."""
-    import torch
+    from ampbench.launchers import with_default_scale
 
-    if any(o.startswith("scale=") for o in overrides) or torch.cuda.is_available():
-        return overrides
-    return overrides + ["scale=cpu"]
+    return with_default_scale(overrides)
 
 
 def _task_name(cfg: DictConfig) -> str:
     return cfg.terrain.name if cfg.env.name == "go2" else cfg.env.id.replace("/", "_") or cfg.env.name
-
-
-def _value(job: list[str], key: str) -> str:
-    return next(o.split("=", 1)[1] for o in job if o.split("=", 1)[0].lstrip("+~") == key)
 
 
 def _check_run_dir(cfg: DictConfig, run_dir: Path) -> None:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
@@ -20,23 +18,27 @@ schema.register()
 # An absolute path: relative paths would make Hydra look for a module ampbench.config.
 @hydra.main(config_path=str(CONFIG_DIR), config_name="config", version_base=None)
 def main(cfg: DictConfig) -> str:
-    """Train one job into runs/<experiment>/<override_dirname>; returns its final status."""
-    from ampbench.launchers import job_device
+    """Train one job into its run folder (launchers.run_dir_of); returns its final status."""
+    from ampbench.launchers import job_device, run_dir_of, run_name_for, train_job
     from ampbench.runstore import RunStore
-    from ampbench.train import train_run
 
     hc = HydraConfig.get()
-    run_dir = Path(cfg.runs_dir) / cfg.experiment / hc.job.override_dirname
+    task = list(hc.overrides.task)
+    extra = [f"run_name='{run_name_for(task, list(hc.job.config.override_dirname.exclude_keys))}'"]
+    device = job_device(cfg.backend.device, cfg.launcher.name, hc.job.num or 0)
+    if device != cfg.backend.device:
+        extra.append(f"backend.device={device}")
     OmegaConf.set_struct(cfg, False)
-    cfg.run_name = hc.job.override_dirname
-    cfg.backend.device = job_device(cfg.backend.device, cfg.launcher.name, hc.job.num or 0)
+    cfg.run_name = extra[0].split("=", 1)[1].strip("'")
+    cfg.backend.device = device
     OmegaConf.set_struct(cfg, True)
+    run_dir = run_dir_of(cfg)
     console = Console(stderr=True)
     console.print(f"[bold]run[/] {run_dir}", highlight=False)
+    # a plugin's yaml options come through hydra.searchpath: resume and eval need it too
+    searchpath = [o for o in hc.overrides.hydra if o.startswith("hydra.searchpath")]
     try:
-        # a plugin's yaml options come through hydra.searchpath: resume and eval need it too
-        searchpath = [o for o in hc.overrides.hydra if o.startswith("hydra.searchpath")]
-        train_run(cfg, run_dir, overrides=list(hc.overrides.task) + searchpath)
+        train_job(task + searchpath + extra, cfg=cfg)
     except KeyboardInterrupt:
         raise
     except Exception as e:  # recorded as `failed` in meta.json; the other jobs go on

@@ -68,6 +68,61 @@ def _require(module: str, what: str, extra: str) -> None:
         raise UserError(f"{what} needs an optional dependency: pip install 'ampbench[{extra}]'")
 
 
+# -- one way to launch a job ------------------------------------------------------------------
+# `run` (through Hydra's launchers), `resume`, the study's run processes (and, through
+# compose_job, planning) go through these: a run folder's path is computed in run_dir_of only.
+
+def with_default_scale(overrides: list[str]) -> list[str]:
+    """Without CUDA and without an explicit scale=, use the small CPU settings."""
+    if any(o.startswith("scale=") for o in overrides) or torch.cuda.is_available():
+        return list(overrides)
+    return list(overrides) + ["scale=cpu"]
+
+
+def run_name_for(job: list[str], exclude: list[str] | tuple[str, ...]) -> str:
+    """A run's folder name: its overrides except the excluded keys, sorted by key (``algo=ppo,seed=0``)."""
+    items = {}
+    for o in job:
+        key, _, value = o.partition("=")
+        key = key.lstrip("+~")
+        if key not in exclude and not key.startswith("hydra."):
+            items[key] = value
+    return ",".join(f"{k}={items[k]}" for k in sorted(items))
+
+
+def run_dir_of(cfg: DictConfig) -> Path:
+    """The run folder of a composed job config: <runs_dir>/<experiment>/<run_name>."""
+    if not cfg.run_name:
+        raise UserError(f"experiment {cfg.experiment}: a run needs run_name= (its folder name)")
+    return Path(cfg.runs_dir) / cfg.experiment / cfg.run_name
+
+
+def compose_job(overrides: list[str], resume: bool = False) -> DictConfig:
+    """The typed config of one job (default scale applied, resume set as asked)."""
+    from ampbench.compose import compose_run
+
+    overrides = [o for o in with_default_scale(overrides) if not o.startswith("resume=")]
+    return compose_run(overrides + (["resume=true"] if resume else []))
+
+
+def train_job(overrides: list[str], resume: bool = False, run_dir: Path | None = None,
+              callbacks=(), quiet: bool = False, cfg: DictConfig | None = None) -> str:
+    """Compose and train one job into its folder (``run_dir`` for a folder moved elsewhere).
+
+    ``cfg``: the config Hydra's launcher already composed from these overrides (not composed
+    twice). Returns the run's final status; the run's own exceptions propagate (marked first).
+    """
+    from ampbench.runstore import RunStore
+    from ampbench.train import train_run
+
+    # recorded with the scale it ran at: a resume elsewhere composes the same config
+    overrides = with_default_scale([o for o in overrides if not o.startswith("resume=")])
+    cfg = cfg if cfg is not None else compose_job(overrides, resume=resume)
+    run_dir = Path(run_dir) if run_dir is not None else run_dir_of(cfg)
+    train_run(cfg, run_dir, callbacks=callbacks, quiet=quiet, overrides=overrides)
+    return RunStore(run_dir).meta().get("status", "failed")
+
+
 def launch(job_overrides: list[str], fixed_keys: list[str], cfg0: DictConfig, n_jobs: int) -> None:
     """Run the sweep ``job_overrides`` (Hydra syntax, seed always swept) with Hydra's launcher."""
     from ampbench import hydra_job

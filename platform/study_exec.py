@@ -1,0 +1,190 @@
+"""Executing a study's plan: one process per run, in dependency order, never a run twice.
+
+Each run is trained (or resumed) and evaluated by ``python -m ampbench.study_job <study> <id>``
+in its own process, so that a SIGKILL of the study leaves every run resumable; the study
+only decides what starts when. Before starting a run it asks who owns the run folder
+(``run_owner``): a live process of an earlier, killed study command is waited for, not doubled.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional
+
+from ampbench.runstore import RunStore, atomic_write_text
+from ampbench.study import RunSpec, StudyPlan
+
+JOB_FILE = "study_job.json"   # who runs a study's run: host, pid, start, exit code
+DONE, FAILED, BLOCKED, PENDING, RUNNING = "done", "failed", "blocked", "pending", "running"
+INTERRUPTED = "interrupted"
+
+
+def _proc_start(pid: int) -> str:
+    """Start time in clock ticks (Linux): tells a reused pid apart; '' where unknown."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return ""
+
+
+def _alive(pid: int, start: str) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a zombie (exited, not yet reaped by its new parent) is gone for our purposes
+        if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+            return False
+    except (OSError, IndexError):
+        pass
+    now = _proc_start(pid)
+    return not (start and now and now != start)
+
+
+def run_owner(run_dir: Path) -> Optional[str]:
+    """Who is running this run now (a description), or None: the one place that decides.
+
+    The study's own job file names the process it started; the run's writer lock
+    (ampbench.runlock, where present) names the trainer, also one started by hand.
+    """
+    job = read_job(run_dir)
+    if job and job.get("exit_code") is None:
+        if job.get("host") != socket.gethostname():
+            return f"{job.get('host')} pid {job.get('pid')} (another host)"
+        if _alive(int(job.get("pid", 0)), job.get("proc_start", "")):
+            return f"pid {job['pid']}"
+    try:
+        from ampbench.runlock import DEFAULT_STALE_S, owner
+    except ImportError:
+        return None
+    lock = owner(run_dir)
+    if lock is not None and lock.stale_reason(DEFAULT_STALE_S) is None:
+        return lock.describe()
+    return None
+
+
+def read_job(run_dir: Path) -> dict:
+    try:
+        return json.loads((Path(run_dir) / JOB_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _write_job(run_dir: Path, **fields) -> None:
+    atomic_write_text(Path(run_dir) / JOB_FILE, json.dumps({**read_job(run_dir), **fields}))
+
+
+def run_state(plan: StudyPlan, run: RunSpec) -> str:
+    """pending (to start or resume), running (someone owns it), done, failed."""
+    d = plan.run_dir(run)
+    if run_owner(d) is not None:
+        return RUNNING
+    status = RunStore(d).meta().get("status") if d.exists() else None
+    if status == "completed":
+        return DONE if (not run.rollout or (d / "eval.npz").is_file()) else PENDING
+    if status in ("failed", "diverged", "pruned"):
+        return FAILED
+    code = read_job(d).get("exit_code")
+    if code is not None and code > 0 and status != "interrupted":
+        return FAILED  # the job ended badly without a status (e.g. its config failed to build)
+    return PENDING     # new, interrupted, or killed by a signal (status still `running`): resume
+
+
+def retry(plan: StudyPlan, run: RunSpec) -> None:
+    """Move a failed run aside (kept under <study>/.failed/) so that it starts over."""
+    d = plan.run_dir(run)
+    dest = plan.folder / ".failed" / f"{run.id.replace('/', '__')}-{time.strftime('%Y%m%d-%H%M%S')}"
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    shutil.move(str(d), str(dest))
+
+
+@dataclass
+class Slot:
+    gpu: Optional[int] = None            # CUDA_VISIBLE_DEVICES of the process, None on CPU
+    proc: Optional[subprocess.Popen] = None
+    run: Optional[RunSpec] = None
+
+
+def make_slots(plan: StudyPlan) -> list[Slot]:
+    """max_parallel slots on CPU; runs_per_gpu per card of study.gpus (default: all) on CUDA."""
+    import torch
+
+    cfg = plan.cfg
+    if not torch.cuda.is_available():
+        return [Slot() for _ in range(cfg.max_parallel)]
+    gpus = cfg.gpus if cfg.gpus is not None else list(range(torch.cuda.device_count()))
+    return [Slot(gpu=g) for g in gpus for _ in range(cfg.runs_per_gpu)]
+
+
+@dataclass
+class Scheduler:
+    plan: StudyPlan
+    log: Callable[[str], None] = print
+    slots: list[Slot] = field(default_factory=list)
+    stopped: set[str] = field(default_factory=set)   # ended badly in this invocation: not restarted
+
+    def _spawn(self, slot: Slot, run: RunSpec) -> None:
+        d = self.plan.run_dir(run)
+        d.mkdir(parents=True, exist_ok=True)
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        if slot.gpu is not None:
+            env["CUDA_VISIBLE_DEVICES"] = str(slot.gpu)
+        with open(d / "study_job.log", "ab") as out:
+            slot.proc = subprocess.Popen([sys.executable, "-m", "ampbench.study_job", str(self.plan.folder), run.id],
+                                         stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        slot.run = run
+        _write_job(d, host=socket.gethostname(), pid=slot.proc.pid, proc_start=_proc_start(slot.proc.pid),
+                   started=time.time(), exit_code=None, gpu=slot.gpu)
+        where = f" on GPU {slot.gpu}" if slot.gpu is not None else ""
+        self.log(f"start {run.id}{where} (pid {slot.proc.pid})")
+
+    def _reap(self) -> None:
+        for slot in self.slots:
+            if slot.proc is not None and slot.proc.poll() is not None:
+                code = slot.proc.returncode
+                _write_job(self.plan.run_dir(slot.run), exit_code=code, ended=time.time())
+                if code != 0:
+                    self.stopped.add(slot.run.id)
+                self.log(f"{'done' if code == 0 else 'stopped'} {slot.run.id} (exit {code}, "
+                         f"{RunStore(self.plan.run_dir(slot.run)).meta().get('status', 'no status')})")
+                slot.proc = slot.run = None
+
+    def run(self) -> dict[str, str]:
+        """Run every run of the plan that is not done; returns each run's final state."""
+        self.slots = self.slots or make_slots(self.plan)
+        runs = self.plan.runs
+        by_id = self.plan.by_id()
+        waiting_noted: set[str] = set()
+        while True:
+            self._reap()
+            mine = {s.run.id for s in self.slots if s.run is not None}
+            states = {r.id: (RUNNING if r.id in mine else run_state(self.plan, r)) for r in runs}
+            for i in self.stopped:  # killed or interrupted: a rerun resumes it, this one does not
+                if states[i] == PENDING:
+                    states[i] = INTERRUPTED
+            for r in runs:  # a stage-2 run whose stage-1 run failed can never start
+                dep = r.depends_on
+                if states[r.id] == PENDING and dep and states.get(dep) in (FAILED, BLOCKED, INTERRUPTED):
+                    states[r.id] = BLOCKED
+            others = [i for i, s in states.items() if s == RUNNING and i not in mine]
+            for i in others:
+                if i not in waiting_noted:
+                    self.log(f"wait {i}: run by {run_owner(self.plan.run_dir(by_id[i]))}")
+                    waiting_noted.add(i)
+            if not mine and not others and all(s != PENDING for s in states.values()):
+                return states
+            free = [s for s in self.slots if s.proc is None][: max(0, len(self.slots) - len(others))]
+            ready = [r for r in runs if states[r.id] == PENDING and (r.depends_on is None or states[r.depends_on] == DONE)]
+            for slot, r in zip(free, ready):
+                self._spawn(slot, r)
+            time.sleep(self.plan.cfg.poll_s)

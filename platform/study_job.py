@@ -1,0 +1,61 @@
+"""One run of a study, in its own process: train (or resume) it, then record its rollout.
+
+Started by the study's scheduler as ``python -m ampbench.study_job <study folder> <run id>``;
+exit status 0 when the run completed (and, if the stage asks for it, eval.npz was written).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def run_one(folder: Path, run_id: str) -> int:
+    from ampbench.errors import UserError
+    from ampbench.launchers import train_job
+    from ampbench.runstore import RunStore
+    from ampbench.study import read_plan_file, runs_of
+
+    runs = {r.id: r for r in runs_of(read_plan_file(folder))}
+    if run_id not in runs:
+        raise UserError(f"study {folder}: no run {run_id!r} in its plan")
+    run = runs[run_id]
+    run_dir = Path(folder) / run.id
+    store = RunStore(run_dir)
+    if store.meta().get("status") != "completed":
+        status = train_job(run.overrides, resume=store.exists(), run_dir=run_dir, quiet=True)
+        if status != "completed":
+            print(f"ampbench: {run_dir}: {status}", file=sys.stderr)
+            return 1
+    if run.rollout and not (run_dir / "eval.npz").is_file():
+        from ampbench.evaluate import evaluate_run
+
+        evaluate_run(run_dir)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    import os
+
+    from ampbench.errors import UserError
+
+    argv = sys.argv[1:] if argv is None else argv
+    os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")
+    if len(argv) != 2:
+        print("usage: python -m ampbench.study_job <study folder> <run id>", file=sys.stderr)
+        return 2
+    try:
+        return run_one(Path(argv[0]), argv[1])
+    except UserError as e:
+        print(f"ampbench: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ampbench: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # the run's meta.json holds the details where the run got that far
+        print(f"ampbench: {argv[1]} failed: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
