@@ -188,6 +188,12 @@ def test_motion_weight_is_the_sampling_weight(tmp_path):
     # explicit motion.weights replace the files' MotionWeight
     lib = build_motion_library(compose_run([f"motion.clips=[{a},{b}]", "motion.weights=[1,1]"]), torch.device("cpu"))
     torch.testing.assert_close(lib.weights, torch.tensor([0.5, 0.5]))
+    # imported clips keep their MotionWeight in the .npz
+    for src in (a, b):
+        assert main(["motions", "import", str(src), "--out", str(src.with_suffix(".npz"))]) == 0
+    lib = MotionLibrary.from_names([str(a.with_suffix(".npz")), str(b.with_suffix(".npz"))], None, "cpu", DT)
+    clip = lib.sample_clips(n, torch.Generator().manual_seed(1))
+    assert abs((clip == 0).float().mean().item() - 0.75) < 0.005
 
 
 def arc_clip(T=21, radius=2.0, turn=0.6, duration=1.0):
