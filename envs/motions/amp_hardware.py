@@ -150,7 +150,7 @@ def read_amp_hardware(path: str | Path, name: str | None = None) -> tuple[Motion
     mode = data.get("LoopMode")
     if mode is None:
         raise ValueError(f"{path}: missing key 'LoopMode'")
-    if mode not in LOOP_MODES:
+    if not isinstance(mode, str) or mode not in LOOP_MODES:
         raise ValueError(f"{path}: unknown LoopMode {mode!r} (expected one of {sorted(LOOP_MODES)})")
     frame_duration = _number(path, data, "FrameDuration")
     if frame_duration <= 0:
