@@ -24,7 +24,8 @@ DESCRIPTION = """Compose the config from Hydra overrides and train.
 
 Groups: algo (sac_amp ppo_amp sac ppo), env (go2 gym), terrain (flat wave wave_curriculum),
 motion (walk_trot walk trot), backend (auto mujoco mjwarp), replay (uniform prioritized
-recent), launcher (local joblib slurm), scale (paper cpu). Keys: see docs/config-reference.md.
+recent), launcher (local joblib slurm), scale (full cpu: sizes), preset (default paper:
+settings, docs/reproducing.md). Keys: see docs/config-reference.md.
 Runs go to runs/<experiment>/<swept overrides>/ (runs_dir=, experiment=)."""
 
 

@@ -30,14 +30,6 @@ class EvalConfig:
 
 
 @dataclass
-class BudgetConfig:
-    # Wall-clock training seconds, counted across resumes (time stopped does not count); the run
-    # ends `completed` with meta.json stopped_by=budget after a final checkpoint and evaluation.
-    # With total_env_steps, whichever is reached first ends the run. null = no time limit.
-    seconds: Optional[float] = None
-
-
-@dataclass
 class RunConfig:
     # A run folder's lock (run.lock) is stale, and taken over, when its owner's process is gone
     # (same host) or its heartbeat is older than this: keep it above the longest pause between
@@ -76,7 +68,8 @@ class Config:
     backend: BackendConfig = MISSING  # group: auto (default) | mujoco | mjwarp
     replay: ReplayConfig = MISSING  # group: uniform (default) | prioritized | recent (SAC)
     launcher: LauncherConfig = MISSING  # group: local (default) | joblib | slurm
-    scale: str = "paper"           # paper | cpu (small settings for machines without a GPU)
+    scale: str = "full"            # full | cpu (small settings for machines without a GPU); sizes only
+    preset: str = "default"        # default (ampbench's settings) | paper (as the paper states them)
     seed: int = 0                  # seed=A..B or seed=a,b,c: one run per seed
     total_env_steps: int = 200_000  # transitions (vectorised steps x num_envs) bounding any run
     experiment: str = ""           # runs/<experiment>/; empty = derived from algo, env and time
@@ -86,7 +79,6 @@ class Config:
     init_parts: str = "actor"      # actor | all
     resume: bool = False           # continue existing run folders from their last checkpoint
     eval: EvalConfig = field(default_factory=EvalConfig)
-    budget: BudgetConfig = field(default_factory=BudgetConfig)
     log: LogConfig = field(default_factory=LogConfig)
     run: RunConfig = field(default_factory=RunConfig)
     tags: dict[str, str] = field(default_factory=dict)  # free labels kept in meta.json (sweeps: study, trial)
@@ -111,6 +103,3 @@ def register() -> None:
     for group, schemas in _GROUP_SCHEMAS.items():
         for name, node in schemas.items():
             cs.store(group=group, name=name, node=node)
-    from ampbench.study_schema import register as register_study
-
-    register_study(cs)  # the `study` group: composed by `ampbench study`, not by runs

@@ -41,7 +41,7 @@ def test_extraction_rules():
         ("cpu", ["run"]),
         ("cpu", ["ls"]),
         ("gpu", ["run", "seed=0..4"]),
-        ("gpu", ["run", "scale=paper"]),
+        ("gpu", ["run", "scale=full"]),
         ("slurm", ["run", "launcher=slurm"]),
         ("cpu", ["run", "launcher=slurm", "launcher.local_executor=true"]),
         ("postgres", ["sweep", "sweep=sac_sensitivity", "storage=postgresql://u@h/db"]),

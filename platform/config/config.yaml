@@ -10,9 +10,13 @@ defaults:
   - replay: uniform
   - launcher: local
   # `scale=cpu` (chosen by the CLI when there is no CUDA and no scale= is given) applies the
-  # small settings of scale_overrides/cpu_<algo>.yaml; `scale=paper` keeps the algo's values.
-  - scale: paper
+  # small settings of scale_overrides/cpu_<algo>.yaml; `scale=full` keeps the algo's values.
+  - scale: full
   - optional scale_overrides@_global_: ${scale}_${algo}
   # terrain x algorithm settings of the paper (terrain_overrides/<terrain>_<algo>.yaml)
   - optional terrain_overrides@_global_: ${terrain}_${algo}
+  # `preset=default` (ampbench's settings) or `preset=paper` (as the paper states them; the
+  # learner-specific part in preset_overrides/<preset>_<algo>.yaml): docs/reproducing.md
+  - preset: default
+  - optional preset_overrides@_global_: ${preset}_${algo}
   - _self_

@@ -7,7 +7,7 @@ Fenced code blocks (no language, or bash/sh/shell/console) are read line by line
 - cpu: run as a user would (a fresh process in one temporary folder per document, in document
   order) with tiny settings put in place of the doc's sizes; a seed range keeps its first two
   seeds and a sweep its first two trials, on at most two workers;
-- gpu / slurm / postgres (or a command with ``scale=paper``, ``backend=mjwarp``, ``launcher=slurm``
+- gpu / slurm / postgres (or a command with ``scale=full``, ``backend=mjwarp``, ``launcher=slurm``
   without the local executor, a ``postgresql://`` storage): composed, never run -
   ``ampbench.cmd_run.plan`` for `run` (plus the Hydra launcher plugin's config for SLURM),
   the sweep config, search space and trial configs for `sweep`;
@@ -87,7 +87,7 @@ def infer_kind(argv: list[str], tag: str) -> str:
         return "postgres"
     if "launcher=slurm" in argv and "launcher.local_executor=true" not in argv:
         return "slurm"
-    if tag == "cpu" and any(a in argv for a in ("scale=paper", "backend=mjwarp")) or "device=cuda" in joined:
+    if tag == "cpu" and any(a in argv for a in ("scale=full", "backend=mjwarp")) or "device=cuda" in joined:
         return "gpu"
     return tag
 
@@ -311,7 +311,7 @@ def compose_run_command(kind: str, rest: list[str]) -> None:
     from ampbench.launchers import hydra_launcher_overrides
 
     if kind == "gpu" and not any(a.startswith("scale=") for a in rest):
-        rest = rest + ["scale=paper"]  # what a machine with CUDA picks
+        rest = rest + ["scale=full"]  # what a machine with CUDA picks
     # init_from names runs an earlier (not executed) command would have made: compose with it,
     # plan without it (plan checks that the folder exists).
     warm = [a for a in rest if a.startswith("init_from=") and not Path(a.split("=", 1)[1]).exists()]
@@ -323,7 +323,7 @@ def compose_run_command(kind: str, rest: list[str]) -> None:
         assert cfg.init_from == warm[0].split("=", 1)[1]
     assert p.configs and len(p.configs) == len(p.run_dirs)
     if kind == "gpu":
-        assert p.configs[0].scale == "paper" or "scale=cpu" in rest
+        assert p.configs[0].scale == "full" or "scale=cpu" in rest
     if kind == "slurm":
         hydra = hydra_launcher_overrides(p.configs[0], len(p.jobs))
         assert hydra[0] == "hydra/launcher=submitit_slurm", hydra
@@ -364,7 +364,7 @@ def compose_sweep_command(kind: str, rest: list[str]) -> None:
     space = parse_space(cfg.params)
     overrides = list(cfg.overrides) + req.trial_overrides
     if kind == "gpu" and not any(o.startswith("scale=") for o in overrides):
-        overrides.append("scale=paper")
+        overrides.append("scale=full")
     validate_space(space, overrides, None)
 
 

@@ -27,7 +27,7 @@ def test_sweeps_expand_to_the_cartesian_product():
 
 
 def test_defaults_are_the_papers_amp_sac():
-    cfg = compose_run(["scale=paper"])
+    cfg = compose_run(["scale=full"])
     assert cfg.algo.name == "sac_amp"
     assert (cfg.algo.batch_size, cfg.algo.n_step, cfg.algo.tau, cfg.algo.updates_per_step) == (16384, 3, 0.05, 8)
     assert cfg.algo.actor.hidden == [1024, 512] and cfg.algo.actor.activation == "gelu"
@@ -36,8 +36,8 @@ def test_defaults_are_the_papers_amp_sac():
 
 
 def test_cpu_scale_shrinks_the_run():
-    paper, cpu = compose_run(["scale=paper"]), compose_run(["scale=cpu"])
-    assert cpu.scale == "cpu" and paper.scale == "paper"
+    paper, cpu = compose_run(["scale=full"]), compose_run(["scale=cpu"])
+    assert cpu.scale == "cpu" and paper.scale == "full"
     assert cpu.algo.batch_size < paper.algo.batch_size
 
 

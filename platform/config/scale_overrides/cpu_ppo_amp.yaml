@@ -1,5 +1,5 @@
 # @package _global_
-# Small AMP+PPO settings for a machine without a GPU (applied by scale=cpu); scale=paper keeps
+# Small AMP+PPO settings for a machine without a GPU (applied by scale=cpu); scale=full keeps
 # Escontrela et al.'s values.
 total_env_steps: 24000
 env:

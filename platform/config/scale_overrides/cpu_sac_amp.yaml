@@ -1,7 +1,7 @@
 # @package _global_
 # Small AMP+SAC settings for a machine without a GPU (applied by scale=cpu): the same
 # algorithm and task, fewer worlds and smaller networks and batches, so that the default
-# `ampbench run` finishes in a few minutes on 2 cores. The paper's values: scale=paper.
+# `ampbench run` finishes in a few minutes on 2 cores. The full sizes: scale=full.
 total_env_steps: 48000
 env:
   num_envs: 16
