@@ -30,6 +30,14 @@ class EvalConfig:
 
 
 @dataclass
+class BudgetConfig:
+    # Wall-clock training seconds, counted across resumes (time stopped does not count); the run
+    # ends `completed` with meta.json stopped_by=budget after a final checkpoint and evaluation.
+    # With total_env_steps, whichever is reached first ends the run. null = no time limit.
+    seconds: Optional[float] = None
+
+
+@dataclass
 class RunConfig:
     # A run folder's lock (run.lock) is stale, and taken over, when its owner's process is gone
     # (same host) or its heartbeat is older than this: keep it above the longest pause between
@@ -79,6 +87,7 @@ class Config:
     init_parts: str = "actor"      # actor | all
     resume: bool = False           # continue existing run folders from their last checkpoint
     eval: EvalConfig = field(default_factory=EvalConfig)
+    budget: BudgetConfig = field(default_factory=BudgetConfig)
     log: LogConfig = field(default_factory=LogConfig)
     run: RunConfig = field(default_factory=RunConfig)
     tags: dict[str, str] = field(default_factory=dict)  # free labels kept in meta.json (sweeps: study, trial)
@@ -103,3 +112,6 @@ def register() -> None:
     for group, schemas in _GROUP_SCHEMAS.items():
         for name, node in schemas.items():
             cs.store(group=group, name=name, node=node)
+    from ampbench.study_schema import register as register_study
+
+    register_study(cs)  # the `study` group: composed by `ampbench study`, not by runs
