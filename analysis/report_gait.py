@@ -56,6 +56,18 @@ def _pool(group: Group, cfg: AnalysisConfig, speeds: dict[str, float]):
     return evals, pooled
 
 
+def terrain_note(evals) -> str:
+    """Where the rollouts walked, for the figure titles ("" on flat ground or an older eval.npz)."""
+    cells = set()
+    for _, ev in evals:
+        if str(ev.get("terrain_name", "flat")) != "wave":
+            continue
+        level = int(np.asarray(ev["terrain_cell"])[0])
+        amp, lam = float(np.median(ev["terrain_amplitude"])), float(np.median(ev["terrain_wavelength"]))
+        cells.add(f"wave level {level} (surface 0-{200 * amp:.1f} cm, wavelength {lam:.2f} m)")   # 2 A high
+    return f", on {' / '.join(sorted(cells))}" if cells else ""
+
+
 def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, snapshots: bool = True) -> dict:
     """Figures, tables and notes of one group's gait analysis (empty with a note without eval.npz)."""
     out = {"group": group.label, "figures": [], "rows": [], "notes": []}
@@ -68,7 +80,7 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
     if not evals:
         out["notes"].append("no eval.npz in this group's runs: run `ampbench eval <run>` to record rollouts")
         return out
-    gaits = []
+    gaits, where = [], terrain_note(evals)
     for label, segs in pooled.items():
         try:
             st = summarise(label, segs, cfg.cycle_points)
@@ -82,12 +94,12 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
         gaits.append((st, ref))
         out["rows"] += gait_rows(label, st, ref, dtw)
         rom_path = figures.plot_rom(st, ref, fig_dir / f"{slug}_rom_{label.replace(' ', '_')}.png",
-                                    f"{group.label}: joint ROM, left side, {label} (mean ± std over cycles)")
-        out["figures"].append({"title": f"Range of motion, {label}", "path": rom_path})
+                                    f"{group.label}: joint ROM, left side, {label}{where} (mean ± std over cycles)")
+        out["figures"].append({"title": f"Range of motion, {label}{where}", "path": rom_path})
     if gaits:
         p = figures.plot_gait_cycle(gaits, fig_dir / f"{slug}_gait_cycle.png",
-                                    f"{group.label}: front-left joint angles and foot contacts over a gait cycle")
-        out["figures"].insert(0, {"title": "Joint rotations and foot contacts over a gait cycle", "path": p})
+                                    f"{group.label}: front-left joint angles and foot contacts over a gait cycle{where}")
+        out["figures"].insert(0, {"title": f"Joint rotations and foot contacts over a gait cycle{where}", "path": p})
     p = figures.plot_base_velocity([(r.name, ev) for r, ev in evals], fig_dir / f"{slug}_base_velocity.png",
                                    f"{group.label}: base velocity through the command schedule")
     out["figures"].append({"title": "Base velocity x and z", "path": p})

@@ -86,3 +86,13 @@ def test_dtw_to_reference_per_cycle():
     # A sine against its copy 0.1 rad higher: warping can only lower the cost below that.
     up = GaitSegment("ref", seg.dt, seg.joint_pos + 0.1, seg.stance, [(20, 40)])
     assert all(0.0 < c <= np.sqrt(12 * 0.1 ** 2) + 1e-12 for c in dtw_to_reference(seg, up))
+
+
+def test_terrain_note_names_the_wave_level_of_the_rollouts():
+    from ampbench.analysis.report_gait import terrain_note
+
+    wave = {"terrain_name": np.asarray("wave"), "terrain_cell": np.asarray([5, 0]),
+            "terrain_amplitude": np.full(10, 0.015), "terrain_wavelength": np.full(10, 0.4)}
+    flat = {"terrain_name": np.asarray("flat"), "terrain_cell": np.asarray([0, 0])}
+    assert terrain_note([(None, wave)]) == ", on wave level 5 (surface 0-3.0 cm, wavelength 0.40 m)"
+    assert terrain_note([(None, flat), (None, {})]) == ""      # flat ground, or an eval.npz from before
