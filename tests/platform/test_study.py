@@ -1,0 +1,154 @@
+"""`ampbench study`: the plan (typed, hashed, wired), and study=smoke end to end on the CPU."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ampbench.errors import UserError
+from ampbench.runstore import read_metrics
+from ampbench.study import build_plan
+
+STUDY = Path("runs/studies/smoke")
+
+
+def test_smoke_plan_wires_stage_two_to_the_same_seed():
+    plan = build_plan(["study=smoke"])
+    assert [r.id for r in plan.runs][:2] == ["flat/sac_amp/seed=0", "flat/sac_amp/seed=1"]
+    assert len(plan.runs) == 8 and plan.folder == STUDY
+    wave = plan.by_id()["wave/ppo_amp/seed=1"]
+    assert wave.depends_on == "flat/ppo_amp/seed=1"
+    assert f"init_from='{STUDY}/flat/ppo_amp/seed=1'" in wave.overrides
+    assert "total_env_steps=48" in wave.overrides and "seed=1" in wave.overrides
+    assert "experiment=studies/smoke/wave/ppo_amp" in wave.overrides
+    assert plan.by_id()["flat/sac_amp/seed=0"].depends_on is None
+    # execution settings do not change the plan's hash; what a run computes does
+    assert build_plan(["study=smoke", "study.max_parallel=1"]).hash() == plan.hash()
+    assert build_plan(["study=smoke", "study.seeds=[0]"]).hash() != plan.hash()
+    assert build_plan(["study=smoke", "backend=mujoco"]).hash() != plan.hash()
+
+
+def test_paper_studies_carry_the_paper_budgets():
+    paper = build_plan(["study=paper"])
+    assert len(paper.runs) == 20 and paper.cfg.seeds == [0, 1, 2, 3, 4]
+    flat, wave = paper.cfg.stages
+    assert flat.total_env_steps == 6_000_000_000 and flat.seconds is None
+    assert wave.init_from == "flat" and wave.seconds == 48 * 3600
+    assert "preset=paper" in paper.runs[0].overrides
+    short = build_plan(["study=paper_short"])
+    assert "preset=default" in short.runs[0].overrides and short.cfg.runs_per_gpu == 5
+    assert all(s.seconds == 360 for s in short.cfg.stages)
+
+
+@pytest.mark.parametrize("overrides, needle", [
+    (["study=smoke", "study.seedz=[0]"], "seedz"),
+    (["study=smoke", "study.stages.0.nam=x"], "nam"),
+    (["study=nosuch"], "study/nosuch"),
+    (["algo=sac"], "study=<name>"),
+    (["study=smoke", "study.stages.0.init_from=wave"], "not an earlier stage"),
+    (["study=smoke", "study.seeds=[1,1]"], "distinct"),
+    (["study=smoke", "study.arms.0.control_of=nosuch"], "nosuch"),
+])
+def test_bad_study_configs_fail_naming_the_problem(overrides, needle):
+    with pytest.raises(UserError, match=needle):
+        build_plan(overrides)
+
+
+def _meta(tmp_path, run_id):
+    return json.loads((tmp_path / STUDY / run_id / "meta.json").read_text())
+
+
+def _starts(out: str) -> list[str]:
+    return [ln.split("start ", 1)[1].split(" ")[0] for ln in out.splitlines() if "] start " in ln]
+
+
+@pytest.mark.slow
+def test_smoke_study_end_to_end_rerun_changed_plan_and_retry(cli, tmp_path):
+    out = cli("study", "study=smoke", cwd=tmp_path).stdout
+    runs = build_plan(["study=smoke"]).runs
+    assert sorted(_starts(out)) == sorted(r.id for r in runs)
+    for r in runs:
+        meta = _meta(tmp_path, r.id)
+        assert meta["status"] == "completed" and meta["stopped_by"] == "steps", r.id
+        assert (tmp_path / STUDY / r.id / "eval.npz").is_file()
+        assert [row["env_steps"] for row in read_metrics(tmp_path / STUDY / r.id / "metrics.csv")][-1] == 48
+        if r.depends_on:  # warm-started from its own seed's stage-1 run, after that one ended
+            src = _meta(tmp_path, r.depends_on)
+            assert meta["init_from"] == str(STUDY / r.depends_on)
+            assert meta["start_time"] >= src["end_time"]
+    # max_parallel=2: the two first runs of stage 1 ran at the same time
+    a, b = _meta(tmp_path, "flat/sac_amp/seed=0"), _meta(tmp_path, "flat/sac_amp/seed=1")
+    assert a["start_time"] < b["end_time"] and b["start_time"] < a["end_time"]
+    for name in ("flat", "wave"):
+        assert (tmp_path / STUDY / "reports" / name / "report.html").is_file()
+    doc = yaml.safe_load((tmp_path / STUDY / "study.yaml").read_text())
+    assert doc["hash"] == build_plan(["study=smoke"]).hash() and len(doc["runs"]) == 8
+    status = cli("study", "status", str(STUDY), cwd=tmp_path).stdout
+    assert status.count("completed") == 8 and "wave/ppo_amp/seed=1" in status
+
+    # again: nothing to do
+    again = cli("study", "study=smoke", "--no-report", cwd=tmp_path).stdout
+    assert _starts(again) == []
+
+    # a changed plan is refused with the diff, nothing written
+    before = (tmp_path / STUDY / "study.yaml").read_text()
+    proc = cli("study", "study=smoke", "study.stages.1.total_env_steps=64", cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "--force" in proc.stderr and "+    total_env_steps: 64" in proc.stderr
+    assert (tmp_path / STUDY / "study.yaml").read_text() == before
+
+    # a failed run is rerun only with --retry-failed, and only it
+    failed = tmp_path / STUDY / "wave/ppo_amp/seed=0"
+    meta = json.loads((failed / "meta.json").read_text())
+    (failed / "meta.json").write_text(json.dumps({**meta, "status": "failed", "error": "simulated"}))
+    proc = cli("study", "study=smoke", "--no-report", cwd=tmp_path, check=False)
+    assert proc.returncode == 1 and _starts(proc.stdout) == [] and "--retry-failed" in proc.stderr
+    out = cli("study", "study=smoke", "--retry-failed", "--no-report", cwd=tmp_path).stdout
+    assert _starts(out) == ["wave/ppo_amp/seed=0"]
+    assert _meta(tmp_path, "wave/ppo_amp/seed=0")["status"] == "completed"
+    assert len(list((tmp_path / STUDY / ".failed").iterdir())) == 1
+
+
+def _wait_for(predicate, timeout=300.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.2)
+    return False
+
+
+@pytest.mark.slow
+def test_sigkill_of_the_study_and_of_a_run_then_rerun_completes_each_run_once(cli, tmp_path):
+    # stage 1 long enough to be killed in the middle; one seed keeps it short
+    args = ["study", "study=smoke", "study.seeds=[0]", "study.stages.0.total_env_steps=400",
+            "study.stages.0.eval.rollout=false", "study.stages.1.eval.rollout=false", "--no-report"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    study = subprocess.Popen([sys.executable, "-m", "ampbench.cli", *args], cwd=tmp_path, env=env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sac = tmp_path / STUDY / "flat/sac_amp/seed=0"
+    ppo = tmp_path / STUDY / "flat/ppo_amp/seed=0"
+    assert _wait_for(lambda: (sac / "checkpoints/last.pt").exists() and (ppo / "checkpoints/last.pt").exists())
+    study.send_signal(signal.SIGKILL)
+    study.wait()
+    ppo_pid = json.loads((ppo / "study_job.json").read_text())["pid"]
+    os.kill(ppo_pid, signal.SIGKILL)   # a run killed too: it must be resumed, not started over
+    # the SAC run goes on as an orphan: the rerun waits for it rather than starting it again
+    out = cli(*args, cwd=tmp_path).stdout
+    assert "wait flat/sac_amp/seed=0" in out or json.loads((sac / "meta.json").read_text())["status"] == "completed"
+    assert "flat/sac_amp/seed=0" not in _starts(out)
+    assert "flat/ppo_amp/seed=0" in _starts(out)
+    for run_id, every in (("flat/sac_amp/seed=0", 8), ("flat/ppo_amp/seed=0", 8)):
+        rows = read_metrics(tmp_path / STUDY / run_id / "metrics.csv")
+        assert [r["step"] for r in rows] == [every * k for k in range(1, 200 // every + 1)], run_id
+    ppo_meta = _meta(tmp_path, "flat/ppo_amp/seed=0")
+    assert ppo_meta["status"] == "completed" and "resumed_at" in ppo_meta
+    for arm in ("sac_amp", "ppo_amp"):
+        wave, flat = _meta(tmp_path, f"wave/{arm}/seed=0"), _meta(tmp_path, f"flat/{arm}/seed=0")
+        assert wave["status"] == "completed" and wave["start_time"] >= flat["end_time"]
+        assert [r["step"] for r in read_metrics(tmp_path / STUDY / f"wave/{arm}/seed=0/metrics.csv")] == [8, 16, 24]
