@@ -264,8 +264,13 @@ class Go2Env(EnvBase):
         root = step_mdp(tensordict, keep_other=True, exclude_action=False)
         done = tensordict.get(("next", "done")).reshape(self.n, 1)
         self._reset_mask.copy_(done.squeeze(-1))
-        for key, value in self._replay_reset().items():   # torch.where copies the replay's outputs
-            root.set(key, torch.where(done, value, root.get(key)))
+        if self._reset_graph is None and self.device.type == "cpu" and not bool(done.any()):
+            # On the CPU the host check costs nothing, and most steps reset no world: only the reset's
+            # draws from self.rng are made (its random stream stays that of the masked reset)
+            self._reset_draws()
+        else:
+            for key, value in self._replay_reset().items():   # torch.where copies the replay's outputs
+                root.set(key, torch.where(done, value, root.get(key)))
         for key in ("done", "terminated", "truncated"):
             root.set(key, torch.zeros_like(root.get(key)))
         return tensordict, root
@@ -342,14 +347,14 @@ class Go2Env(EnvBase):
         where = lambda new, old: torch.where(m.view(-1, *[1] * (old.dim() - 1)), new.to(old.dtype), old)
         if self.terrain is not None:
             self._update_curriculum(where)
-        qpos, qvel = self._sample_states()
+        draws = self._reset_draws()
+        qpos, qvel = self._sample_states(draws)
         dev = self.physics.device
         self.physics.qpos.copy_(where(qpos.to(dev), self.physics.qpos))
         self.physics.qvel.copy_(where(qvel.to(dev), self.physics.qvel))
         self.physics.reset_warmstart_masked(m.to(dev))
-        self._randomize(where)
-        lo, hi = self.command_range
-        cmd = torch.where(self._cmd_fixed, self._cmd_value, self._uniform(self.n, lo, hi))
+        self._randomize(where, draws)
+        cmd = torch.where(self._cmd_fixed, self._cmd_value, draws["command"])
         self.command.copy_(where(cmd, self.command))
         self.last_action.copy_(where(torch.zeros_like(self.last_action), self.last_action))
         self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
@@ -387,7 +392,26 @@ class Go2Env(EnvBase):
         self.levels.copy_(torch.where(self._cell_pinned, self._cell[0], self.levels))   # evaluation pin
         self.columns.copy_(torch.where(self._cell_pinned, self._cell[1], self.columns))
 
-    def _sample_states(self) -> tuple[torch.Tensor, torch.Tensor]:
+    def _reset_draws(self) -> dict[str, torch.Tensor]:
+        """Every number a reset draws from ``self.rng``, for all worlds, in one fixed order.
+
+        Kept apart from their use so that a CPU step that resets no world can make the same draws
+        and skip the rest (the motion library's reset states draw from torch's global generator,
+        and only when a world resets).
+        """
+        n, g, dev, d = self.n, self.rng, self.device, {}
+        if self.motion_lib is None or not self.cfg.reset_from_motion:
+            d["noise"] = torch.rand(n, 12, generator=g, device=dev) * 2 - 1
+        if self.terrain is not None:
+            d["jitter"] = torch.rand(n, 2, generator=g, device=dev) * 2 - 1
+        r = self.cfg.randomization
+        if r.enabled:
+            for name in ("added_base_mass", "pd_gain_factor", "friction"):
+                d[name] = self._uniform(n, *getattr(r, name))
+        d["command"] = self._uniform(n, *self.command_range)
+        return d
+
+    def _sample_states(self, draws: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """Reference-state initialisation from the motion library, else the default pose with noise."""
         n = self.n
         qpos = torch.zeros(n, self.model.nq, device=self.device)
@@ -403,22 +427,20 @@ class Go2Env(EnvBase):
             noise = self.cfg.reset_noise
             qpos[:, 2] = self.term_params.base_height_target + 0.01
             qpos[:, 3] = 1.0
-            qpos[:, 7:] = self.default_pose + (torch.rand(n, 12, generator=self.rng, device=self.device) * 2 - 1) * noise
+            qpos[:, 7:] = self.default_pose + draws["noise"] * noise
         if self.terrain is not None:
             xy = self.terrain.origin(self.levels, self.columns)
             j = self.terrain_cfg.spawn_jitter
-            xy = xy + (torch.rand(n, 2, generator=self.rng, device=self.device) * 2 - 1) * j
+            xy = xy + draws["jitter"] * j
             qpos[:, :2] = xy
             qpos[:, 2] += self.terrain.height_at(xy) + 0.01
         return qpos, qvel
 
-    def _randomize(self, where) -> None:
+    def _randomize(self, where, draws: dict[str, torch.Tensor]) -> None:
         """Per-world base mass, PD gain factor and ground friction for the new episodes."""
-        r = self.cfg.randomization
-        if not r.enabled:
+        if not self.cfg.randomization.enabled:
             return   # nominal model values stay in place
         for name in ("added_base_mass", "pd_gain_factor", "friction"):
-            lo, hi = getattr(r, name)
-            self.rand[name].copy_(where(self._uniform(self.n, lo, hi), self.rand[name]))
+            self.rand[name].copy_(where(draws[name], self.rand[name]))
         self.physics.set_world_params_masked(self._reset_mask, robot.BASE_MASS + self.rand["added_base_mass"],
                                              self.rand["pd_gain_factor"], self.rand["friction"])
