@@ -28,6 +28,28 @@ class RandomizationConfig:
     added_base_mass: list[float] = field(default_factory=lambda: [-1.0, 1.0])
     pd_gain_factor: list[float] = field(default_factory=lambda: [0.9, 1.1])
     friction: list[float] = field(default_factory=lambda: [0.25, 1.75])
+    # legged_gym's options (envs/options.py); null / empty keeps the settings above
+    kp_factor: Optional[list[float]] = None   # Kp multiplier range, drawn per joint (replaces pd_gain_factor)
+    kd_factor: Optional[list[float]] = None   # Kd multiplier range, drawn per joint, apart from Kp
+    robot_friction: Optional[list[float]] = None   # friction of the robot's geoms: range of the buckets
+    robot_friction_buckets: int = 64          # legged_gym: values drawn once, each world picks one
+    friction_combine: str = "average"         # contact friction from (ground, robot): average | max | multiply
+    # quantities drawn once per world at creation instead of at every reset (legged_gym's shape/body
+    # props): any of added_base_mass, pd_gain_factor, friction, robot_friction, kp_factor, kd_factor
+    at_creation: list[str] = field(default_factory=list)
+
+
+@dataclass
+class ObsNoiseConfig:
+    """legged_gym's uniform observation noise: U(-1, 1) x level x scale x the term's observation scale."""
+
+    level: float = 0.0                     # 0 = off (legged_gym add_noise / noise_level)
+    lin_vel: float = 0.0
+    ang_vel: float = 0.0
+    gravity: float = 0.0
+    joint_pos: float = 0.0
+    joint_vel: float = 0.0
+    height_scan: float = 0.0
 
 
 @dataclass
@@ -58,6 +80,26 @@ class EnvConfig:
     explode_velocity: float = 100.0        # |qvel| above this (or NaN) marks a world as exploded: reset, counted
     rewards: RewardScales = field(default_factory=RewardScales)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    # --- legged_gym's options (envs/options.py; docs/reproducing.md "preset=author_code") ---
+    episode_length_s: Optional[float] = None   # episode length in seconds; replaces max_episode_steps
+    command_from_clips: bool = True        # false: command_range even with a motion library
+    command_resample_s: Optional[float] = None  # also resample the command every N seconds in an episode
+    command_obs_scale: float = 1.0         # the command's observation scale
+    lin_vel_obs_scale: float = 1.0         # observation scale of obs_extra base_lin_vel
+    ang_vel_obs_scale: float = 1.0         # observation scale of obs_extra base_ang_vel
+    noise: ObsNoiseConfig = field(default_factory=ObsNoiseConfig)
+    # legged_gym's height scan: clip(base z - offset - ground height, -1, 1) x obs scale at a grid of
+    # points around the base, rotated by its yaw; appended to the observation
+    height_scan: bool = False
+    height_scan_x: list[float] = field(default_factory=lambda: [round(-0.8 + 0.1 * i, 1) for i in range(17)])
+    height_scan_y: list[float] = field(default_factory=lambda: [round(-0.5 + 0.1 * i, 1) for i in range(11)])
+    height_scan_offset: float = 0.5
+    height_obs_scale: float = 5.0
+    termination_contacts: list[str] = field(default_factory=lambda: ["base", "thigh"])  # of base|thigh|calf|foot
+    termination_contact_force: float = 1.0  # N: contact above this on a named body ends the episode
+    only_positive_rewards: bool = False    # clip the summed task reward at 0 (legged_gym)
+    push_interval_s: Optional[float] = None  # random pushes: base xy velocity set to U(-max, max) every N s
+    push_max_vel: float = 1.0              # m/s
 
 
 @dataclass

@@ -12,6 +12,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import step_mdp
 
 from ampbench.envs import rotations as rot
+from ampbench.envs import options as O
 from ampbench.envs import terms as T
 from ampbench.envs.backends.base import make_backend
 from ampbench.envs.backends.graph import TorchGraph
@@ -30,6 +31,7 @@ class Go2Env(EnvBase):
     def __init__(self, cfg: EnvConfig, terrain: TerrainConfig, backend: BackendConfig, num_envs: int,
                  device="cpu", motion_lib=None, seed: int = 0):
         check_config(cfg, num_envs)
+        O.check_options(cfg)
         device = torch.device(device)
         if device.type == "cuda" and device.index is None:
             device = torch.device("cuda", torch.cuda.current_device())
@@ -41,6 +43,8 @@ class Go2Env(EnvBase):
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.n = num_envs
         self.control_dt = float(self.model.opt.timestep) * robot.DECIMATION
+        if cfg.episode_length_s is not None:   # legged_gym: episode length in seconds
+            cfg = self.cfg = dataclasses.replace(cfg, max_episode_steps=O.episode_steps(cfg, self.control_dt))
         self.kin, self.legs = M.TorchKinematics(self.model, device), M.LegKinematics(self.model, device)
         self.body_names = self.kin.body_names
         f32 = dict(dtype=torch.float32, device=device)
@@ -60,7 +64,9 @@ class Go2Env(EnvBase):
         if terrain.dof_pos_limits_scale is not None:
             self.scales["dof_pos_limits"] = terrain.dof_pos_limits_scale
         self.rng = torch.Generator(device=device)    # one object for good: CUDA graphs register it
+        self.opts = O.LeggedGymOptions(cfg, num_envs, self.control_dt, device, self._terrain_obs)
         self._alloc_buffers(f32)
+        self.rand.update(self.opts.extra_rand_buffers(f32))
         # amplitude as a share of the top level's (max_height / 2: the surface spans 0 to 2 A)
         self._terrain_obs_scale = torch.tensor([1.0 / max(0.5 * terrain.max_height, 1e-6), 1.0], **f32)
         self._make_specs()
@@ -73,14 +79,16 @@ class Go2Env(EnvBase):
         """Step and reset task code as CUDA graphs (``eager`` keeps the plumbing without capture, for tests)."""
         bufs = [self.last_action, self.last_joint_vel, self.episode_steps, self.tracking_sum, self.episode_return,
                 self._bad_worlds]
-        self._step_graph = TorchGraph(self._post_step, bufs, eager=eager)
+        extra, gens = ([self.command, self.physics.qvel, self.opts.step_counter], [self.rng]) \
+            if self.opts.step_draws else ([], [])   # options drawing in the step (envs/options.py)
+        self._step_graph = TorchGraph(self._post_step, bufs + extra, generators=gens, eager=eager)
         state = [self.physics.qpos, self.physics.qvel, *self.physics.param_tensors(), self.command,
                  self.levels, *bufs[:5], *self.rand.values()]
         self._reset_graph = TorchGraph(self._reset_masked, state, generators=[self.rng], eager=eager)
 
     # ----- setup -----
     def _command_range(self) -> tuple[float, float]:
-        if self.motion_lib is not None:
+        if self.motion_lib is not None and self.cfg.command_from_clips:
             speeds = torch.as_tensor(self.motion_lib.clip_speeds, dtype=torch.float32)
             lo, hi = float(speeds.min()) - self.cfg.command_margin, float(speeds.max()) + self.cfg.command_margin
             return max(lo, 0.0), hi
@@ -127,7 +135,7 @@ class Go2Env(EnvBase):
 
     def _obs_dim(self) -> int:
         extra = sum(OBS_EXTRA[k] for k in self.cfg.obs_extra)
-        return 1 + 2 * robot.NUM_JOINTS + 3 + extra + (2 if self._terrain_obs else 0)
+        return 1 + 2 * robot.NUM_JOINTS + 3 + extra + (2 if self._terrain_obs else 0) + self.opts.scan_dim
 
     @property
     def _terrain_obs(self) -> bool:
@@ -212,11 +220,14 @@ class Go2Env(EnvBase):
         if self._terrain_obs:
             # amplitude as a share of the maximum (raw metres are ~0.01, too small to matter to a network)
             parts.append(self.terrain.params_at(st["base_pos"][:, :2]) * self._terrain_obs_scale)
+        if self.opts.obs_active:   # legged_gym's obs scales and height scan (envs/options.py)
+            parts = self.opts.observe(parts, st, self.terrain)
         foot_base = st["foot_base"].reshape(self.n, -1)
         amp = AMP_LAYOUT.build(base_height=st["base_height"][:, None], base_lin_vel=st["base_lin_vel"],
                                base_ang_vel=st["base_ang_vel"], joint_pos=st["joint_pos"],
                                joint_vel=st["joint_vel"], foot_pos=foot_base)
-        return torch.cat(parts, dim=-1), amp
+        obs = torch.cat(parts, dim=-1)
+        return (obs if self.opts.noise is None else O.uniform_noise(obs, self.opts.noise, self.rng)), amp
 
     # ----- step -----
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
@@ -294,12 +305,18 @@ class Go2Env(EnvBase):
                            joint_acc=(st["joint_vel"] - self.last_joint_vel) / self.control_dt,
                            torques=sensor[:, M.SENSOR_TORQUE], foot_force=sensor[:, M.SENSOR_FOOT],
                            collision_force=torch.cat((sensor[:, M.SENSOR_THIGH], sensor[:, M.SENSOR_CALF]), -1))
+        if self.opts.resample_steps:
+            self.opts.resample_commands(self)
         terms = T.compute_terms(task, self.term_params, self.scales, self.control_dt)
         reward = torch.stack(list(terms.values()), 0).sum(0) if terms else torch.zeros(self.n, device=self.device)
+        if self.cfg.only_positive_rewards:
+            reward = O.only_positive(reward)
         tracking = T.tracking_lin_vel_x(task, self.term_params)
         self.last_action.copy_(self._action)
         self.last_joint_vel.copy_(st["joint_vel"])
         self.episode_steps += 1
+        if self.opts.push_steps:
+            self.opts.push(self)
         self.tracking_sum += tracking
         terminated = self._terminated(st, sensor) | bad
         truncated = (self.episode_steps >= self.cfg.max_episode_steps) & ~terminated
@@ -312,8 +329,11 @@ class Go2Env(EnvBase):
 
     def _terminated(self, st: dict, sensor: torch.Tensor) -> torch.Tensor:
         """Base or thigh contact, base too low, or body too tilted."""
-        contact = (sensor[:, M.SENSOR_BASE].squeeze(-1) > T.CONTACT_THRESHOLD) \
-            | (sensor[:, M.SENSOR_THIGH] > T.CONTACT_THRESHOLD).any(-1)
+        if self.opts.contact_index is None:
+            contact = (sensor[:, M.SENSOR_BASE].squeeze(-1) > T.CONTACT_THRESHOLD) \
+                | (sensor[:, M.SENSOR_THIGH] > T.CONTACT_THRESHOLD).any(-1)
+        else:   # env.termination_contacts / termination_contact_force
+            contact = O.contact_terminated(sensor, self.opts.contact_index, self.cfg.termination_contact_force)
         low = st["base_height"] < self.cfg.termination_height
         tilted = st["gravity"][:, :2].norm(dim=-1) > self.cfg.termination_tilt
         return contact | low | tilted
@@ -438,6 +458,8 @@ class Go2Env(EnvBase):
 
     def _randomize(self, where, draws: dict[str, torch.Tensor]) -> None:
         """Per-world base mass, PD gain factor and ground friction for the new episodes."""
+        if self.opts.custom_draws:   # per-joint gains, robot friction, draws at creation (envs/options.py)
+            return self.opts.randomize(self, where)
         if not self.cfg.randomization.enabled:
             return   # nominal model values stay in place
         for name in ("added_base_mass", "pd_gain_factor", "friction"):

@@ -81,8 +81,14 @@ def pd_base(model: mujoco.MjModel, dtype: torch.dtype, device) -> tuple[torch.Te
 
 
 def pd_params(base: tuple[torch.Tensor, torch.Tensor], gain_factor: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Scaled (gainprm[:, :, 0], biasprm[:, :, 1:3]) of position servos for per-world gain factors [K]."""
+    """Scaled (gainprm[:, :, 0], biasprm[:, :, 1:3]) of position servos for per-world gain factors [K].
+
+    A [K, 2, nu] factor scales Kp and Kd per joint apart (env.randomization.kp_factor / kd_factor).
+    """
     kp, bias = base
+    if gain_factor.dim() == 3:
+        kp_f, kd_f = gain_factor[:, 0], gain_factor[:, 1]
+        return kp_f * kp, torch.stack((kp_f * bias[:, 0], kd_f * bias[:, 1]), -1)
     return gain_factor[:, None] * kp, gain_factor[:, None, None] * bias
 
 
