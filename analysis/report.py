@@ -13,7 +13,8 @@ from ampbench.analysis.config import AnalysisConfig
 from ampbench.analysis.curves import curves, write_csv
 from ampbench.analysis.report_gait import gait_section
 from ampbench.analysis.report_render import write_html, write_markdown
-from ampbench.analysis.runs import Group, Run, group_runs, load_runs
+from ampbench.analysis.runs import ABSENT, Group, Run, group_runs, load_runs
+from ampbench.analysis.stats_summary import fmt_ci, mann_whitney_p, summary_markdown
 from ampbench.analysis.stats import final_score, iqm_ci, probability_of_improvement, time_to_threshold
 from ampbench.errors import UserError
 
@@ -91,17 +92,36 @@ def stats_table(metric: str, groups: list[Group], cfg: AnalysisConfig) -> tuple[
                     cells.append("–")
                     continue
                 e = probability_of_improvement(finals[a], finals[b], cfg.confidence, cfg.n_resamples, cfg.bootstrap_seed)
-                ci = f" [{e.low:.2f}, {e.high:.2f}]" if np.isfinite(e.low) else ""
-                cells.append(f"{e.value:.2f}{ci}")
+                cells.append(f"{fmt_ci(e, 2)}; exact Mann-Whitney p = {mann_whitney_p(finals[a], finals[b]):.3g}")
             poi["rows"].append({"group": a, "cells": cells})
     return rows, thr, poi
 
 
 def config_table(groups: list[Group], keys: list[str]) -> dict:
-    """The config values that differ between groups: one row per key, one column per group."""
+    """The config values that differ between groups: one row per key set in every group, one
+    column per group; keys that only some groups have (SAC's replay vs PPO's epochs) fold into
+    one row naming them."""
     keys = sorted(keys, key=lambda k: (not k.endswith(".name"), k))  # the choices first, then details
-    return {"keys": keys, "groups": [g.label for g in groups], "n": [len(g.runs) for g in groups],
-            "rows": [{"key": k, "values": [str(g.values.get(k)) for g in groups]} for k in keys]}
+    shared = [k for k in keys if all(g.values.get(k, ABSENT) != ABSENT for g in groups)]
+    partial = [k for k in keys if k not in shared]
+    rows = [{"key": k, "values": [str(g.values.get(k)) for g in groups]} for k in shared]
+    if partial:
+        rows.append({"key": f"{len(partial)} more keys set in some groups only (folded): " + ", ".join(partial),
+                     "values": [str(sum(g.values.get(k, ABSENT) != ABSENT for k in partial)) + " set"
+                                for g in groups]})
+    return {"keys": keys, "groups": [g.label for g in groups], "n": [len(g.runs) for g in groups], "rows": rows}
+
+
+def terrain_label(runs: list[Run]) -> str:
+    """The runs' terrain for captions: name, and the curriculum's levels where there is one."""
+    parts = []
+    for r in runs:
+        name = str(r.flat.get("terrain.name", "?"))
+        if r.flat.get("terrain.curriculum") and r.flat.get("terrain.levels"):
+            name += f" (curriculum over levels 0-{int(r.flat['terrain.levels']) - 1})"
+        if name not in parts:
+            parts.append(name)
+    return ", ".join(parts)
 
 
 def runs_table(groups: list[Group]) -> list[dict]:
@@ -136,7 +156,10 @@ def _curve_sections(metrics, cfg: AnalysisConfig, fig_dir: Path, out: Path,
         if len(cs[0].x) < 5:
             notes.append(f"{metric}: only {len(cs[0].x)} grid points at this grid step; "
                          "short runs need a finer --grid-step")
-        title = f"{TITLES.get(metric, metric)} (mean ± std over seeds)"
+        runs = [r for g in groups for r in g.runs]
+        seeds = sorted({str(r.seed) for r in runs})
+        title = (f"{TITLES.get(metric, metric)}: mean ± std over {len(seeds)} seeds ({', '.join(seeds)}) "
+                 f"per group; terrain {terrain_label(runs)}")
         path = figures.plot_curves(cs, fig_dir / f"curve_{slugify(metric)}_{cfg.x}.png", title)
         rows, thr, poi = stats_table(metric, groups, cfg)
         sections.append({"metric": metric, "title": title, "figure": {"title": title, "path": path},
@@ -157,7 +180,7 @@ def build_report(folders: list[Path | str], out: Path | str, metrics: list[str] 
     ctx = {"title": "ampbench report", "folders": [str(f) for f in folders], "notes": notes,
            "generated": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "cfg": cfg,
            "sweeps": [sweep_section(s) for s in sweeps], "metrics": [], "gait": [], "runs": [],
-           "config": {"keys": [], "groups": [], "n": [], "rows": []}, "csv": None}
+           "config": {"keys": [], "groups": [], "n": [], "rows": []}, "csv": None, "summary": ""}
     unfinished = [f"{r.name} ({r.meta.get('status', 'no meta.json')})" for r in runs
                   if r.meta.get("status") != "completed"]
     if unfinished:
@@ -165,6 +188,7 @@ def build_report(folders: list[Path | str], out: Path | str, metrics: list[str] 
     if runs:
         groups, keys = group_runs(runs, cfg.ignore_keys)
         ctx["runs"], ctx["config"] = runs_table(groups), config_table(groups, keys)
+        ctx["summary"] = summary_markdown(groups, cfg, terrain_label(runs))
         ctx["metrics"], csv_path = _curve_sections(choose_metrics(groups, metrics, notes), cfg, fig_dir,
                                                     out, notes)
         ctx["csv"] = csv_path.name

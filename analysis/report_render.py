@@ -22,6 +22,7 @@ figcaption { font-size: 0.85em; color: #555; }
 <h1>{{ title }}</h1>
 <p>Generated {{ generated }} from {{ folders | join(", ") }}.</p>
 {% for n in notes %}<p class="note">{{ n }}</p>{% endfor %}
+{% if summary %}{{ summary | md }}{% endif %}
 {% if runs %}
 <h2>Groups and the configs that differ between them</h2>
 {% if config["keys"] %}<table><tr><th>config key</th>{% for g in config["groups"] %}<th>{{ g }}</th>{% endfor %}</tr>
@@ -69,6 +70,8 @@ Generated {{ generated }} from {{ folders | join(", ") }}.
 {% for n in notes %}
 > {{ n }}
 {% endfor %}
+{% if summary %}
+{{ summary }}{% endif %}
 {% if runs %}
 ## Groups and the configs that differ between them
 {% if config["keys"] %}
