@@ -17,6 +17,7 @@ runs/studies/<name>/<stage>/<arm>/seed=<k>/, evaluate them, and build its report
   ampbench study study=smoke                       2 arms x 2 stages x 2 seeds on the CPU, minutes
   ampbench study study=paper_short study.runs_per_gpu=5
   ampbench study study=smoke backend=mujoco         other overrides go to every run (part of the plan)
+  ampbench study study=paper_short --only 'flat/sac_amp/*'   a part of the plan (one device call)
   ampbench study status runs/studies/smoke         table of the study's runs
 
 Running it again continues: completed runs are skipped, interrupted or killed ones resumed, runs
@@ -31,6 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--retry-failed", action="store_true", help="start failed runs over (the old folder is kept in .failed/)")
     p.add_argument("--force", action="store_true", help="continue a study folder whose plan changed")
     p.add_argument("--no-report", action="store_true", help="do not build the study's reports")
+    p.add_argument("--only", action="append", default=None, metavar="PATTERN",
+                   help="run only runs whose id matches (shell pattern, e.g. 'flat/sac_amp/*'; repeatable); "
+                        "the plan stays whole")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -52,7 +56,7 @@ def main(args: argparse.Namespace) -> int:
                 _log(f"retry {run.id} (failed run moved to {plan.folder / '.failed'})")
     write_plan(plan)
     _log(f"study {plan.cfg.name}: {len(plan.runs)} runs in {plan.folder} (plan {plan.hash()})")
-    states = Scheduler(plan, log=_log).run()
+    states = Scheduler(plan, log=_log, only=args.only).run()
     if not args.no_report:
         build_reports(plan, states)
     show_status(plan.folder)
@@ -74,11 +78,12 @@ def build_reports(plan, states: dict[str, str]) -> None:
     """Each report of the plan whose stages' runs are all done (reports/<name>/)."""
     from ampbench.analysis.config import AnalysisConfig
     from ampbench.analysis.report import build_report
+    from ampbench.study_exec import run_state
 
     for rep in plan.cfg.reports:
         stages = rep.stages or [s.name for s in plan.cfg.stages]
         runs = [r for r in plan.runs if r.stage in stages]
-        if any(states.get(r.id) != "done" for r in runs):
+        if any((states[r.id] if r.id in states else run_state(plan, r)) != "done" for r in runs):
             _log(f"report {rep.name}: skipped, not every run of {', '.join(stages)} is done")
             continue
         out = plan.folder / "reports" / rep.name

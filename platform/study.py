@@ -100,6 +100,10 @@ def build_plan(overrides: list[str]) -> StudyPlan:
     study_ov, extra = split_overrides(overrides)
     cfg = compose_study(study_ov)
     _check(cfg)
+    launcher = [o for o in [*cfg.overrides, *extra] if o.startswith("launcher=") and o != "launcher=local"]
+    if launcher:
+        raise UserError(f"{launcher[0]}: a study starts its runs itself (one process each, study.max_parallel "
+                        "/ study.runs_per_gpu); submitting them through SLURM is not implemented yet")
     plan = StudyPlan(cfg, extra)
     for stage in cfg.stages:
         for arm in cfg.arms:

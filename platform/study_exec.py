@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
+from fnmatch import fnmatch
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -24,7 +25,7 @@ from ampbench.study import RunSpec, StudyPlan
 
 JOB_FILE = "study_job.json"   # who runs a study's run: host, pid, start, exit code
 DONE, FAILED, BLOCKED, PENDING, RUNNING = "done", "failed", "blocked", "pending", "running"
-INTERRUPTED = "interrupted"
+INTERRUPTED, NOT_SELECTED = "interrupted", "not selected"
 
 
 def _proc_start(pid: int) -> str:
@@ -132,6 +133,7 @@ class Scheduler:
     log: Callable[[str], None] = print
     slots: list[Slot] = field(default_factory=list)
     stopped: set[str] = field(default_factory=set)   # ended badly in this invocation: not restarted
+    only: Optional[list[str]] = None                 # shell patterns of the run ids to execute
 
     def _spawn(self, slot: Slot, run: RunSpec) -> None:
         d = self.plan.run_dir(run)
@@ -162,19 +164,23 @@ class Scheduler:
     def run(self) -> dict[str, str]:
         """Run every run of the plan that is not done; returns each run's final state."""
         self.slots = self.slots or make_slots(self.plan)
-        runs = self.plan.runs
+        runs = [r for r in self.plan.runs if not self.only or any(fnmatch(r.id, p) for p in self.only)]
         by_id = self.plan.by_id()
         waiting_noted: set[str] = set()
         while True:
             self._reap()
             mine = {s.run.id for s in self.slots if s.run is not None}
             states = {r.id: (RUNNING if r.id in mine else run_state(self.plan, r)) for r in runs}
+            deps = {r.depends_on for r in runs if r.depends_on and r.depends_on not in states}
+            for d in deps:  # outside --only: never started by this invocation
+                states[d] = run_state(self.plan, by_id[d])
+                states[d] = NOT_SELECTED if states[d] == PENDING else states[d]
             for i in self.stopped:  # killed or interrupted: a rerun resumes it, this one does not
                 if states[i] == PENDING:
                     states[i] = INTERRUPTED
             for r in runs:  # a stage-2 run whose stage-1 run failed can never start
                 dep = r.depends_on
-                if states[r.id] == PENDING and dep and states.get(dep) in (FAILED, BLOCKED, INTERRUPTED):
+                if states[r.id] == PENDING and dep and states.get(dep) in (FAILED, BLOCKED, INTERRUPTED, NOT_SELECTED):
                     states[r.id] = BLOCKED
             others = [i for i, s in states.items() if s == RUNNING and i not in mine]
             for i in others:
@@ -182,7 +188,7 @@ class Scheduler:
                     self.log(f"wait {i}: run by {run_owner(self.plan.run_dir(by_id[i]))}")
                     waiting_noted.add(i)
             if not mine and not others and all(s != PENDING for s in states.values()):
-                return states
+                return {r.id: states[r.id] for r in runs}
             free = [s for s in self.slots if s.proc is None][: max(0, len(self.slots) - len(others))]
             ready = [r for r in runs if states[r.id] == PENDING and (r.depends_on is None or states[r.depends_on] == DONE)]
             for slot, r in zip(free, ready):
