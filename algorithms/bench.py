@@ -45,6 +45,64 @@ def _timed(fn: Callable[[], Any], device: torch.device) -> float:
     return time.perf_counter() - start
 
 
+class _Split:
+    """Times a learner's parts inside its collect phase by wrapping them for the timed half only.
+
+    Physics (``env.physics.step``), the env step around it (``step_and_maybe_reset``: physics +
+    task code + resets), action selection (SAC's ``_act_graph``) and the replay writes (n-step
+    window and replay extend); each wrapper synchronises at its ends like the phase timings.
+    """
+
+    PARTS = (("env", "step_and_maybe_reset", "env"), ("physics", "step", "physics"),
+             ("learner", "_act_graph", "policy"), ("window", "push", "replay_write"),
+             ("replay", "extend", "replay_write"))
+
+    def __init__(self, learner: Any, device: torch.device) -> None:
+        self.times: dict[str, float] = {"env": 0.0, "physics": 0.0, "policy": 0.0, "replay_write": 0.0}
+        self._undo: list[tuple[Any, str, Any]] = []
+        owners = {"learner": learner, "env": getattr(learner, "env", None),
+                  "physics": getattr(getattr(learner, "env", None), "physics", None),
+                  "window": getattr(learner, "window", None), "replay": getattr(learner, "replay", None)}
+        for owner, attr, part in self.PARTS:
+            obj = owners[owner]
+            if obj is not None and hasattr(obj, attr):
+                self._wrap(obj, attr, part, device)
+
+    def _wrap(self, obj: Any, attr: str, part: str, device: torch.device) -> None:
+        fn, own = getattr(obj, attr), obj.__dict__.get(attr, _MISSING)
+        times = self.times
+
+        def timed(*args, **kwargs):
+            _sync(device)
+            t = time.perf_counter()
+            out = fn(*args, **kwargs)
+            _sync(device)
+            times[part] += time.perf_counter() - t
+            return out
+        setattr(obj, attr, timed)
+        self._undo.append((obj, attr, own))
+
+    def restore(self) -> None:
+        for obj, attr, own in reversed(self._undo):
+            if own is _MISSING:
+                delattr(obj, attr)       # the class's method shows through again
+            else:
+                setattr(obj, attr, own)
+
+    def shares(self, phases: dict[str, float], iterations: int) -> dict[str, Any]:
+        """Seconds per iteration and shares of physics, task code, policy, replay, updates and the rest."""
+        t = self.times
+        split = {"physics": t["physics"], "task": t["env"] - t["physics"], "policy": t["policy"],
+                 "replay": t["replay_write"] + phases.get("sample", 0.0), "update": phases["update"]}
+        split["other"] = max(0.0, phases["collect"] - t["env"] - t["policy"] - t["replay_write"])
+        total = sum(split.values()) or 1.0
+        return {"split_s_per_iteration": {k: v / max(1, iterations) for k, v in split.items()},
+                "split_share": {k: v / total for k, v in split.items()}}
+
+
+_MISSING = object()
+
+
 def _phase_iteration(learner: Any, phases: dict[str, float]) -> int:
     """One SAC-style iteration split into collect / sample / update; returns updates done."""
     dev = learner.device
@@ -104,10 +162,15 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
         names, step_fn = plan
         phases = dict.fromkeys(names, 0.0)
         n_updates, n_iters = 0, 0
-        start = time.perf_counter()
-        while time.perf_counter() - start < seconds / 2:
-            n_updates += step_fn(learner, phases)
-            n_iters += 1
+        split = _Split(learner, device)
+        try:
+            start = time.perf_counter()
+            while time.perf_counter() - start < seconds / 2:
+                n_updates += step_fn(learner, phases)
+                n_iters += 1
+        finally:
+            split.restore()
+        result.update(split.shares(phases, n_iters))
         total = sum(phases.values())
         result["phase_s_per_iteration"] = {k: v / max(1, n_iters) for k, v in phases.items()}
         result["phase_share"] = {k: v / total for k, v in phases.items()} if total > 0 else {}

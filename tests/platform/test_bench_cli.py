@@ -79,6 +79,12 @@ def test_bench_train_go2_reports_physics_under_policy_actions(cli, tmp_path):
     assert sum(result["phase_share"].values()) == pytest.approx(1.0) and result["update_ms"] > 0
     assert result["env_steps_over_physics"] == pytest.approx(
         result["env_steps_per_s"] / result["physics_steps_per_s_policy_actions"])
+    # where the time goes: the env step split into physics and task code, then policy, replay, updates
+    split = result["split_share"]
+    assert set(split) == {"physics", "task", "policy", "replay", "update", "other"}
+    assert sum(split.values()) == pytest.approx(1.0) and split["physics"] > 0 and split["task"] > 0
+    per_it = result["split_s_per_iteration"]
+    assert per_it["update"] == pytest.approx(result["phase_s_per_iteration"]["update"])
 
 
 def test_bench_replay_compares_the_three_samplers_on_cpu(cli, tmp_path):
