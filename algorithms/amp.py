@@ -13,6 +13,7 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
+from ampbench.algorithms import amp_author as AA
 from ampbench.algorithms.base import bf16_autocast
 from ampbench.algorithms.config import AMPConfig
 from ampbench.algorithms.networks import RunningNorm, build_mlp, mlp_with_input_grad
@@ -30,8 +31,12 @@ class AMPComponent(nn.Module):
             raise ValueError("amp.discriminator.hidden needs at least one layer (trunk and head)")
         if cfg.precision not in ("default", "bf16"):
             raise ValueError(f"amp.precision must be default | bf16, got {cfg.precision!r}")
-        if cfg.loss not in ("lessa", "escontrela"):
-            raise ValueError(f"amp.loss must be lessa | escontrela, got {cfg.loss!r}")
+        if cfg.loss not in AA.LOSSES:
+            raise ValueError(f"amp.loss must be lessa | escontrela | bce | lsgan, got {cfg.loss!r}")
+        if cfg.penalty_on not in AA.PENALTY_ON or (cfg.penalty_on == "both" and cfg.loss == "escontrela"):
+            raise ValueError(f"amp.penalty_on must be expert | both (both not with escontrela), got {cfg.penalty_on!r}")
+        if cfg.task_reward_transform not in AA.TASK_TRANSFORMS:
+            raise ValueError(f"amp.task_reward_transform must be none | zscore_sigmoid, got {cfg.task_reward_transform!r}")
         if not cfg.input_noise >= 0.0:
             raise ValueError(f"amp.input_noise must be >= 0 (a std in running stds), got {cfg.input_noise}")
         self.cfg, self.feature_dim = cfg, int(feature_dim)
@@ -43,6 +48,10 @@ class AMPComponent(nn.Module):
         self.gap_names = tuple(f"amp_gap_{name}" for name in self.blocks)
         # what a learner logs from each discriminator update's :meth:`loss`
         self.metric_names = ("loss_amp", "loss_grad", "d_expert", "d_policy") + self.gap_names
+        if cfg.head_reg > 0:
+            self.metric_names += ("loss_head",)
+        # amp.task_reward_transform=zscore_sigmoid: running statistics of the task reward
+        self.task_transform = AA.TaskRewardTransform() if cfg.task_reward_transform != "none" else None
         # one normaliser per state, shared by s and s' (the same quantities, one step apart)
         self.normalizer = RunningNorm(self.feature_dim, min_std=cfg.normalizer_min_std)
         mlp = build_mlp(2 * self.feature_dim, 1, cfg.discriminator)
@@ -71,6 +80,8 @@ class AMPComponent(nn.Module):
     def style_score(self, s: torch.Tensor, s_next: torch.Tensor) -> torch.Tensor:
         """``max(0, 1 - 0.25 (D - 1)^2)`` in [0, 1]: 1 where D calls the pair expert (D = 1)."""
         d = self.discriminate(s, s_next)
+        if self.cfg.loss == "bce":   # D is a logit: the author's -log(max(1 - sigmoid(D), 1e-4))
+            return AA.bce_style_reward(d)
         return (1.0 - 0.25 * (d - 1.0).square()).clamp_min(0.0)
 
     @torch.no_grad()
@@ -80,6 +91,8 @@ class AMPComponent(nn.Module):
 
     def mix(self, task: torch.Tensor, style: torch.Tensor) -> torch.Tensor:
         """The reward the learner optimises: ``style_weight * style + task_weight * task``."""
+        if self.task_transform is not None:   # the task reward z-scored and squashed (amp_author.py)
+            task = self.task_transform(task)
         return self.cfg.style_weight * style + self.cfg.task_weight * task
 
     # --- training ------------------------------------------------------------------------------
@@ -115,6 +128,8 @@ class AMPComponent(nn.Module):
             grad_penalty=grad_penalty.float(), d_expert=d_e.float(), d_policy=d_p.float(),
             grad_norm_expert=grad_norm.float(), batch_size=[])
         out.update(self.feature_gaps(z_p[:, : self.feature_dim], z_e[:, : self.feature_dim]))
+        if self.cfg.head_reg > 0:   # the author's logit regularisation, added to the total as is
+            out["loss_head"] = self.cfg.head_reg * AA.head_weight_sq(self.head)
         return out
 
     def _loss_terms(self, x_e: torch.Tensor, x_p: torch.Tensor,
@@ -124,6 +139,8 @@ class AMPComponent(nn.Module):
         x_e, x_p: (noisy) normalised inputs; x_gp: the penalty's inputs when they differ from x_e
         (amp.loss=escontrela), which also switches to that loss's weights (1/2 on LSQ, none on GP).
         """
+        if self.cfg.loss in ("bce", "lsgan") or self.cfg.penalty_on == "both":
+            return self._author_loss_terms(x_e, x_p)
         if x_gp is None:
             d_e, grad = self._d_and_input_grad(x_e)
             lsq_w, gp_w = 1.0, 0.5
@@ -135,6 +152,18 @@ class AMPComponent(nn.Module):
         grad_penalty = gp_w * grad.float().square().sum(-1).mean()   # L_grad, before its coefficient
         return (loss_amp, grad_penalty, d_e.detach().float().mean(), d_p.detach().float().mean(),
                 grad.detach().float().norm(dim=-1).mean())
+
+    def _author_loss_terms(self, x_e: torch.Tensor, x_p: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """:meth:`_loss_terms` for amp.loss=bce|lsgan or amp.penalty_on=both (algorithms/amp_author.py)."""
+        d_e, grad_e = self._d_and_input_grad(x_e)
+        d_p, grad_p = self._d_and_input_grad(x_p) if self.cfg.penalty_on == "both" else (self._d(x_p), None)
+        if self.cfg.loss == "lessa":   # the paper's weights: 1 on LSQ, 1/2 on the penalty
+            loss_amp = (d_e.float() - 1.0).square().mean() + (d_p.float() + 1.0).square().mean()
+            gp = 0.5 * AA.penalty(grad_e, grad_p)
+        else:
+            loss_amp, gp = AA.classifier_loss(self.cfg.loss, d_e, d_p), AA.penalty(grad_e, grad_p)
+        return (loss_amp, gp, d_e.detach().float().mean(), d_p.detach().float().mean(),
+                grad_e.detach().float().norm(dim=-1).mean())
 
     def _d_and_input_grad(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """D(x) and dD/dx: written out through the layers, or by autograd (with LayerNorm)."""

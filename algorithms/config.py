@@ -48,7 +48,13 @@ class AMPConfig:
     # (noised) inputs D sees (the paper's Eq.). escontrela: Escontrela et al.'s AMP for hardware,
     # 0.5 (E_e[(D - 1)^2] + E_p[(D + 1)^2]) + w_gp E_e||grad D||^2, the penalty's D taken on the
     # expert batch as sampled (raw features: no normaliser, no noise)
-    loss: str = "lessa"                    # lessa (the paper's Eq.) | escontrela (AMP for hardware)
+    # bce | lsgan (the paper author's xRL code, algorithms/amp_author.py): 0.5 (BCE(D_e, 1) + BCE(D_p, 0))
+    # on logits, style reward reward_coef x -log(max(1 - sigmoid(D), 1e-4)); or 0.5 (E(D_e - 1)^2 +
+    # E(D_p + 1)^2) with the least-squares style score; both penalise the normalised inputs
+    loss: str = "lessa"                    # lessa (the paper's Eq.) | escontrela (AMP for hardware) | bce | lsgan
+    penalty_on: str = "expert"             # expert | both: gradient penalty 0.5 (E_e + E_p)||grad D||^2
+    head_reg: float = 0.0                  # + head_reg x sum of squared head weights (the author's 0.05)
+    task_reward_transform: str = "none"    # none | zscore_sigmoid: sigmoid(clip(running z-score, -5, 5))
     # bf16: the discriminator's loss under bf16 autocast (CUDA; its GEMMs dominate AMP+PPO's update);
     # default: the learner's float32 matmul mode (matmul_precision). The style reward stays float32.
     precision: str = "default"
@@ -70,6 +76,8 @@ class SACConfig:
     tau: float = 0.005                     # target smoothing (SoftUpdate eps = 1 - tau)
     batch_size: int = 256
     updates_per_step: float = 1.0          # gradient updates per vectorised env step
+    collect_steps: int = 1                 # vectorised env steps collected per iteration before its updates
+    updates_per_collect: Optional[int] = None  # updates after each collection (null: updates_per_step x collect_steps)
     warmup_steps: int = 100                # vectorised env steps before the first update
     num_envs: int = 1                      # vectorised envs (when the env config leaves it)
     replay_capacity: int = 1_000_000       # the replay yamls' default capacity (sac_amp: paper 1e7)

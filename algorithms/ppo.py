@@ -349,6 +349,8 @@ class PPOLearner(Learner):
             amp_in = inputs["amp"]
             amp_out = self.amp.loss(amp_in["s"], amp_in["s_next"], expert=(amp_in["s_e"], amp_in["s_next_e"]))
             loss = loss + amp_out["loss_amp"] + amp_out["loss_grad"]
+            if "loss_head" in amp_out.keys():   # amp.head_reg (algorithms/amp_author.py)
+                loss = loss + amp_out["loss_head"]
             metrics.update({k: amp_out[k] for k in self.amp.metric_names})
         self.optim.zero_grad(set_to_none=True)
         loss.backward()

@@ -46,6 +46,9 @@ class SACLearner(Learner):
             raise ValueError(f"amp.coupling must be actor | separate, got {self.amp_cfg.coupling!r}")
         if amp is not None and self.amp_cfg.reward_timing not in ("collect", "sample"):
             raise ValueError(f"amp.reward_timing must be collect | sample, got {self.amp_cfg.reward_timing!r}")
+        if cfg.collect_steps < 1 or (cfg.updates_per_collect is not None and cfg.updates_per_collect < 0):
+            raise ValueError(f"algo.collect_steps must be >= 1 and algo.updates_per_collect >= 0 or null, "
+                             f"got {cfg.collect_steps} and {cfg.updates_per_collect}")
         self.sample_timing = amp is not None and self.amp_cfg.reward_timing == "sample"
         self._use_graph = cfg.cuda_graph and self.device.type == "cuda"
         if self._use_graph and cfg.compile and cfg.compile_mode == "reduce-overhead":
@@ -119,7 +122,7 @@ class SACLearner(Learner):
     # --- Learner contract ----------------------------------------------------------------------
     @property
     def steps_per_iteration(self) -> int:
-        return 1
+        return self.cfg.collect_steps
 
     def cuda_graphs(self) -> dict[str, bool]:
         if not self._use_graph:
@@ -130,14 +133,18 @@ class SACLearner(Learner):
         return self._policy
 
     def iterate(self) -> None:
-        self.collect()
-        self.step += 1
+        for _ in range(self.cfg.collect_steps):   # algo.collect_steps: collect N, then update
+            self.collect()
+            self.step += 1
         self.replay.set_progress(self.step)
         if self.step < self.cfg.warmup_steps or len(self.replay) == 0:
             return
-        self._credit += self.cfg.updates_per_step
-        n = int(self._credit)
-        self._credit -= n
+        if self.cfg.updates_per_collect is not None:
+            n = self.cfg.updates_per_collect
+        else:
+            self._credit += self.cfg.updates_per_step * self.cfg.collect_steps
+            n = int(self._credit)
+            self._credit -= n
         for i, batch in enumerate(self.replay.sample_batches(n)):
             disc = self.amp is not None and i < self.amp_cfg.updates_per_iteration
             self.train_step(batch, disc)
@@ -243,6 +250,8 @@ class SACLearner(Learner):
                 total = total + self.amp_cfg.lambda_amp * out["loss_amp"] + self.amp_cfg.lambda_grad * amp_out["grad_penalty"]
             else:
                 total = total + out["loss_amp"] + out["loss_grad"]
+            if "loss_head" in amp_out.keys():   # amp.head_reg (algorithms/amp_author.py)
+                total = total + amp_out["loss_head"]
         out["total"] = total
         return out
 
