@@ -10,7 +10,7 @@ import sys
 from ampbench.errors import RunFailed, UserError
 
 # Order shown in `ampbench --help`. A module that is not there (a feature not built) is skipped.
-SUBCOMMANDS = ("run", "resume", "unlock", "ls", "eval", "study", "sweep", "dashboard", "report", "view", "bench", "motions")
+SUBCOMMANDS = ("run", "resume", "unlock", "ls", "eval", "study", "export", "sweep", "dashboard", "report", "view", "bench", "motions")
 
 
 def build_parser() -> argparse.ArgumentParser:
