@@ -3,7 +3,6 @@
 import json
 
 import pytest
-
 import torch
 
 GO2_TINY = ["scale=cpu", "backend=mujoco", "algo=sac_amp", "algo.num_envs=2", "env.num_envs=2",
