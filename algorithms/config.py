@@ -14,7 +14,7 @@ from typing import Optional
 @dataclass
 class MLPConfig:
     hidden: list[int] = field(default_factory=lambda: [256, 256])
-    activation: str = "gelu"          # gelu | relu | elu | tanh | silu
+    activation: str = "gelu"          # gelu | relu | leaky_relu | elu | tanh | silu
     layer_norm: bool = False
 
 

@@ -13,7 +13,8 @@ from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 
 from ampbench.algorithms.config import MLPConfig
 
-_ACTIVATIONS = {"gelu": nn.GELU, "relu": nn.ReLU, "elu": nn.ELU, "tanh": nn.Tanh, "silu": nn.SiLU}
+_ACTIVATIONS = {"gelu": nn.GELU, "relu": nn.ReLU, "elu": nn.ELU, "tanh": nn.Tanh, "silu": nn.SiLU,
+                "leaky_relu": nn.LeakyReLU}   # slope 0.01 (torch's default; the author's discriminator)
 
 OBS_KEY = "observation"
 NORM_OBS_KEY = "observation_norm"   # what actor and critics read: the normalised observation
@@ -39,6 +40,8 @@ def _activation_grad(act: nn.Module, pre: torch.Tensor, post: torch.Tensor) -> t
     """d act(pre) / d pre, elementwise, for the activations :func:`build_mlp` builds."""
     if isinstance(act, nn.ReLU):
         return (pre > 0).to(pre.dtype)
+    if isinstance(act, nn.LeakyReLU):
+        return torch.where(pre > 0, torch.ones_like(pre), torch.full_like(pre, act.negative_slope))
     if isinstance(act, nn.ELU):
         return torch.where(pre > 0, torch.ones_like(pre), post + act.alpha)
     if isinstance(act, nn.Tanh):

@@ -135,3 +135,14 @@ def test_sac_adds_head_reg_to_the_total():
             + 0.25 * (out["loss_grad"] / amp_cfg.grad_penalty) + out["loss_head"])
     torch.testing.assert_close(out["total"], want)
     assert out["loss_head"].item() == pytest.approx(0.05 * amp.head.weight.square().sum().item())
+
+
+def test_leaky_relu_input_gradient_matches_autograd():
+    from ampbench.algorithms.networks import build_mlp, mlp_with_input_grad
+
+    torch.manual_seed(0)
+    mlp = build_mlp(4, 1, MLPConfig(hidden=[8, 8], activation="leaky_relu"))
+    x = torch.randn(16, 4, requires_grad=True)
+    out, grad = mlp_with_input_grad(list(mlp), x)
+    (want,) = torch.autograd.grad(mlp(x).sum(), x)
+    torch.testing.assert_close(grad, want)
