@@ -36,7 +36,7 @@ class RandomizationConfig:
     friction_combine: str = "average"         # contact friction from (ground, robot): average | max | multiply
     # quantities drawn once per world at creation instead of at every reset (legged_gym's shape/body
     # props): any of added_base_mass, pd_gain_factor, friction, robot_friction, kp_factor, kd_factor
-    at_creation: list[str] = field(default_factory=list)
+    at_creation: list[str] = field(default_factory=list)  # drawn once per world at creation, not per reset
 
 
 @dataclass
@@ -44,12 +44,12 @@ class ObsNoiseConfig:
     """legged_gym's uniform observation noise: U(-1, 1) x level x scale x the term's observation scale."""
 
     level: float = 0.0                     # 0 = off (legged_gym add_noise / noise_level)
-    lin_vel: float = 0.0
-    ang_vel: float = 0.0
-    gravity: float = 0.0
-    joint_pos: float = 0.0
-    joint_vel: float = 0.0
-    height_scan: float = 0.0
+    lin_vel: float = 0.0                   # m/s (obs_extra base_lin_vel)
+    ang_vel: float = 0.0                   # rad/s (obs_extra base_ang_vel)
+    gravity: float = 0.0                   # projected gravity
+    joint_pos: float = 0.0                 # rad
+    joint_vel: float = 0.0                 # rad/s
+    height_scan: float = 0.0               # m (height_scan)
 
 
 @dataclass
@@ -90,11 +90,11 @@ class EnvConfig:
     noise: ObsNoiseConfig = field(default_factory=ObsNoiseConfig)
     # legged_gym's height scan: clip(base z - offset - ground height, -1, 1) x obs scale at a grid of
     # points around the base, rotated by its yaw; appended to the observation
-    height_scan: bool = False
-    height_scan_x: list[float] = field(default_factory=lambda: [round(-0.8 + 0.1 * i, 1) for i in range(17)])
-    height_scan_y: list[float] = field(default_factory=lambda: [round(-0.5 + 0.1 * i, 1) for i in range(11)])
-    height_scan_offset: float = 0.5
-    height_obs_scale: float = 5.0
+    height_scan: bool = False              # append the height scan to the observation
+    height_scan_x: list[float] = field(default_factory=lambda: [round(-0.8 + 0.1 * i, 1) for i in range(17)])  # m, base frame
+    height_scan_y: list[float] = field(default_factory=lambda: [round(-0.5 + 0.1 * i, 1) for i in range(11)])  # m, base frame
+    height_scan_offset: float = 0.5        # m subtracted from the base height (legged_gym)
+    height_obs_scale: float = 5.0          # observation scale of the scan (legged_gym)
     termination_contacts: list[str] = field(default_factory=lambda: ["base", "thigh"])  # of base|thigh|calf|foot
     termination_contact_force: float = 1.0  # N: contact above this on a named body ends the episode
     only_positive_rewards: bool = False    # clip the summed task reward at 0 (legged_gym)
