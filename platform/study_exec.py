@@ -124,7 +124,29 @@ def make_slots(plan: StudyPlan) -> list[Slot]:
     if not torch.cuda.is_available():
         return [Slot() for _ in range(cfg.max_parallel)]
     gpus = cfg.gpus if cfg.gpus is not None else list(range(torch.cuda.device_count()))
+    check_memory(plan, gpus)
     return [Slot(gpu=g) for g in gpus for _ in range(cfg.runs_per_gpu)]
+
+
+def check_memory(plan: StudyPlan, gpus: list[int]) -> None:
+    """A clear error when runs_per_gpu times the largest peak GPU memory a finished run of this
+    study recorded exceeds a card's free memory (nothing to go by before a first run)."""
+    import torch
+
+    from ampbench.errors import UserError
+
+    peaks = [RunStore(plan.run_dir(r)).meta().get("peak_gpu_memory_bytes") for r in plan.runs
+             if (plan.run_dir(r) / "meta.json").is_file()]
+    peaks = [int(p) for p in peaks if p]
+    if not peaks:
+        return
+    need = plan.cfg.runs_per_gpu * max(peaks)
+    for g in gpus:
+        free, _ = torch.cuda.mem_get_info(g)
+        if need > free:
+            raise UserError(f"study.runs_per_gpu={plan.cfg.runs_per_gpu} runs of up to {max(peaks) / 2**30:.1f} GiB "
+                            f"each (the study's largest recorded peak) need {need / 2**30:.1f} GiB, GPU {g} has "
+                            f"{free / 2**30:.1f} GiB free: lower study.runs_per_gpu")
 
 
 @dataclass

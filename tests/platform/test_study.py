@@ -152,3 +152,41 @@ def test_sigkill_of_the_study_and_of_a_run_then_rerun_completes_each_run_once(cl
         wave, flat = _meta(tmp_path, f"wave/{arm}/seed=0"), _meta(tmp_path, f"flat/{arm}/seed=0")
         assert wave["status"] == "completed" and wave["start_time"] >= flat["end_time"]
         assert [r["step"] for r in read_metrics(tmp_path / STUDY / f"wave/{arm}/seed=0/metrics.csv")] == [8, 16, 24]
+
+
+def test_run_owner_sees_live_processes_only(tmp_path):
+    from ampbench.study_exec import PENDING, RUNNING, _proc_start, _write_job, run_owner, run_state
+
+    plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}"])
+    run = plan.runs[0]
+    d = plan.run_dir(run)
+    d.mkdir(parents=True)
+    assert run_owner(d) is None and run_state(plan, run) == PENDING
+    _write_job(d, host=os.uname().nodename, pid=os.getpid(), proc_start=_proc_start(os.getpid()), exit_code=None)
+    assert run_owner(d) == f"pid {os.getpid()}" and run_state(plan, run) == RUNNING
+    _write_job(d, proc_start="1")   # the pid now belongs to another process (pid reuse)
+    assert run_owner(d) is None
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    _write_job(d, pid=dead.pid, proc_start="")
+    assert run_owner(d) is None
+    _write_job(d, exit_code=-9)     # killed by a signal: resumed by the next study command
+    assert run_state(plan, run) == PENDING
+    _write_job(d, exit_code=2)      # ended badly without writing a status: failed
+    assert run_state(plan, run) == "failed"
+
+
+def test_packing_refused_when_the_recorded_peak_does_not_fit(tmp_path, monkeypatch):
+    import torch
+
+    from ampbench.study_exec import check_memory
+
+    plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=3"])
+    check_memory(plan, [0])          # no finished run yet: nothing to go by
+    d = plan.run_dir(plan.runs[0])
+    d.mkdir(parents=True)
+    (d / "meta.json").write_text(json.dumps({"status": "completed", "peak_gpu_memory_bytes": 10 * 2**30}))
+    monkeypatch.setattr(torch.cuda, "mem_get_info", lambda g: (25 * 2**30, 80 * 2**30))
+    with pytest.raises(UserError, match=r"runs_per_gpu=3 runs of up to 10.0 GiB .* need 30.0 GiB, GPU 0 has 25.0 GiB"):
+        check_memory(plan, [0])
+    check_memory(build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=2"]), [0])
