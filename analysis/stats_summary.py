@@ -37,6 +37,8 @@ class Comparison:
 
 def learner_of(group: Group) -> str | None:
     """sac or ppo when every run of the group trained that learner family."""
+    if any(r.flat.get("tags.control_of") for r in group.runs):
+        return None  # a study's control arm (e.g. a frozen policy) is not a learner
     names = {str(r.flat.get("algo.name", "")) for r in group.runs}
     for family in ("sac", "ppo"):
         if names and all(n.startswith(family) for n in names):

@@ -162,6 +162,8 @@ def _run_spec(plan: StudyPlan, stage, arm, seed: int) -> RunSpec:
     managed = [f"seed={seed}", f"runs_dir={cfg.runs_dir}", f"experiment={stage_dir.relative_to(cfg.runs_dir)}",
                f"run_name='seed={seed}'", f"++tags.study={cfg.name}", f"++tags.stage={stage.name}",
                f"++tags.arm={arm.name}", "log.progress=false"]
+    if arm.control_of is not None:  # the report tells a control group from the learner it controls
+        managed.append(f"++tags.control_of={arm.control_of}")
     overrides = [*cfg.overrides, *plan.extra, *arm.overrides, *stage.overrides, *budget, *evals, *wiring, *managed]
     return RunSpec(id=f"{stage.name}/{arm.name}/seed={seed}", stage=stage.name, arm=arm.name, seed=seed,
                    overrides=overrides, depends_on=depends, rollout=ev.rollout, control_of=arm.control_of)

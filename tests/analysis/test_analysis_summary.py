@@ -63,3 +63,13 @@ def test_report_opens_with_the_summary_and_folds_partial_config_keys(tmp_path):
     assert md.index("## Summary (flat)") < md.index("## Groups and the configs")
     assert "mean ± std over 3 seeds (0, 1, 2) per group; terrain flat" in md
     assert "<h2>Summary (flat)</h2>" in html.read_text()
+
+
+def test_a_control_arm_is_not_a_learner_of_the_comparison(tmp_path):
+    from ampbench.analysis.stats_summary import learner_of
+
+    groups = _study(tmp_path, [3, 4, 5], [0, 1, 2])
+    assert {learner_of(g) for g in groups} == {"sac", "ppo"}
+    for r in groups[0].runs:
+        r.flat["tags.control_of"] = "sac_amp"
+    assert learner_of(groups[0]) is None
