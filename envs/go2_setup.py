@@ -73,6 +73,11 @@ def build_scene(terrain: TerrainConfig, backend: BackendConfig, device: torch.de
     solver = M.SolverOptions(backend.iterations, backend.ls_iterations, backend.cone, backend.integrator)
     if terrain.name == "flat":
         return M.compile_model(M.build_spec(), solver), None
+    if terrain.name == "author":   # the paper author's tile grid (envs/terrain_author.py)
+        from ampbench.envs.terrain_author import AuthorTerrain
+
+        grid = AuthorTerrain(terrain, device)
+        return M.compile_model(M.build_spec(*grid.heightfield()), solver), grid
     wave = WaveTerrain(terrain, device)
     heights, size = wave.heightfield()
     return M.compile_model(M.build_spec(heights, size), solver), wave

@@ -28,7 +28,7 @@ import torch
 
 from ampbench.envs.config import TerrainConfig
 
-TERRAINS = ("flat", "wave")
+TERRAINS = ("flat", "wave", "author")   # author: envs/terrain_author.py
 TAPER = 0.5          # m: width of the border band where a strip's waves fade to the plane height
 SPAWN_MARGIN = 0.5   # m: full-wave ground kept between the spawn band or the walk's end and the taper
 
