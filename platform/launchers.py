@@ -123,6 +123,16 @@ def train_job(overrides: list[str], resume: bool = False, run_dir: Path | None =
     return RunStore(run_dir).meta().get("status", "failed")
 
 
+def resume_job(run_dir: Path, quiet: bool = False) -> str:
+    """Continue a run folder from its last checkpoint with the overrides its meta.json recorded."""
+    from ampbench.runstore import RunStore
+
+    meta = RunStore(run_dir).meta()
+    if not meta:
+        raise UserError(f"cannot resume {run_dir}: no run there (meta.json missing)")
+    return train_job(list(meta.get("overrides", [])), resume=True, run_dir=Path(run_dir), quiet=quiet)
+
+
 def launch(job_overrides: list[str], fixed_keys: list[str], cfg0: DictConfig, n_jobs: int) -> None:
     """Run the sweep ``job_overrides`` (Hydra syntax, seed always swept) with Hydra's launcher."""
     from ampbench import hydra_job
