@@ -74,6 +74,10 @@ def plan(overrides: list[str]) -> Plan:
         cfg = compose_run(job + [f"run_name='{run_name_for(job, fixed_keys + ['experiment'])}'"])
         run_dir = run_dir_of(cfg)
         _check_run_dir(cfg, run_dir)
+        if cfg.resume:  # differing overrides: refused (exit 2) with the diff, unless run.allow_changes
+            from ampbench.runstore import RunStore, check_resume_overrides
+
+            check_resume_overrides(RunStore(run_dir), job, cfg.run.allow_changes)
         configs.append(cfg)
         dirs.append(run_dir)
     return Plan(jobs, sweep, fixed_keys, configs, dirs)

@@ -17,13 +17,24 @@ from ampbench import schema
 from ampbench.errors import UserError
 
 CONFIG_DIR = Path(__file__).resolve().parent / "config"
-_RANGE = re.compile(r"^(?P<key>[\w.]+)=(?P<a>[^=]*)\.\.(?P<b>[^=]*)$")
+# A range is ``key=A..B`` with two bare words; anything else holding ``..`` (``../x``,
+# ``runs/a..b/c``) is a path and left alone.
+_RANGE = re.compile(r"^(?P<key>[\w.]+)=(?P<a>[+-]?\w+)\.\.(?P<b>[+-]?\w+)$")
+# keys whose values are paths or names: quoted for Hydra's lexer when they hold '=', spaces, ...
+PATH_KEYS = ("init_from", "experiment", "runs_dir", "run_name")
+_BARE = re.compile(r"^[\w./\\:+@-]*$")
+MAX_JOBS_DEFAULT = 1000
 
 
 def expand_ranges(overrides: list[str]) -> list[str]:
-    """Turn ``key=A..B`` (inclusive integer range) into Hydra's sweep syntax ``key=A,...,B``."""
+    """Turn ``key=A..B`` (inclusive integer range) into Hydra's sweep syntax ``key=A,...,B``.
+
+    A range longer than ``run.max_jobs`` (default 1000; an override may raise it) is refused:
+    a typo such as ``seed=0..10000000`` would otherwise plan ten million runs.
+    """
+    cap = _max_jobs(overrides)
     out = []
-    for ov in overrides:
+    for ov in map(quote_path_values, overrides):
         m = _RANGE.match(ov)
         if not m:
             out.append(ov)
@@ -35,8 +46,35 @@ def expand_ranges(overrides: list[str]) -> list[str]:
             raise UserError(f"bad range {ov!r}: {key}=A..B needs integers A <= B") from None
         if lo > hi:
             raise UserError(f"bad range {ov!r}: start {lo} is greater than end {hi}")
+        if hi - lo + 1 > cap:
+            raise UserError(f"range {ov!r} makes {hi - lo + 1} runs, more than run.max_jobs={cap} "
+                            "(pass run.max_jobs=N to allow more)")
         out.append(f"{key}=" + ",".join(str(i) for i in range(lo, hi + 1)))
     return out
+
+
+def _max_jobs(overrides: list[str]) -> int:
+    for ov in overrides:
+        if ov.startswith("run.max_jobs="):
+            try:
+                return max(1, int(ov.split("=", 1)[1]))
+            except ValueError:
+                raise UserError(f"{ov}: run.max_jobs must be an integer") from None
+    return MAX_JOBS_DEFAULT
+
+
+def quote_path_values(ov: str) -> str:
+    """``init_from=runs/a/seed=0`` -> ``init_from='runs/a/seed=0'``: a path may hold characters
+    Hydra's override lexer reads as syntax ('=', spaces, brackets); interpolations stay refused."""
+    key, sep, value = ov.partition("=")
+    if not sep or key.lstrip("+~") not in PATH_KEYS or _BARE.match(value) or value[:1] in "'\"":
+        return ov
+    if "${" in value:
+        raise UserError(f"{ov}: interpolations (${{...}}) are not allowed in {key.lstrip('+~')}")
+    quote = "'" if "'" not in value else '"'
+    if quote in value:
+        raise UserError(f"{ov}: a {key} holding both quote characters cannot be passed; rename the folder")
+    return f"{key}={quote}{value}{quote}"
 
 
 def split_sweeps(overrides: list[str]) -> tuple[list[str], list[str], list[list[str]]]:
@@ -44,7 +82,8 @@ def split_sweeps(overrides: list[str]) -> tuple[list[str], list[str], list[list[
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
     except HydraException as e:
-        raise UserError(f"bad override: {_one_line(e)}") from None
+        raise UserError(f"bad override: {_one_line(e)} (quote values holding spaces, '=', brackets "
+                        "or commas that are not a sweep: key='a value')") from None
     fixed, swept_keys, choices = [], [], []
     for ov, text in zip(parsed, overrides):
         if ov.is_sweep_override():
@@ -67,13 +106,25 @@ def compose_run(overrides: list[str]) -> DictConfig:
     try:
         with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
             cfg = compose(config_name="config", overrides=overrides)
+        _refuse_interpolated_names(cfg)
         OmegaConf.resolve(cfg)
         OmegaConf.to_object(cfg)  # instantiates the dataclasses: type checks of every node
     except (HydraException, OmegaConfBaseException, ValueError) as e:
         raise UserError(f"bad config: {_one_line(e)}") from None
     finally:
         GlobalHydra.instance().clear()
+    from ampbench.validate import check_run_config
+
+    check_run_config(cfg)  # sizes, ranges, names, device, env id: before any folder exists
     return cfg
+
+
+def _refuse_interpolated_names(cfg: DictConfig) -> None:
+    """``experiment=${oc.env:HOME}`` would become a path outside runs_dir once resolved."""
+    for key in ("experiment", "run_name"):
+        raw = OmegaConf.to_container(cfg, resolve=False).get(key)
+        if isinstance(raw, str) and "${" in raw:
+            raise UserError(f"{key}={raw}: interpolations are not allowed in run names")
 
 
 def _one_line(e: BaseException) -> str:

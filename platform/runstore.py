@@ -258,3 +258,35 @@ def load_learner_state(learner, state: dict[str, Any], path: Path, parts: str = 
         where = first_mismatch(learner.state_dict(), state["learner"], parts) or one_line(e)
         raise UserError(f"checkpoint {path} does not fit this run's learner (another algorithm or "
                         f"network size?): {where}") from None
+
+
+# overrides that may differ between a run and its resume without changing what it trains
+_RESUME_FREE = ("resume", "run_name", "log.progress", "run.allow_changes", "backend.device", "hydra.searchpath")
+
+
+def _as_dict(overrides: list[str]) -> dict[str, str]:
+    out = {}
+    for o in overrides:
+        k, _, v = o.partition("=")
+        k = k.lstrip("+~")
+        if not k.startswith(_RESUME_FREE):
+            out[k] = v.strip("'\"")
+    return out
+
+
+def override_changes(stored: list[str], given: list[str]) -> list[str]:
+    """``key: old -> new`` for every override a resume changes (added or dropped ones included)."""
+    a, b = _as_dict(stored), _as_dict(given)
+    return [f"{k}: {a.get(k, '(unset)')} -> {b.get(k, '(unset)')}" for k in sorted(set(a) | set(b))
+            if a.get(k) != b.get(k)]
+
+
+def check_resume_overrides(store: RunStore, given: list[str] | None, allow: bool) -> list[str]:
+    """The changes of a resume's overrides; UserError listing them unless ``allow``."""
+    if given is None or "overrides" not in store.meta():
+        return []
+    changes = override_changes(store.meta()["overrides"], given)
+    if changes and not allow:
+        raise UserError(f"resume of {store.path} with overrides that differ from the run's: "
+                        f"{'; '.join(changes)} (pass run.allow_changes=true to accept and record them)")
+    return changes

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Iterable, Protocol
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from ampbench import provenance
 from ampbench.builders import build_env, build_run, resolve_device
@@ -25,7 +25,8 @@ from ampbench.envs.errors import NonFiniteActionError
 from ampbench.errors import RunFailed, RunInterrupted, RunPruned, TrainingDiverged, UserError
 from ampbench.progress import TrainProgress
 from ampbench.runlock import LockLost, RunLock
-from ampbench.runstore import RunStore, iso_time, load_learner_state, one_line, remove_temp_files
+from ampbench.runstore import (RunStore, atomic_write_text, check_resume_overrides, iso_time, load_learner_state,
+                               one_line, remove_temp_files)
 from ampbench.stop import StopSignals
 from ampbench.warmstart import warm_start
 
@@ -74,6 +75,7 @@ def _open_store(cfg: DictConfig, run_dir: Path, device, overrides) -> tuple[RunS
         return store, None
     if not store.exists():
         raise UserError(f"cannot resume {run_dir}: no run there")
+    changes = check_resume_overrides(store, overrides, cfg.run.allow_changes)
     remove_temp_files(run_dir)  # left by a write that a kill cut short
     try:
         state = store.load_checkpoint() if store.checkpoint_path.exists() else None
@@ -85,6 +87,12 @@ def _open_store(cfg: DictConfig, run_dir: Path, device, overrides) -> tuple[RunS
               flush=True)
     meta = {k: v for k, v in store.meta().items() if k not in ("error", "traceback", "end_time", "end_time_iso")}
     now = time.time()
+    if changes:  # accepted with run.allow_changes=true: the run's record says what changed, when
+        meta["override_history"] = meta.get("override_history", []) + [
+            {"time": now, "time_iso": iso_time(now), "previous": meta.get("overrides", []), "changes": changes}]
+        meta["overrides"] = list(overrides or [])
+        atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+        print(f"ampbench: {run_dir}: resuming with changed overrides: {'; '.join(changes)}", flush=True)
     store.write_meta({**meta, "resumed_at": now, "resumed_at_iso": iso_time(now),
                       "command": provenance.command(), "pid": os.getpid(), "host": socket.gethostname()})
     return store, state
