@@ -138,3 +138,14 @@ def test_level_distribution():
 def test_bad_terrain_config(cfg, msg):
     with pytest.raises(ValueError, match=msg):
         validate(cfg)
+
+
+def test_go2_env_refuses_a_strip_its_episodes_could_leave():
+    from ampbench.envs.go2_env import Go2Env
+
+    # no clips: env.command_range tops at 1.6 m/s; 1000 steps of 0.03 s need 2 (0.5 + 0.5 + 1) + 48 = 52 m
+    with pytest.raises(ValueError, match="strip_length 40.0 m is too short"):
+        Go2Env(EnvConfig(), TerrainConfig(name="wave", strip_length=40.0), BackendConfig(threads=1), 1)
+    env = Go2Env(EnvConfig(max_episode_steps=500), TerrainConfig(name="wave", strip_length=40.0),
+                 BackendConfig(threads=1), 1)                    # 15 s at 1.6 m/s: 28 m fit
+    assert env.terrain.length == 40.0
