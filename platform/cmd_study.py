@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -56,7 +57,11 @@ def main(args: argparse.Namespace) -> int:
                 _log(f"retry {run.id} (failed run moved to {plan.folder / '.failed'})")
     write_plan(plan)
     _log(f"study {plan.cfg.name}: {len(plan.runs)} runs in {plan.folder} (plan {plan.hash()})")
-    states = Scheduler(plan, log=_log, only=args.only).run()
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # stop the runs gracefully, as Ctrl-C does
+    try:
+        states = Scheduler(plan, log=_log, only=args.only).run()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     if not args.no_report:
         build_reports(plan, states)
     show_status(plan.folder)
@@ -68,6 +73,10 @@ def main(args: argparse.Namespace) -> int:
               ", ".join(f"{i} {s}" for i, s in sorted(bad.items())) + hint, file=sys.stderr)
         return 1
     return 0
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _log(text: str) -> None:

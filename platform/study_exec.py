@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -59,11 +60,10 @@ def run_owner(run_dir: Path) -> Optional[str]:
     (ampbench.runlock, where present) names the trainer, also one started by hand.
     """
     job = read_job(run_dir)
-    if job and job.get("exit_code") is None:
-        if job.get("host") != socket.gethostname():
-            return f"{job.get('host')} pid {job.get('pid')} (another host)"
+    if job and job.get("exit_code") is None and job.get("host") == socket.gethostname():
         if _alive(int(job.get("pid", 0)), job.get("proc_start", "")):
             return f"pid {job['pid']}"
+    # another host's process (a shared folder) shows only through the lock's heartbeat
     try:
         from ampbench.runlock import DEFAULT_STALE_S, owner
     except ImportError:
@@ -184,8 +184,28 @@ class Scheduler:
                 slot.proc = slot.run = None
 
     def run(self) -> dict[str, str]:
-        """Run every run of the plan that is not done; returns each run's final state."""
+        """Run every run of the plan that is not done; returns each run's final state.
+
+        Ctrl-C (or SIGTERM, turned into KeyboardInterrupt by the command) stops the study's runs
+        gracefully: each checkpoints and ends `interrupted`, resumed by the next study command.
+        """
         self.slots = self.slots or make_slots(self.plan)
+        try:
+            return self._loop()
+        except KeyboardInterrupt:
+            live = [s for s in self.slots if s.proc is not None]
+            self.log(f"stopping {len(live)} run(s): each checkpoints and ends interrupted")
+            for s in live:
+                s.proc.send_signal(signal.SIGTERM)
+            for s in live:
+                try:
+                    s.proc.wait(timeout=300)
+                except subprocess.TimeoutExpired:
+                    s.proc.kill()
+            self._reap()
+            raise
+
+    def _loop(self) -> dict[str, str]:
         runs = [r for r in self.plan.runs if not self.only or any(fnmatch(r.id, p) for p in self.only)]
         by_id = self.plan.by_id()
         waiting_noted: set[str] = set()
