@@ -13,6 +13,43 @@ from ampbench.errors import RunFailed, UserError
 SUBCOMMANDS = ("run", "resume", "unlock", "ls", "eval", "study", "export", "sweep", "dashboard", "report", "view", "bench", "motions")
 
 
+class _PipeSafe:
+    """stdout whose reader may go away: once the pipe is closed, further output is dropped."""
+
+    def __init__(self, stream) -> None:
+        self._stream, self._closed = getattr(stream, "_stream", stream), False
+
+    def write(self, text: str) -> int:
+        if not self._closed:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._closed = True
+                _drop_stdout_fd()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self._closed:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._closed = True
+                _drop_stdout_fd()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _drop_stdout_fd() -> None:
+    """Point fd 1 at /dev/null: the interpreter's final flush at exit must not fail either."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.__stdout__.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ampbench",
@@ -40,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     # stdout is for results (`bench` prints JSON meant for a pipe), so library chatter goes to stderr.
     # Read once, when torchrl is first imported: set before the sub-commands import anything.
     os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")
+    sys.stdout = _PipeSafe(sys.stdout)  # `ampbench run ... | head` must not kill the training
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     # argparse ends a positional list at the first option: `bench train algo=x --seconds 5 seed=1`

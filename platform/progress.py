@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+_log = logging.getLogger("ampbench.run")
 _SHOWN = ("task_reward", "disc_reward", "episode_return", "eval_return")
 
 
@@ -42,7 +44,9 @@ class TrainProgress:
         parts = [f"{row['steps_per_s']:.0f} env steps/s"]
         parts += [f"{k} {row[k]:.3g}" for k in _SHOWN if k in row]
         info = "  ".join(parts)
+        line = f"step {int(row['step'])}/{self.total}  {info}"
+        _log.info(line)  # run.log keeps every line, bar or not
         if self._bar is not None:
             self._bar.update(self._task, info=info)
         else:
-            self.console.print(f"step {int(row['step'])}/{self.total}  {info}", highlight=False)
+            self.console.print(line, highlight=False)

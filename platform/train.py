@@ -25,6 +25,7 @@ from ampbench.envs.errors import NonFiniteActionError
 from ampbench.errors import RunFailed, RunInterrupted, RunPruned, TrainingDiverged, UserError
 from ampbench.progress import TrainProgress
 from ampbench.runlock import LockLost, RunLock
+from ampbench.runlog import run_log
 from ampbench.runstore import (RunStore, atomic_write_text, check_resume_overrides, iso_time, load_learner_state,
                                one_line, remove_temp_files)
 from ampbench.stop import StopSignals
@@ -52,14 +53,19 @@ def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = ()
         with stop:
             store, state = _open_store(cfg, run_dir, device, overrides)
             stop.store = store
-            try:
-                return _train(cfg, store, state, list(callbacks), quiet, stop, lock)
-            except BaseException as e:
-                _record_end(store, e)
-                if isinstance(e, Exception) and not isinstance(e, (UserError, RunFailed, RunPruned,
-                                                                   TrainingDiverged, LockLost)):
-                    raise RunFailed(one_line(e), run_dir) from e
-                raise
+            with run_log(run_dir) as log:
+                log.info("%s %s (pid %d)", "resume" if cfg.resume else "start", run_dir, os.getpid())
+                try:
+                    row = _train(cfg, store, state, list(callbacks), quiet, stop, lock)
+                    log.info("completed")
+                    return row
+                except BaseException as e:
+                    _record_end(store, e)
+                    log.info("%s: %s", store.meta().get("status"), store.meta().get("error", type(e).__name__))
+                    if isinstance(e, Exception) and not isinstance(e, (UserError, RunFailed, RunPruned,
+                                                                       TrainingDiverged, LockLost)):
+                        raise RunFailed(one_line(e), run_dir) from e
+                    raise
     finally:
         lock.release()
 

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import subprocess
 import sys
+import threading
 from collections import Counter
 from pathlib import Path
 from typing import Callable, Optional
@@ -82,13 +85,40 @@ def launch_workers(folder: Path, n: int) -> list[int]:
     for i in range(n):
         out = open(logs / f"worker_{i}.log", "ab")
         cmd = [sys.executable, "-m", "ampbench.sweeps.worker", str(folder), "--index", str(i)]
-        procs.append((subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=worker_env(i)), out))
+        # own session: a terminal's Ctrl-C reaches the parent only, which forwards it once
+        # (a worker signalled twice would stop at once, without its checkpoint)
+        procs.append((subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=worker_env(i),
+                                       start_new_session=True), out))
     print(f"sweep: {n} workers started (logs in {logs})", file=sys.stderr)
-    codes = []
-    for proc, out in procs:
-        codes.append(proc.wait())
-        out.close()
+    with _forward_signals([p for p, _ in procs]):
+        codes = []
+        for proc, out in procs:
+            codes.append(proc.wait())
+            out.close()
     return codes
+
+
+@contextlib.contextmanager
+def _forward_signals(procs):
+    """SIGTERM / SIGINT to the sweep are passed on to its workers, which checkpoint and stop; the
+    parent keeps waiting for them (their trials go back to WAITING, resumed by a rerun)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def forward(signum, frame):
+        print(f"sweep: {signal.Signals(signum).name}: stopping the workers (their runs checkpoint)",
+              file=sys.stderr)
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signum)
+
+    previous = {s: signal.signal(s, forward) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def summary(study) -> str:

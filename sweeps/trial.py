@@ -74,6 +74,17 @@ def _compose_checked(compose: Callable, overrides: list[str], what: str):
         raise UserError(f"sweep: {what}: {type(exc).__name__}: {first}") from None
 
 
+def _resumable(run_dir: Path) -> bool:
+    """A run folder left by an interrupted (or killed) trial of the same number."""
+    meta = run_dir / "meta.json"
+    if not meta.is_file():
+        return False
+    try:
+        return json.loads(meta.read_text()).get("status") in ("interrupted", "running")
+    except ValueError:
+        return False
+
+
 class TrialRunner:
     """Optuna objective: draws the parameters, trains seeds_per_trial runs, returns the mean normalised score."""
 
@@ -133,6 +144,8 @@ class TrialRunner:
         over = over + [f"experiment=sweeps/{c.name}", f"run_name={run_dir.name}",
                        f"++tags.sweep={c.name}", f"++tags.trial={trial.number}"]
         tag = {"study": c.name, "trial": trial.number, "params": trial.params, "overrides": over}
+        if _resumable(run_dir):  # an interrupted trial taken again: continue its run
+            over = over + ["resume=true"]
         run_cfg = self.compose(list(over))
         run_dir.mkdir(parents=True, exist_ok=True)
         # Tagged before training so a killed worker's folder still says which trial it was.

@@ -87,9 +87,36 @@ def run_worker(folder: Path, index: int = 0, compose=None, train=None) -> int:
         if action == "wait":
             time.sleep(min(5, max(1, cfg.heartbeat_interval)))
             continue
-        # catch=Exception: a crashed trial is recorded FAIL (with its error) and the study goes on.
-        study.optimize(runner, n_trials=1, catch=(Exception,))
+        run_one_trial(study, runner)
         ran += 1
+
+
+def run_one_trial(study: optuna.Study, runner) -> None:
+    """One trial, as study.optimize(n_trials=1, catch=Exception) runs it, except for an interrupt.
+
+    A crashed trial is recorded FAIL (with its error) and the study goes on. A trial stopped by
+    SIGTERM / SIGINT (its runs checkpointed, status `interrupted`) is put back to WAITING, not
+    FAIL: the next worker, or the rerun sweep, takes it again with the same parameters and the
+    runs resume from their checkpoints. Optuna's optimize() records any KeyboardInterrupt as FAIL.
+    """
+    from optuna.storages._heartbeat import get_heartbeat_thread  # what optimize() uses
+    from optuna.trial import TrialState
+
+    trial = study.ask()
+    with get_heartbeat_thread(trial._trial_id, study._storage):
+        try:
+            value = runner(trial)
+        except optuna.TrialPruned:
+            study.tell(trial, state=TrialState.PRUNED)
+        except KeyboardInterrupt:
+            study._storage.set_trial_state_values(trial._trial_id, TrialState.WAITING)
+            log.warning("trial %d interrupted: back to WAITING, resumed on the next run", trial.number)
+            raise
+        except Exception as exc:  # noqa: BLE001 - recorded on the trial, the study goes on
+            study.tell(trial, state=TrialState.FAIL)
+            log.warning("trial %d failed: %s", trial.number, f"{type(exc).__name__}: {exc}"[:500])
+        else:
+            study.tell(trial, value)
 
 
 def quiet_optuna() -> None:
@@ -110,6 +137,9 @@ def main(argv=None) -> int:
     except UserError as exc:
         print(f"ampbench: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"worker {args.index}: interrupted", file=sys.stderr)
+        return 130
     print(f"worker {args.index}: ran {ran} trial(s)", file=sys.stderr)
     return 0
 

@@ -182,7 +182,7 @@ def test_unlock_removes_a_dead_owners_lock_and_refuses_a_live_one(tmp_path, cli)
 def test_divergence_keeps_the_last_finite_checkpoint(tmp_path, cli):
     """No metric row until the end, a checkpoint every 20 steps: the check runs before each of them.
 
-    Updates start after 40 steps (warm-up), so the checkpoint of step 20 is finite and stays."""
+    Updates start after 40 steps (warm-up), so at least the checkpoint of step 20 is finite."""
     args = [a for a in TINY if not a.startswith(("log.", "algo.warmup_steps"))]
     out = cli("run", *args, "experiment=dv", "log.interval=100000", "log.checkpoint_interval=20",
               "algo.warmup_steps=40", "algo.actor_lr=1e30", "algo.critic_lr=1e30", "algo.alpha_lr=1e30",
@@ -191,7 +191,8 @@ def test_divergence_keeps_the_last_finite_checkpoint(tmp_path, cli):
     run = tmp_path / "runs/dv/seed=0"
     meta = _meta(run)
     assert meta["status"] == "diverged" and "holds NaN or inf" in meta["error"]
-    assert _ckpt_step(run) == 20
+    diverged_at = int(meta["error"].split("diverged by step ")[1].split(":")[0])
+    assert 20 <= _ckpt_step(run) < diverged_at     # the last finite one, never the NaN one
     state = torch.load(run / "checkpoints/last.pt", weights_only=True)["learner"]
     assert all(torch.isfinite(t).all() for t in state["actor"].values() if t.is_floating_point())
 

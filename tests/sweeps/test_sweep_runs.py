@@ -15,6 +15,8 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
+from ampbench.runstore import read_metrics as read_run_metrics
+
 pytestmark = [pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning"), pytest.mark.slow]
 
 # The cheap real objective: 60 steps of a small SAC on Pendulum (40 updates; seconds per trial
@@ -131,6 +133,28 @@ def test_sigkill_of_a_worker_loses_no_other_trial_and_rerun_continues(tmp_path):
     assert again.returncode == 0, again.stderr[-3000:]
     after = load(folder).get_trials()
     assert len(after) == len(trials) + 1 and after[-1].state == TrialState.COMPLETE
+
+
+def test_sigterm_of_a_sweep_leaves_its_trial_waiting_and_the_rerun_resumes_its_run(tmp_path):
+    """One worker in the CLI process: SIGTERM checkpoints the trial's run; the trial is not FAIL."""
+    folder = tmp_path / "sweep"
+    args = ("workers=1", "sweep.n_trials=1", "sweep.pruner=none", "log.checkpoint_interval=20")
+    proc = sweep_cli(folder, *args, cwd=tmp_path, wait=False, steps=400)
+    run = folder / "trial_0"
+    deadline = time.time() + 600
+    while time.time() < deadline and not ((run / "metrics.csv").exists() and (run / "checkpoints/last.pt").exists()):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 130, out[-3000:]
+    (trial,) = load(folder).get_trials()
+    assert trial.state == TrialState.WAITING and meta(run)["status"] == "interrupted"
+    again = sweep_cli(folder, *args, cwd=tmp_path, steps=400)
+    assert again.returncode == 0, again.stderr[-3000:]
+    (trial,) = load(folder).get_trials()
+    assert trial.state == TrialState.COMPLETE and meta(run)["status"] == "completed" and "resumed_at" in meta(run)
+    steps = [r["step"] for r in read_run_metrics(run / "metrics.csv")]
+    assert steps == list(range(20, 401, 20))    # resumed: no row lost or repeated
 
 
 def _prepare(folder: Path, *extra: str):
