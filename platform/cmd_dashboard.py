@@ -21,7 +21,17 @@ def storage_url(target: str) -> str:
     from ampbench.sweeps.storage import default_url, is_journal
     from ampbench.sweeps.worker import SPEC_FILE, read_spec
 
-    if "://" in target or is_journal(target):
+    if target.startswith("sqlite:///"):
+        db = Path(target[len("sqlite:///"):].split("?")[0])
+        if str(db) not in ("", ":memory:") and not db.is_file():  # SQLite would create an empty one
+            raise UserError(f"{target}: no database file {db} (a typo? the dashboard does not create one)")
+        return target
+    if is_journal(target):
+        path = Path(target[len("journal:"):]).expanduser()
+        if not path.is_file():
+            raise UserError(f"{target}: no journal file {path}")
+        return target
+    if "://" in target:
         return target
     folder = Path(target)
     if (folder / SPEC_FILE).is_file():

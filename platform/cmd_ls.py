@@ -43,14 +43,18 @@ def main(args: argparse.Namespace) -> int:
         table.add_column(col, justify="left" if col in ("run", "status") else "right")
     for run in runs:
         store = RunStore(run)
-        meta = store.meta()
+        try:
+            meta = store.meta()
+        except UserError as e:  # one corrupt run must not hide the others
+            print(f"ampbench: warning: skipped {run}: {e}", file=sys.stderr)
+            continue
         try:
             rows = store.metrics()
         except UserError:
             rows = []
         last = rows[-1] if rows else {}
         updated = (run / "metrics.csv").stat().st_mtime if (run / "metrics.csv").exists() else meta.get("start_time", 0)
-        table.add_row(str(run.relative_to(root)) if run != root else run.name, meta.get("status", "?"),
+        table.add_row(str(run.relative_to(root)) if run != root else run.name, _status(run, meta),
                       _fmt(last.get("step")), _fmt(last.get("env_steps")), *(_fmt(last.get(m)) for m in _METRICS),
                       time.strftime("%Y-%m-%d %H:%M", time.localtime(updated)))
     # piped output (scripts, tests) gets a wide table rather than rich's 80-column default
@@ -58,6 +62,19 @@ def main(args: argparse.Namespace) -> int:
     if not runs:
         print(f"no runs under {root}")
     return 0
+
+
+def _status(run: Path, meta: dict) -> str:
+    """The recorded status; a `running` run whose writer's lock is gone or stale says so."""
+    from ampbench.runlock import DEFAULT_STALE_S, owner
+
+    status = meta.get("status", "?")
+    if status != "running":
+        return status
+    lock = owner(run)
+    if lock is None or lock.stale_reason(DEFAULT_STALE_S):
+        return "running? (no live writer: killed; resume it)"
+    return status
 
 
 def _fmt(v) -> str:

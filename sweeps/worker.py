@@ -44,8 +44,13 @@ def read_spec(folder: Path) -> tuple[SweepConfig, str, list[str]]:
     path = Path(folder) / SPEC_FILE
     if not path.is_file():
         raise UserError(f"{path} does not exist: not a sweep folder (run `ampbench sweep` first)")
-    spec = yaml.safe_load(path.read_text())
-    return SweepConfig(**spec["sweep"]), spec["storage"], list(spec["trial_overrides"])
+    try:
+        spec = yaml.safe_load(path.read_text())
+        return SweepConfig(**spec["sweep"]), spec["storage"], list(spec["trial_overrides"])
+    except (yaml.YAMLError, TypeError, KeyError, AttributeError) as exc:
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise UserError(f"corrupt {path}: {type(exc).__name__}: {first} (re-run `ampbench sweep` "
+                        "with the same settings to rewrite it)") from None
 
 
 def open_sweep_storage(cfg: SweepConfig, url: str):

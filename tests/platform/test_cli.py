@@ -56,13 +56,13 @@ def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, pendulum_sac, args, nee
 
 
 def test_a_diverging_run_stops_with_its_reason(cli, tmp_path, pendulum_sac):
-    """Absurd learning rates make every loss NaN by the first log: the run stops there, failed, saying why."""
+    """Absurd learning rates make every loss NaN by the first log: the run stops there, diverged, saying why."""
     proc = cli("run", *pendulum_sac, "experiment=div", "algo.critic_lr=1e30", "algo.actor_lr=1e30",
                cwd=tmp_path, check=False)
-    assert proc.returncode == 1 and "seed=0: failed" in proc.stdout
+    assert proc.returncode == 1 and "seed=0: diverged" in proc.stdout
     run = tmp_path / "runs" / "div" / "seed=0"
     meta = json.loads((run / "meta.json").read_text())
-    assert meta["status"] == "failed" and "TrainingDiverged: training diverged at step 20" in meta["error"]
+    assert meta["status"] == "diverged" and "training diverged at step 20" in meta["error"]
     assert "loss_qvalue = nan" in meta["error"]
     rows = read_metrics(run / "metrics.csv")
     assert [r["step"] for r in rows] == [20]      # the row that shows the blow-up is kept

@@ -99,3 +99,30 @@ def test_resume_of_a_run_with_a_corrupt_meta_is_one_line(tmp_path, monkeypatch, 
     assert sorted(p.name for p in run.iterdir()) == ["meta.json"]
     assert (run / "meta.json").read_text() == "{not json"
     json.dumps(err)  # plain text
+
+
+def test_ls_skips_a_corrupt_meta_and_flags_a_dead_running_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    for name, text in (("bad", "{x"), ("dead", json.dumps({"status": "running", "start_time": 0}))):
+        (tmp_path / f"runs/e/{name}").mkdir(parents=True)
+        (tmp_path / f"runs/e/{name}/meta.json").write_text(text)
+    assert main(["ls"]) == 0
+    out = capsys.readouterr()
+    assert "skipped runs/e/bad: corrupt meta.json" in out.err and "Traceback" not in out.err
+    assert "dead" in out.out and "no live writer" in out.out
+
+
+@pytest.mark.parametrize("target, needle", [
+    ("sqlite:///nowhere/typo.db", "no database file nowhere/typo.db"),
+    ("journal:nowhere.log", "no journal file nowhere.log"),
+    ("sweepdir", "corrupt sweepdir/sweep.yaml: ParserError"),
+])
+def test_dashboard_bad_targets_are_one_line(tmp_path, monkeypatch, capsys, target, needle):
+    pytest.importorskip("optuna_dashboard")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sweepdir").mkdir()
+    (tmp_path / "sweepdir/sweep.yaml").write_text("sweep: [")
+    assert main(["dashboard", target]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sweepdir"]
