@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import html
 import shutil
 from pathlib import Path
 
@@ -139,6 +140,11 @@ def _markdown_html(text: str) -> str:
     return Markup(MarkdownIt("commonmark", {"html": False}).enable("table").render(text))
 
 
+def _md_text(value):
+    """Every value put into report.md: HTML special characters escaped."""
+    return html.escape(value, quote=False) if isinstance(value, str) else value
+
+
 def write_html(ctx: dict, path: Path) -> Path:
     """The self-contained HTML page."""
     env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
@@ -160,7 +166,10 @@ def write_markdown(ctx: dict, path: Path) -> Path:
             shutil.copyfile(p, dest)
             return dest.relative_to(out).as_posix()
 
-    env = jinja2.Environment(autoescape=False, undefined=jinja2.StrictUndefined, trim_blocks=False)
+    # Markdown viewers render raw HTML: a config value such as `<img src=x onerror=...>` (a tag,
+    # an experiment name) is shown as text, as report.html's autoescape does. `&lt;` reads `<`.
+    env = jinja2.Environment(autoescape=False, undefined=jinja2.StrictUndefined, trim_blocks=False,
+                             finalize=_md_text)
     env.filters.update(rel=rel)
     path.write_text(env.from_string(MD).render(**ctx))
     return path

@@ -126,3 +126,13 @@ def test_dashboard_bad_targets_are_one_line(tmp_path, monkeypatch, capsys, targe
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sweepdir"]
+
+
+def test_report_md_shows_html_in_config_values_as_text(tmp_path):
+    from ampbench.analysis.report_render import write_markdown
+
+    ctx = {"title": "r", "generated": "now", "folders": ["runs/<b>x</b>"], "notes": ["<img src=x onerror=alert(1)>"],
+           "summary": "", "runs": [], "sweeps": []}
+    text = write_markdown(ctx, tmp_path / "report.md").read_text()
+    assert "&lt;img src=x onerror=alert(1)&gt;" in text and "runs/&lt;b&gt;x&lt;/b&gt;" in text
+    assert "<img" not in text and "<b>" not in text
