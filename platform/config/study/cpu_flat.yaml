@@ -1,0 +1,53 @@
+# The flat study at laptop scale (issue 29): AMP+SAC and AMP+PPO on the Go2, flat ground, walk +
+# trot clips, 5 seeds each, beside a frozen-policy control of each learner (same seeds, same
+# budget), an evaluation rollout of every run and the report; all of it in <= 60 minutes on a
+# quiet 2-core CPU. Sizing and the pilot that chose it: docs/studies.md, "study=cpu_flat".
+defaults:
+  - study_schema
+  - _self_
+
+name: cpu_flat
+overrides:
+  # scale=cpu's sizes (scale_overrides/cpu_<algo>.yaml), kept as they are: 16 worlds, actor and
+  # critic 256x256 (SAC) / 128x128 (PPO), discriminator 256x256, AMP batch 256, SAC batch 512
+  # and 1 update per vectorised step. These are the sizes whose learning on this CPU has been
+  # seen (docs/results.md, CPU; tests/algorithms/test_amp_go2.py); smaller networks or batches
+  # would buy steps but no pilot showed they still learn.
+  - scale=cpu
+  - backend=mujoco         # MuJoCo C: the CPU backend
+  # one MuJoCo thread and one torch thread per run (torch's is builders.py's default on the CPU
+  # without OMP_NUM_THREADS): with study.max_parallel=2 the two runs use one core each, which the
+  # pilot measured as more total env steps/s than one run on both cores (see max_parallel below)
+  - backend.threads=1
+  - motion=walk_trot       # the shipped walk and trot clips, equal weights
+  - log.interval=10        # a metrics row every 10 iterations: >= 100 rows per run for the curves
+  - log.checkpoint_interval=500
+arms:
+  - name: sac_amp
+    overrides: [algo=sac_amp]
+  - name: ppo_amp
+    overrides: [algo=ppo_amp]
+  # frozen-policy controls (docs/studies.md, "Control runs"): the actor stays as initialised, the
+  # discriminator (and SAC's critic) learn; "learning is visible" = the learner's last-20 % style
+  # score and tracking ratio are above its control's, seed by seed. The learning rate is 1e-30,
+  # not 0: run validation refuses a zero rate (platform/validate.py), and an Adam step of 1e-30
+  # x (m / sqrt(v)) is below float32's resolution of any non-zero weight (a zero bias moves by
+  # ~1e-30): the actor is frozen in effect (tests/platform/test_study_cpu_flat.py checks it).
+  # PPO's KL-adaptive rate is off, or it would raise the rate to its floor of 1e-5.
+  - name: sac_amp_frozen
+    overrides: [algo=sac_amp, algo.actor_lr=1.0e-30]
+    control_of: sac_amp
+  - name: ppo_amp_frozen
+    overrides: [algo=ppo_amp, algo.lr=1.0e-30, algo.adaptive_lr=false]
+    control_of: ppo_amp
+stages:
+  - name: flat
+    overrides: [terrain=flat]
+    # 20 runs, 2 at a time: 10 waves in 60 minutes = 6 minutes a wave, of which ~1 minute goes on
+    # start-up, the final checkpoint and the evaluation rollout: 240 s of training per run.
+    seconds: 240
+    eval: {rollout: true, interval: 0, seconds_per_command: 3.0}
+seeds: [0, 1, 2, 3, 4]
+reports:
+  - {name: flat, stages: [flat], snapshots: false}
+max_parallel: 2
