@@ -19,7 +19,7 @@ def storage_url(target: str) -> str:
     """The storage URL behind a sweep folder, or the target itself when it is a URL."""
     from ampbench.errors import UserError
     from ampbench.sweeps.storage import default_url, is_journal
-    from ampbench.sweeps.worker import SPEC_FILE, read_spec
+    from ampbench.sweeps.worker import SPEC_FILE, read_spec, storage_with_secret
 
     if target.startswith("sqlite:///"):
         db = Path(target[len("sqlite:///"):].split("?")[0])
@@ -35,7 +35,7 @@ def storage_url(target: str) -> str:
         return target
     folder = Path(target)
     if (folder / SPEC_FILE).is_file():
-        return read_spec(folder)[1]
+        return storage_with_secret(read_spec(folder)[1])
     if (folder / "study.db").is_file():
         return default_url(folder)
     raise UserError(f"{target} is neither a sweep folder (no {SPEC_FILE} or study.db) nor a storage URL")

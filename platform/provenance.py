@@ -6,6 +6,7 @@ import importlib.metadata
 import platform as _stdlib_platform  # the standard-library module, not this package
 import socket
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -48,9 +49,20 @@ def device_name(device: str) -> str:
     return f"cpu ({_stdlib_platform.processor() or _stdlib_platform.machine()}, {torch.get_num_threads()} threads)"
 
 
+# ``scheme://user:password@host``: the password of a storage URL (a sweep's PostgreSQL)
+_URL_PASSWORD = re.compile(r"(\b[a-zA-Z][\w+.-]*://[^/\s:@]*:)[^@\s/]+@")
+REDACTED = "***"
+
+
+def redact(text: str) -> str:
+    """``text`` with every URL password replaced by ***: what meta.json, sweep.yaml, logs and
+    error messages may hold."""
+    return _URL_PASSWORD.sub(lambda m: f"{m.group(1)}{REDACTED}@", str(text))
+
+
 def command() -> str:
     """The user's command line (Hydra's launchers rewrite sys.argv; the CLI keeps the original)."""
-    return os.environ.get("AMPBENCH_COMMAND") or " ".join(sys.argv)
+    return redact(os.environ.get("AMPBENCH_COMMAND") or " ".join(sys.argv))
 
 
 def collect(device: str) -> dict[str, object]:

@@ -21,7 +21,7 @@ from ampbench.sweeps.space import parse_space
 from ampbench.sweeps.storage import resolve_url
 from ampbench.sweeps.study import check_settings, create_study
 from ampbench.sweeps.trial import validate_space
-from ampbench.sweeps.worker import open_sweep_storage, quiet_optuna, run_worker, write_spec
+from ampbench.sweeps.worker import STORAGE_ENV, open_sweep_storage, quiet_optuna, run_worker, write_spec
 
 
 def sweep_folder(cfg: SweepConfig, runs_dir: str) -> Path:
@@ -60,6 +60,7 @@ def prepare(tokens: list[str], compose: Optional[Callable] = None):
     study = create_study(cfg, storage, space)
     folder.mkdir(parents=True, exist_ok=True)
     write_spec(folder, cfg, url, overrides)
+    os.environ[STORAGE_ENV] = url  # the workers' (and this process's) way to the password
     return cfg, folder, study
 
 

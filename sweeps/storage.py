@@ -32,9 +32,11 @@ def is_journal(url: str) -> bool:
 
 
 def _one_line(exc: BaseException) -> str:
-    """The first line of an exception's text, for a one-line UserError."""
+    """The first line of an exception's text, for a one-line UserError (passwords redacted)."""
+    from ampbench.provenance import redact
+
     text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0] if text else ''}"
+    return redact(f"{type(exc).__name__}: {text[0] if text else ''}")
 
 
 def open_storage(
@@ -68,7 +70,9 @@ def open_storage(
     try:
         return optuna.storages.RDBStorage(url, **kwargs)
     except Exception as exc:  # noqa: BLE001 - driver missing, host down, bad URL: all one-line errors
-        raise UserError(f"storage {url} is unreachable: {_one_line(exc)}") from None
+        from ampbench.provenance import redact
+
+        raise UserError(f"storage {redact(url)} is unreachable: {_one_line(exc)}") from None
 
 
 def supports_heartbeat(storage) -> bool:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import os
 import sys
 import time
 import warnings
@@ -30,13 +31,40 @@ log = logging.getLogger("ampbench.sweeps")
 
 def write_spec(folder: Path, cfg: SweepConfig, storage_url: str, trial_overrides: list[str]) -> Path:
     """Write what a worker needs (the resolved sweep config, storage URL, trial overrides)."""
+    from ampbench.provenance import redact
+
     path = Path(folder) / SPEC_FILE
-    spec = {"storage": storage_url, "trial_overrides": list(trial_overrides),
-            "sweep": dataclasses.asdict(cfg)}
+    sweep = dataclasses.asdict(cfg)
+    if sweep.get("storage"):
+        sweep["storage"] = redact(sweep["storage"])
+    # the storage password stays out of the file: workers take the full URL from the environment
+    spec = {"storage": redact(storage_url), "trial_overrides": [redact(o) for o in trial_overrides],
+            "sweep": sweep}
     tmp = path.with_suffix(".yaml.tmp")
-    tmp.write_text(yaml.safe_dump(spec, sort_keys=False))
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(yaml.safe_dump(spec, sort_keys=False))
     tmp.replace(path)
     return path
+
+
+STORAGE_ENV = "AMPBENCH_STORAGE_URL"       # the full URL (with its password), set by `ampbench sweep`
+PASSWORD_ENV = "AMPBENCH_STORAGE_PASSWORD"  # or only the password, for workers started by hand
+
+
+def storage_with_secret(url: str) -> str:
+    """The redacted URL of sweep.yaml with its password back, from the environment."""
+    from ampbench.provenance import REDACTED, redact
+
+    full = os.environ.get(STORAGE_ENV, "")
+    if full and redact(full) == url:
+        return full
+    if f":{REDACTED}@" in url:
+        password = os.environ.get(PASSWORD_ENV)
+        if not password:
+            raise UserError(f"storage {url}: its password is not stored; set {PASSWORD_ENV} (or {STORAGE_ENV})")
+        return url.replace(f":{REDACTED}@", f":{password}@", 1)
+    return url
 
 
 def read_spec(folder: Path) -> tuple[SweepConfig, str, list[str]]:
@@ -79,7 +107,7 @@ def run_worker(folder: Path, index: int = 0, compose=None, train=None) -> int:
     """Run trials until the study's budget is spent; returns how many trials this worker ran."""
     cfg, url, overrides = read_spec(folder)
     space = parse_space(cfg.params)
-    storage = open_sweep_storage(cfg, url)
+    storage = open_sweep_storage(cfg, storage_with_secret(url))
     study = load_study(cfg, storage, space, index)
     runner = TrialRunner(cfg, space, overrides, Path(folder), compose=compose, train=train)
     budget, heartbeat = trial_budget(cfg, space), supports_heartbeat(storage)

@@ -136,3 +136,26 @@ def test_sensitivity_with_too_few_trials_says_so(tmp_path):
     out = write_sensitivity(study, tmp_path, cfg)
     assert "at least 2 completed trials (have 0)" in out["md"].read_text()
     assert not (tmp_path / "importances.json").exists()
+
+
+def test_storage_password_stays_out_of_sweep_yaml_and_meta(tmp_path, monkeypatch):
+    from ampbench.provenance import command
+    from ampbench.sweeps.config import SweepConfig
+    from ampbench.sweeps.worker import PASSWORD_ENV, STORAGE_ENV, read_spec, storage_with_secret, write_spec
+
+    url = "postgresql://bob:s3cr3t@db.example:5432/optuna"
+    path = write_spec(tmp_path, SweepConfig(name="s", storage=url), url, ["algo=sac"])
+    assert "s3cr3t" not in path.read_text() and (path.stat().st_mode & 0o777) == 0o600
+    _, stored, _ = read_spec(tmp_path)
+    assert stored == "postgresql://bob:***@db.example:5432/optuna"
+    monkeypatch.delenv(STORAGE_ENV, raising=False)
+    monkeypatch.delenv(PASSWORD_ENV, raising=False)
+    with pytest.raises(UserError, match=PASSWORD_ENV):
+        storage_with_secret(stored)
+    monkeypatch.setenv(STORAGE_ENV, url)
+    assert storage_with_secret(stored) == url
+    monkeypatch.delenv(STORAGE_ENV)
+    monkeypatch.setenv(PASSWORD_ENV, "other")
+    assert storage_with_secret(stored) == "postgresql://bob:other@db.example:5432/optuna"
+    monkeypatch.setenv("AMPBENCH_COMMAND", f"ampbench sweep storage={url}")
+    assert "s3cr3t" not in command() and "bob:***@db.example" in command()
