@@ -439,12 +439,17 @@ class Go2Env(EnvBase):
         qpos = torch.zeros(n, self.model.nq, device=self.device)
         qvel = torch.zeros(n, self.model.nv, device=self.device)
         if self.motion_lib is not None and self.cfg.reset_from_motion:
-            s = self.motion_lib.sample_reset_states(n)
-            quat = rot.quat_normalize(s.root_quat.to(self.device, torch.float32))
-            qpos[:, 2], qpos[:, 3:7] = s.root_pos[:, 2].to(self.device), quat
-            qpos[:, 7:], qvel[:, 6:] = s.joint_pos.to(self.device), s.joint_vel.to(self.device)
-            qvel[:, :3] = rot.quat_rotate(quat, s.base_lin_vel.to(self.device, torch.float32))
-            qvel[:, 3:6] = s.base_ang_vel.to(self.device)
+            # A graph needs fixed shapes: there every world gets a clip state. On the CPU only the
+            # flagged worlds do (the others are masked out anyway), often a few of many.
+            rows = self._reset_mask.nonzero().squeeze(-1) if self._reset_graph is None \
+                and self.device.type == "cpu" else None
+            if rows is None or rows.numel():
+                q, v = self._clip_states(n if rows is None else int(rows.numel()))
+                if rows is None:
+                    qpos, qvel = q, v
+                else:
+                    qpos.index_copy_(0, rows, q)
+                    qvel.index_copy_(0, rows, v)
         else:
             noise = self.cfg.reset_noise
             qpos[:, 2] = self.term_params.base_height_target + 0.01
@@ -456,6 +461,18 @@ class Go2Env(EnvBase):
             xy = xy + draws["jitter"] * j
             qpos[:, :2] = xy
             qpos[:, 2] += self.terrain.height_at(xy) + 0.01
+        return qpos, qvel
+
+    def _clip_states(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(qpos [k, nq], qvel [k, nv]) of ``k`` reference states drawn from the motion library."""
+        qpos = torch.zeros(k, self.model.nq, device=self.device)
+        qvel = torch.zeros(k, self.model.nv, device=self.device)
+        s = self.motion_lib.sample_reset_states(k)
+        quat = rot.quat_normalize(s.root_quat.to(self.device, torch.float32))
+        qpos[:, 2], qpos[:, 3:7] = s.root_pos[:, 2].to(self.device), quat
+        qpos[:, 7:], qvel[:, 6:] = s.joint_pos.to(self.device), s.joint_vel.to(self.device)
+        qvel[:, :3] = rot.quat_rotate(quat, s.base_lin_vel.to(self.device, torch.float32))
+        qvel[:, 3:6] = s.base_ang_vel.to(self.device)
         return qpos, qvel
 
     def _randomize(self, where, draws: dict[str, torch.Tensor]) -> None:
