@@ -94,8 +94,9 @@ class SACLearner(Learner):
 
     def _build_optimisers(self) -> None:
         cfg = self.cfg
-        # fused AdamW: one kernel per step on CUDA (the paper's 8 updates per step make it count)
-        kw = {"fused": True} if self.device.type == "cuda" else {}
+        # fused AdamW: one kernel per step on CUDA (the paper's 8 updates per step make it count) and
+        # on the CPU, where the default per-parameter loop costs ~10 small ops per tensor per step
+        kw = {"fused": True}
         if self._use_graph:
             kw["capturable"] = True           # step counters on the device: optimiser steps replay in the graph
         actor_params = [p for p in self.loss.actor_network_params.values(True, True) if p.requires_grad]
