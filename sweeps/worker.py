@@ -156,6 +156,8 @@ def quiet_optuna() -> None:
     """Keep Optuna's per-trial log lines, drop its experimental-feature warnings."""
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     warnings.filterwarnings("ignore", category=FutureWarning, module="optuna")
+    # run_one_trial runs ask/tell under optimize()'s own heartbeat thread
+    warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
 
 
 def main(argv=None) -> int:

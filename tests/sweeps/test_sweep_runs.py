@@ -184,10 +184,12 @@ def test_pruned_trial_run_folder_says_pruned(tmp_path):
 def test_crashed_trials_fail_with_their_error_and_the_study_goes_on(tmp_path):
     from ampbench.sweeps.worker import run_worker
 
-    cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=2", "+sweep.params.env.id=[NoSuchEnv-v9]")
+    # a registered id that composes and validates, but whose discrete actions the learner refuses
+    cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=2", "+sweep.params.env.id=[CartPole-v1]")
     assert run_worker(folder) == 2
     for t in study.get_trials():
-        assert t.state == TrialState.FAIL and "NoSuchEnv" in t.user_attrs["error"]
+        assert t.state == TrialState.FAIL and "only Box observation and action spaces" in t.user_attrs["error"]
+        assert meta(t.user_attrs["run_dirs"][0])["status"] == "failed"
         assert json.loads((Path(t.user_attrs["run_dirs"][0]) / "trial.json").read_text())["trial"] == t.number
 
 
