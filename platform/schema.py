@@ -42,7 +42,7 @@ class RunConfig:
     # A run folder's lock (run.lock) is stale, and taken over, when its owner's process is gone
     # (same host) or its heartbeat is older than this: keep it above the longest pause between
     # heartbeats (the build, an evaluation) plus the clock skew of hosts sharing the folder.
-    lock_stale_s: float = 600.0
+    lock_stale_s: float = 600.0    # s without a heartbeat before run.lock is stale (docs/run-state.md)
     max_jobs: int = 1000           # most runs one `ampbench run` may expand to (seed=0..N, sweeps)
     allow_changes: bool = False    # resume=true with overrides differing from the stored run's
 
