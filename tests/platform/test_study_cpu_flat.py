@@ -16,10 +16,11 @@ from ampbench.runstore import read_metrics
 from ampbench.study import build_plan, validate
 
 LEARNERS = {"sac_amp": "sac_amp_frozen", "ppo_amp": "ppo_amp_frozen"}
+BUDGET = {"sac_amp": 48_000, "ppo_amp": 96_000}   # transitions per run, learner and control alike
 SEEDS = [0, 1, 2, 3, 4]
 # a run of the study cut to 2 PPO iterations (24 vectorised steps of its 16 worlds each),
 # a metrics row each, evaluated briefly
-CUT = ["total_env_steps=768", "log.interval=1", "study.stages.0.eval.seconds_per_command=0.2",
+CUT = ["study.stages.0.total_env_steps=768", "log.interval=1", "study.stages.0.eval.seconds_per_command=0.2",
        "study.stages.0.eval.episodes=1", "env.max_episode_steps=20"]
 # a few cheap iterations of a learner built in-process
 SHORT = {"sac_amp": ["algo.warmup_steps=2", "env.num_envs=4", "algo.num_envs=4"],
@@ -45,7 +46,8 @@ def test_cpu_flat_plan_has_both_learners_their_controls_one_budget_and_evals():
             assert f"++tags.control_of={learner}" in ctl.overrides
             # same seed, same budget, same settings: the control differs only in its learning rate
             assert _managed(run.overrides) == _managed(ctl.overrides)
-            assert f"seed={seed}" in run.overrides and "budget.seconds=240.0" in run.overrides
+            assert f"seed={seed}" in run.overrides and "budget.seconds=300.0" in run.overrides
+            assert f"total_env_steps={BUDGET[learner]}" in run.overrides
             assert run.rollout and ctl.rollout and run.depends_on is None
     assert plan.cfg.max_parallel == 2 and [s.name for s in plan.cfg.stages] == ["flat"]
     assert [r.name for r in plan.cfg.reports] == ["flat"] and plan.cfg.reports[0].stages == ["flat"]
@@ -58,7 +60,8 @@ def test_cpu_flat_run_config_is_the_cpu_scale_go2_on_flat_ground(learner):
     cfg = compose_job(run.overrides)
     assert cfg.env.name == "go2" and cfg.terrain.name == "flat" and list(cfg.motion.clips) == ["walk", "trot"]
     assert cfg.backend.name == "mujoco" and cfg.backend.threads == 1
-    assert cfg.env.num_envs == 16 and cfg.algo.num_envs == 16 and cfg.budget.seconds == 240.0
+    assert cfg.env.num_envs == 16 and cfg.algo.num_envs == 16
+    assert cfg.total_env_steps == BUDGET[learner] and cfg.budget.seconds == 300.0
     assert cfg.seed == 3 and cfg.tags.control_of == learner
     if learner == "sac_amp":
         assert list(cfg.algo.actor.hidden) == [256, 256] and cfg.algo.batch_size == 512
@@ -100,6 +103,6 @@ def test_cpu_flat_learner_and_its_control_train_through_the_study_cli(cli, tmp_p
         meta = json.loads((run / "meta.json").read_text())
         assert meta["status"] == "completed" and meta["stopped_by"] == "steps", (arm, out[-2000:])
         rows = read_metrics(run / "metrics.csv")
-        assert rows[-1]["env_steps"] == 128 and all("style_score" in r for r in rows)
+        assert rows[-1]["env_steps"] == 768 and all("style_score" in r for r in rows)
         assert (run / "eval.npz").is_file()
     assert not (folder / "sac_amp").exists()   # --only ran that learner's part of the plan alone

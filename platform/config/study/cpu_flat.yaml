@@ -23,10 +23,16 @@ overrides:
   - log.interval=10        # a metrics row every 10 iterations: >= 100 rows per run for the curves
   - log.checkpoint_interval=500
 arms:
+  # Budgets in transitions, the same for a learner and its control (a time budget would give the
+  # control more steps: a frozen actor skips nothing, but the runs' speeds differ). AMP+SAC is
+  # update-bound on the CPU (85 % of an iteration is its one update of batch 512; pilot bench,
+  # docs/studies.md): 48 000 transitions = scale=cpu's default run, 3 000 updates, about 2-3
+  # minutes per run on a quiet core. AMP+PPO costs less per transition (one update phase per
+  # 24 x 16 rollout): 96 000 transitions = 250 iterations.
   - name: sac_amp
-    overrides: [algo=sac_amp]
+    overrides: [algo=sac_amp, total_env_steps=48000]
   - name: ppo_amp
-    overrides: [algo=ppo_amp]
+    overrides: [algo=ppo_amp, total_env_steps=96000]
   # frozen-policy controls (docs/studies.md, "Control runs"): the actor stays as initialised, the
   # discriminator (and SAC's critic) learn; "learning is visible" = the learner's last-20 % style
   # score and tracking ratio are above its control's, seed by seed. The learning rate is 1e-30,
@@ -35,17 +41,18 @@ arms:
   # ~1e-30): the actor is frozen in effect (tests/platform/test_study_cpu_flat.py checks it).
   # PPO's KL-adaptive rate is off, or it would raise the rate to its floor of 1e-5.
   - name: sac_amp_frozen
-    overrides: [algo=sac_amp, algo.actor_lr=1.0e-30]
+    overrides: [algo=sac_amp, total_env_steps=48000, algo.actor_lr=1.0e-30]
     control_of: sac_amp
   - name: ppo_amp_frozen
-    overrides: [algo=ppo_amp, algo.lr=1.0e-30, algo.adaptive_lr=false]
+    overrides: [algo=ppo_amp, total_env_steps=96000, algo.lr=1.0e-30, algo.adaptive_lr=false]
     control_of: ppo_amp
 stages:
   - name: flat
     overrides: [terrain=flat]
-    # 20 runs, 2 at a time: 10 waves in 60 minutes = 6 minutes a wave, of which ~1 minute goes on
-    # start-up, the final checkpoint and the evaluation rollout: 240 s of training per run.
-    seconds: 240
+    # a cap, not the budget: 20 runs, 2 at a time, are 10 waves; 300 s of training + ~30 s of
+    # start-up, final checkpoint and rollout per run keep the whole study under 60 minutes even
+    # on a machine too slow to reach the transitions above (the run then ends stopped_by budget)
+    seconds: 300
     eval: {rollout: true, interval: 0, seconds_per_command: 3.0}
 seeds: [0, 1, 2, 3, 4]
 reports:
