@@ -155,7 +155,9 @@ class PPOLearner(Learner):
         if isinstance(clip, torch.Tensor):
             delattr(self.loss_module, "clip_value")     # drop the buffer, then a plain attribute
             self.loss_module.clip_value = float(clip)
-        self._ac_params = list(self.actor_net.parameters()) + list(self.critic_net.parameters())
+        if cfg.freeze_actor:   # a control run: no gradient reaches the actor, so Adam never moves it
+            self.actor_net.requires_grad_(False)
+        self._ac_params = [p for p in [*self.actor_net.parameters(), *self.critic_net.parameters()] if p.requires_grad]
 
     def _build_optimiser(self) -> None:
         # one lr tensor shared by every group: the KL rule rescales the discriminator's lr too, as in

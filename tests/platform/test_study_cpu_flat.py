@@ -25,12 +25,13 @@ CUT = ["study.stages.0.total_env_steps=768", "log.interval=1", "study.stages.0.e
 # a few cheap iterations of a learner built in-process
 SHORT = {"sac_amp": ["algo.warmup_steps=2", "env.num_envs=4", "algo.num_envs=4"],
          "ppo_amp": ["algo.num_steps=4", "env.num_envs=4", "algo.num_envs=4"]}
-LIVE_LR = {"sac_amp": "algo.actor_lr=1e-3", "ppo_amp": "algo.lr=1e-3"}
+LIVE = {"sac_amp": "algo.actor_lr=1e-3", "ppo_amp": "algo.freeze_actor=false"}
 
 
 def _managed(overrides: list[str]) -> list[str]:
     """A run's overrides less the ones naming its arm (folder, tags) and its learning rate."""
-    skip = ("experiment=", "++tags.arm=", "++tags.control_of=", "algo.actor_lr=", "algo.lr=", "algo.adaptive_lr=")
+    skip = ("experiment=", "++tags.arm=", "++tags.control_of=", "algo.actor_lr=", "algo.freeze_actor=",
+            "algo.adaptive_lr=")
     return [o for o in overrides if not o.startswith(skip)]
 
 
@@ -44,7 +45,7 @@ def test_cpu_flat_plan_has_both_learners_their_controls_one_budget_and_evals():
             run, ctl = runs[f"flat/{learner}/seed={seed}"], runs[f"flat/{control}/seed={seed}"]
             assert run.control_of is None and ctl.control_of == learner
             assert f"++tags.control_of={learner}" in ctl.overrides
-            # same seed, same budget, same settings: the control differs only in its learning rate
+            # same seed, same budget, same settings: the control differs only in what freezes its actor
             assert _managed(run.overrides) == _managed(ctl.overrides)
             assert f"seed={seed}" in run.overrides and "budget.seconds=300.0" in run.overrides
             assert f"total_env_steps={BUDGET[learner]}" in run.overrides
@@ -67,30 +68,33 @@ def test_cpu_flat_run_config_is_the_cpu_scale_go2_on_flat_ground(learner):
         assert list(cfg.algo.actor.hidden) == [256, 256] and cfg.algo.batch_size == 512
         assert cfg.algo.actor_lr == pytest.approx(1e-30)
     else:
-        assert list(cfg.algo.actor.hidden) == [128, 128]
-        assert cfg.algo.lr == pytest.approx(1e-30) and cfg.algo.adaptive_lr is False
+        assert list(cfg.algo.actor.hidden) == [128, 128] and cfg.algo.lr == pytest.approx(1e-3)
+        assert cfg.algo.freeze_actor is True and cfg.algo.adaptive_lr is False
 
 
-def _actor_change(overrides: list[str], iterations: int = 6) -> float:
-    """Largest change of any actor weight over a few iterations of a run built from overrides."""
+def _changes(overrides: list[str], iterations: int = 6) -> tuple[float, float]:
+    """Largest change of any actor weight and of any discriminator weight over a few iterations."""
     from ampbench.builders import build_run
 
     learner = build_run(compose_job(overrides)).learner
     actor = learner.actor_net if hasattr(learner, "actor_net") else learner.actor  # PPO's / SAC's acting net
-    before = [p.detach().clone() for p in actor.parameters()]
+    nets = [list(actor.parameters()), [p for g in learner.amp.parameter_groups() for p in g["params"]]]
+    before = [[p.detach().clone() for p in ps] for ps in nets]
     for _ in range(iterations):
         learner.iterate()
-    return max((p - b).abs().max().item() for p, b in zip(actor.parameters(), before))
+    return tuple(max((p - b).abs().max().item() for p, b in zip(ps, bs)) for ps, bs in zip(nets, before))
 
 
 @pytest.mark.parametrize("learner", list(LEARNERS))
-def test_cpu_flat_control_keeps_its_actor_as_initialised(learner, one_thread):
+def test_cpu_flat_control_keeps_its_actor_as_initialised_while_its_discriminator_learns(learner, one_thread):
     control = build_plan(["study=cpu_flat"]).by_id()[f"flat/{LEARNERS[learner]}/seed=0"]
     overrides = [*control.overrides, *SHORT[learner]]
-    # an Adam step at rate 1e-30 moves a weight by ~1e-30 at most: only a zero bias can show it
-    assert _actor_change(overrides) < 1e-25
-    # the same run at the learner's rate does move its actor
-    assert _actor_change([*overrides, LIVE_LR[learner]]) > 1e-6
+    actor, disc = _changes(overrides)
+    # SAC's Adam step at rate 1e-30 moves a weight by ~1e-30 at most (only a zero bias can show
+    # it); PPO's frozen actor gets no gradient at all
+    assert actor < 1e-25 and disc > 1e-6
+    # the same run as the learner does move its actor
+    assert _changes([*overrides, LIVE[learner]])[0] > 1e-6
 
 
 @pytest.mark.slow

@@ -20,6 +20,11 @@ overrides:
   # pilot measured as more total env steps/s than one run on both cores (see max_parallel below)
   - backend.threads=1
   - motion=walk_trot       # the shipped walk and trot clips, equal weights
+  # the paper's discriminator, without ampbench's instance noise (std 2 running stds on its loss's
+  # inputs): in the pilot (docs/studies.md) the noise kept a fresh discriminator from separating
+  # anything in these short runs (style score ~0.7 for every policy) and AMP+PPO's tracking did
+  # not rise above its control's; without it, it did (0.70 against 0.65 at 32 000 transitions)
+  - algo.amp.input_noise=0
   - log.interval=10        # a metrics row every 10 iterations: >= 100 rows per run for the curves
   - log.checkpoint_interval=500
 arms:
@@ -34,17 +39,19 @@ arms:
   - name: ppo_amp
     overrides: [algo=ppo_amp, total_env_steps=96000]
   # frozen-policy controls (docs/studies.md, "Control runs"): the actor stays as initialised, the
-  # discriminator (and SAC's critic) learn; "learning is visible" = the learner's last-20 % style
-  # score and tracking ratio are above its control's, seed by seed. The learning rate is 1e-30,
-  # not 0: run validation refuses a zero rate (platform/validate.py), and an Adam step of 1e-30
-  # x (m / sqrt(v)) is below float32's resolution of any non-zero weight (a zero bias moves by
-  # ~1e-30): the actor is frozen in effect (tests/platform/test_study_cpu_flat.py checks it).
-  # PPO's KL-adaptive rate is off, or it would raise the rate to its floor of 1e-5.
+  # critic and the discriminator learn; "learning is visible" = the learner's last-20 % style
+  # score and tracking ratio are above its control's, seed by seed.
+  # SAC: actor_lr 1e-30, not 0 (run validation refuses a zero rate, platform/validate.py): an Adam
+  # step of 1e-30 x (m / sqrt(v)) is below float32's resolution of any non-zero weight (a zero
+  # bias moves by ~1e-30), so the actor is frozen in effect (tests/platform/test_study_cpu_flat.py).
+  # PPO: algo.freeze_actor (algo.lr=0 would freeze the discriminator too: PPO's one Adam drives
+  # actor, critic and discriminator at one rate); the KL-adaptive rate is off, or a KL of 0 would
+  # push the critic's and discriminator's rate to its ceiling of 1e-2 (they learn at 1e-3).
   - name: sac_amp_frozen
     overrides: [algo=sac_amp, total_env_steps=48000, algo.actor_lr=1.0e-30]
     control_of: sac_amp
   - name: ppo_amp_frozen
-    overrides: [algo=ppo_amp, total_env_steps=96000, algo.lr=1.0e-30, algo.adaptive_lr=false]
+    overrides: [algo=ppo_amp, total_env_steps=96000, algo.freeze_actor=true, algo.adaptive_lr=false]
     control_of: ppo_amp
 stages:
   - name: flat
