@@ -10,6 +10,8 @@ algo:
   batch_size: 512
   updates_per_step: 1
   warmup_steps: 20
+  # 256x256 on purpose: the updates are ~4/5 of a CPU iteration, and 128x128 would cut them by a
+  # third but learned the task reward more slowly at the same seeds (docs/results.md, 2026-12-17)
   actor:
     hidden: [256, 256]
   critic:
