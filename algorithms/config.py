@@ -105,9 +105,8 @@ class PPOConfig:
     clip: float = 0.2
     lr: float = 1e-3
     adaptive_lr: bool = True               # KL-adaptive learning rate (rsl_rl rule)
-    # a frozen-policy control run: the actor keeps its initial weights while the critic and the
-    # discriminator learn (algo.lr cannot do it: one rate drives all three)
-    freeze_actor: bool = False
+    # (algo.lr=0 cannot make a frozen-policy control: one Adam rate drives actor, critic and discriminator)
+    freeze_actor: bool = False             # control run: the actor keeps its initial weights; critic and discriminator learn
     target_kl: float = 0.01
     gamma: float = 0.99
     gae_lambda: float = 0.95
