@@ -110,7 +110,7 @@ def compose_run(overrides: list[str]) -> DictConfig:
         OmegaConf.resolve(cfg)
         OmegaConf.to_object(cfg)  # instantiates the dataclasses: type checks of every node
     except (HydraException, OmegaConfBaseException, ValueError) as e:
-        raise UserError(f"bad config: {_one_line(e)}") from None
+        raise UserError(_explain(e, overrides) or f"bad config: {_one_line(e)}") from None
     finally:
         GlobalHydra.instance().clear()
     from ampbench.validate import check_run_config
@@ -125,6 +125,50 @@ def _refuse_interpolated_names(cfg: DictConfig) -> None:
         raw = OmegaConf.to_container(cfg, resolve=False).get(key)
         if isinstance(raw, str) and "${" in raw:
             raise UserError(f"{key}={raw}: interpolations are not allowed in run names")
+
+
+_MISSING_OPTION = re.compile(r"Could not find '(?P<group>[\w/]+)/(?P<name>[^']+)'")
+_MISSING_KEY = re.compile(r"Could not override '(?P<key>[\w.]+)'")
+
+
+def _explain(e: BaseException, overrides: list[str]) -> str | None:
+    """A wrong group option: every option and the closest; a wrong key: the closest existing key
+    (instead of Hydra's list cut after a few lines and its misleading ``+key`` hint)."""
+    import difflib
+
+    text = str(e)
+    m = _MISSING_OPTION.search(text)
+    if m:
+        group, name = m["group"], m["name"]
+        options = sorted(p.stem for p in (CONFIG_DIR / group).glob("*.yaml"))
+        options += sorted(n for n in _plugin_options(group) if n not in options)
+        close = difflib.get_close_matches(name, options, n=1)
+        hint = f" (did you mean {group}={close[0]}?)" if close else ""
+        return f"{group}={name}: there is no option {group}/{name}; choose one of {', '.join(options)}{hint}"
+    m = _MISSING_KEY.search(text)
+    if m:
+        key = m["key"]
+        parent, _, leaf = key.rpartition(".")
+        try:
+            cfg = compose_run([o for o in overrides if not o.lstrip("+~").startswith(key + "=")])
+        except UserError:
+            return None
+        node = OmegaConf.select(cfg, parent) if parent else cfg
+        keys = [str(k) for k in node.keys()] if isinstance(node, DictConfig) else []
+        close = difflib.get_close_matches(leaf, keys, n=1)
+        hint = f"did you mean {parent + '.' if parent else ''}{close[0]}?" if close else \
+            f"keys there: {', '.join(keys[:30])}"
+        return f"{key}: no such config key ({hint})"
+    return None
+
+
+def _plugin_options(group: str) -> list[str]:
+    """Options of a group that plugins registered in Hydra's ConfigStore (schemas left out)."""
+    from hydra.core.config_store import ConfigStore
+
+    repo = ConfigStore.instance().repo.get(group.split("/")[0], {})
+    return [k.removesuffix(".yaml") for k in repo if isinstance(k, str) and not k.endswith("_schema.yaml")
+            and k.endswith(".yaml")]
 
 
 def _one_line(e: BaseException) -> str:

@@ -22,7 +22,7 @@ _AT_LEAST = {
     "eval.episodes": 1, "eval.max_steps": 1, "seed": 0, "env.max_episode_steps": 1,
     "algo.num_envs": 1, "algo.batch_size": 1, "algo.warmup_steps": 0, "algo.n_step": 1,
     "algo.collect_steps": 1, "algo.num_steps": 1, "algo.epochs": 1, "algo.minibatches": 1,
-    "algo.amp.batch_size": 1, "algo.amp.expert_transitions": 1, "replay.capacity": 1,
+    "algo.amp.batch_size": 0, "algo.amp.expert_transitions": 1,  # amp.batch_size 0: the PPO minibatch "replay.capacity": 1,
     "run.max_jobs": 1, "algo.updates_per_step": 0,
 }
 _POSITIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.lr", "algo.amp.lr", "run.lock_stale_s")
@@ -52,6 +52,7 @@ def check_run_config(cfg: DictConfig) -> None:
             raise UserError(f"{key}={v}: choose one of {', '.join(choices)}")
     if cfg.env.num_envs is not None and cfg.env.num_envs < 1:
         raise UserError(f"env.num_envs={cfg.env.num_envs}: must be >= 1")
+    _check_known_keys(cfg, "")
     _check_networks(cfg.algo, "algo")
     _check_names(cfg)
     _check_device(cfg)
@@ -60,6 +61,22 @@ def check_run_config(cfg: DictConfig) -> None:
 
 def _get(cfg: DictConfig, key: str) -> Any:
     return OmegaConf.select(cfg, key, default=None)
+
+
+def _check_known_keys(node: Any, prefix: str) -> None:
+    """``+algo.x=1`` adds a key no schema has (Hydra lets ``+`` through): nothing would read it."""
+    import dataclasses
+
+    if not isinstance(node, DictConfig):
+        return
+    kind = OmegaConf.get_type(node)
+    fields = {f.name for f in dataclasses.fields(kind)} if dataclasses.is_dataclass(kind) else None
+    for k in node.keys():
+        key = f"{prefix}{k}"
+        if fields is not None and k not in fields and key != "hydra":
+            raise UserError(f"{key}: no such config key in {kind.__name__} (a '+' override adds keys nothing reads)")
+        if key != "tags":
+            _check_known_keys(node._get_node(k), f"{key}.")
 
 
 def _check_networks(node: Any, prefix: str) -> None:

@@ -114,6 +114,8 @@ def run_worker(folder: Path, index: int = 0, compose=None, train=None) -> int:
     ran = 0
     while True:
         optuna.storages.fail_stale_trials(study)
+        if not heartbeat:  # journal files: Optuna has no heartbeat there, the run locks tell
+            requeue_dead_trials(study)
         action = next_action(study, budget, heartbeat)
         if action == "stop":
             return ran
@@ -150,6 +152,34 @@ def run_one_trial(study: optuna.Study, runner) -> None:
             log.warning("trial %d failed: %s", trial.number, f"{type(exc).__name__}: {exc}"[:500])
         else:
             study.tell(trial, value)
+
+
+def trial_is_dead(trial, stale_s: float = 600.0) -> bool:
+    """A RUNNING trial whose worker is gone: its pid dead on this host, or (another host) every
+    run folder's lock stale by its heartbeat (``ampbench.runlock``)."""
+    import socket
+
+    from ampbench.runlock import owner, pid_alive
+
+    host, _, pid = str(trial.user_attrs.get("worker", "")).rpartition(":")
+    if host == socket.gethostname() and pid.isdigit():
+        return not pid_alive(int(pid))
+    dirs = trial.user_attrs.get("run_dirs", [])
+    locks = [owner(d) for d in dirs]
+    return bool(dirs) and all(lk is not None and lk.stale_reason(stale_s) for lk in locks)
+
+
+def requeue_dead_trials(study: optuna.Study, stale_s: float = 600.0) -> list[int]:
+    """Put RUNNING trials of dead workers back to WAITING: the next worker resumes their runs."""
+    from optuna.trial import TrialState
+
+    back = []
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        if trial_is_dead(t, stale_s):
+            study._storage.set_trial_state_values(t._trial_id, TrialState.WAITING)
+            log.warning("trial %d: its worker %s is gone; back to WAITING", t.number, t.user_attrs.get("worker"))
+            back.append(t.number)
+    return back
 
 
 def quiet_optuna() -> None:

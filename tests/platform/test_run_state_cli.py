@@ -44,7 +44,9 @@ GO2 = ["backend=mujoco", "total_env_steps=8"]
     (["init_from=../runs/a"], "init_from=../runs/a: no such run or experiment folder"),
     (["init_from=runs/src/seed=0"], "init_from=runs/src/seed=0: no such run"),
     (["algo.batch_size=[1,2"], "quote values"),
-    (["algo=sac_ampp"], "algo/sac_ampp"),
+    (["algo=sac_ampp"], "choose one of ppo, ppo_amp, sac, sac_amp (did you mean algo=sac_amp?)"),
+    (["algo.batch_sise=3"], "algo.batch_sise: no such config key (did you mean algo.batch_size?)"),
+    (["+algo.extra=3"], "algo.extra: no such config key in SACConfig"),
 ])
 def test_bad_run_input_is_one_line_exit_2_nothing_written(tmp_path, monkeypatch, capsys, args, needle):
     monkeypatch.chdir(tmp_path)

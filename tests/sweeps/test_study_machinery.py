@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import optuna
@@ -159,3 +160,25 @@ def test_storage_password_stays_out_of_sweep_yaml_and_meta(tmp_path, monkeypatch
     assert storage_with_secret(stored) == "postgresql://bob:other@db.example:5432/optuna"
     monkeypatch.setenv("AMPBENCH_COMMAND", f"ampbench sweep storage={url}")
     assert "s3cr3t" not in command() and "bob:***@db.example" in command()
+
+
+def test_journal_trial_of_a_dead_worker_goes_back_to_waiting(tmp_path):
+    import socket
+    import subprocess
+    import sys
+
+    from ampbench.sweeps.worker import requeue_dead_trials
+
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "j.log")))
+    study = optuna.create_study(storage=storage, study_name="j")
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    dead, alive = study.ask(), study.ask()
+    dead.suggest_float("x", 0, 1)
+    dead.set_user_attr("worker", f"{socket.gethostname()}:{proc.pid}")
+    alive.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+    assert requeue_dead_trials(study) == [dead.number]
+    states = {t.number: t.state for t in study.get_trials()}
+    assert states == {dead.number: TrialState.WAITING, alive.number: TrialState.RUNNING}
+    again = study.ask()                      # the next worker takes it, with its parameters
+    assert again.number == dead.number and again.suggest_float("x", 0, 1) == dead.params["x"]
