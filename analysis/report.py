@@ -13,6 +13,7 @@ from ampbench.analysis.config import AnalysisConfig
 from ampbench.analysis.curves import curves, write_csv
 from ampbench.analysis.report_gait import gait_section
 from ampbench.analysis.report_render import write_html, write_markdown
+from ampbench.analysis.report_toc import nest_headings
 from ampbench.analysis.runs import ABSENT, Group, Run, group_runs, load_runs
 from ampbench.analysis.stats_summary import fmt_ci, mann_whitney_p, summary_markdown
 from ampbench.analysis.stats import final_score, iqm_ci, probability_of_improvement, time_to_threshold
@@ -142,8 +143,32 @@ def sweep_section(folder: Path) -> dict:
     """The sweeps' sensitivity output found in a sweep folder (PNGs and sensitivity.md)."""
     md = folder / "sensitivity.md"
     pngs = sorted(folder.glob("*.png"))
-    return {"folder": str(folder), "markdown": md.read_text() if md.is_file() else "",
-            "figures": [{"title": p.stem.replace("_", " "), "path": p} for p in pngs]}
+    # sensitivity.md's own headings (# Sensitivity, ## ...) go under the section's h2
+    return {"folder": str(folder), "markdown": nest_headings(md.read_text(), 3) if md.is_file() else "",
+            "figures": [{"title": sweep_caption(folder, p), "path": p} for p in pngs]}
+
+
+SWEEP_PLOTS = {"importances": "parameter importances for the objective",
+               "slice": "objective against each swept parameter, one point per trial",
+               "parallel_coordinate": "each trial's parameters and objective as one line"}
+
+
+def sweep_caption(folder: Path, png: Path) -> str:
+    """What a sweep figure plots, over how many seeds per trial, on which terrain (from sweep.yaml)."""
+    import yaml
+
+    what = SWEEP_PLOTS.get(png.stem, png.stem.replace("_", " "))
+    try:
+        plan = yaml.safe_load((folder / "sweep.yaml").read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        plan = {}
+    sweep = plan.get("sweep", plan) if isinstance(plan, dict) else {}
+    seeds = sweep.get("seeds_per_trial") if isinstance(sweep, dict) else None
+    terrain = [o.split("=", 1)[1] for o in (plan.get("trial_overrides") or []) if isinstance(o, str)
+               and o.startswith("terrain=")] if isinstance(plan, dict) else []
+    return (f"Sweep {folder.name}: {what}; each trial's objective over "
+            f"{seeds if seeds else 'its'} seed{'s' if seeds != 1 else ''}; terrain "
+            f"{terrain[-1] if terrain else 'of the trial config (flat unless overridden; not recorded here)'}")
 
 
 def _curve_sections(metrics, cfg: AnalysisConfig, fig_dir: Path, out: Path,

@@ -80,7 +80,11 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
     if not evals:
         out["notes"].append("no eval.npz in this group's runs: run `ampbench eval <run>` to record rollouts")
         return out
-    gaits, where = [], terrain_note(evals)
+    names = sorted({str(ev.get("terrain_name", "flat")) for _, ev in evals})   # older eval.npz: flat
+    gaits, where = [], terrain_note(evals) or f", on {' / '.join(names)} terrain"
+    # captions say over how many seeds' eval rollouts the cycles are pooled
+    seeds = sorted({str(r.seed) for r, _ in evals})
+    over = f"cycles pooled over {len(seeds)} seed{'s' if len(seeds) != 1 else ''} ({', '.join(seeds)})"
     for label, segs in pooled.items():
         try:
             st = summarise(label, segs, cfg.cycle_points)
@@ -95,14 +99,17 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
         out["rows"] += gait_rows(label, st, ref, dtw)
         rom_path = figures.plot_rom(st, ref, fig_dir / f"{slug}_rom_{label.replace(' ', '_')}.png",
                                     f"{group.label}: joint ROM, left side, {label}{where} (mean ± std over cycles)")
-        out["figures"].append({"title": f"Range of motion, {label}{where}", "path": rom_path})
+        out["figures"].append({"title": f"Range of motion of the left legs' joints, {label}{where}; "
+                                        f"mean ± std over gait cycles, {over}", "path": rom_path})
     if gaits:
         p = figures.plot_gait_cycle(gaits, fig_dir / f"{slug}_gait_cycle.png",
                                     f"{group.label}: front-left joint angles and foot contacts over a gait cycle{where}")
-        out["figures"].insert(0, {"title": f"Joint rotations and foot contacts over a gait cycle{where}", "path": p})
+        out["figures"].insert(0, {"title": f"Front-left joint rotations and foot contacts over a gait cycle{where}; "
+                                           f"{over}", "path": p})
     p = figures.plot_base_velocity([(r.name, ev) for r, ev in evals], fig_dir / f"{slug}_base_velocity.png",
                                    f"{group.label}: base velocity through the command schedule")
-    out["figures"].append({"title": "Base velocity x and z", "path": p})
+    out["figures"].append({"title": f"Base velocity x and z through the command schedule{where}; one line per "
+                                    f"seed's eval rollout ({len(seeds)} seeds: {', '.join(seeds)})", "path": p})
     if snapshots:
         run, ev = evals[0]
         frames = pick_frames(ev, command_segments(ev["command"], ev["dt"], cfg.settle_time))
@@ -111,5 +118,6 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
         if why:
             out["notes"].append(f"snapshots missing: {why}")
         else:
-            out["figures"].append({"title": f"Snapshots of {run.name}", "path": snap})
+            out["figures"].append({"title": f"Snapshots of {run.name}'s eval rollout (1 seed: {run.seed}){where}",
+                                   "path": snap})
     return out

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import jinja2
 
+from ampbench.analysis.report_toc import html_with_toc, markdown_with_toc
+
 HTML = r"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{{ title }}</title>
 <style>
@@ -149,7 +151,7 @@ def write_html(ctx: dict, path: Path) -> Path:
     """The self-contained HTML page."""
     env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
     env.filters.update(datauri=_datauri, md=_markdown_html)
-    path.write_text(env.from_string(HTML).render(**ctx))
+    path.write_text(html_with_toc(env.from_string(HTML).render(**ctx)))
     return path
 
 
@@ -171,5 +173,5 @@ def write_markdown(ctx: dict, path: Path) -> Path:
     env = jinja2.Environment(autoescape=False, undefined=jinja2.StrictUndefined, trim_blocks=False,
                              finalize=_md_text)
     env.filters.update(rel=rel)
-    path.write_text(env.from_string(MD).render(**ctx))
+    path.write_text(markdown_with_toc(env.from_string(MD).render(**ctx)))
     return path

@@ -156,3 +156,52 @@ def test_wave_runs_get_a_level_curve_in_levels(tmp_path):
     with (out / "curves.csv").open() as fh:
         level = [float(r["mean"]) for r in csv.DictReader(fh) if r["metric"] == "terrain_level_mean"]
     assert level and max(level) == pytest.approx(2.5)
+
+
+def _html_headings(text):
+    return [(int(lv), ident, re.sub(r"<[^>]+>", "", inner))
+            for lv, ident, inner in re.findall(r'<h([1-6])(?: id="([^"]*)")?>(.*?)</h\1>', text, re.S)]
+
+
+def test_toc_lists_every_section_with_working_anchors(report):
+    root, html = report
+    text = html.read_text()
+    heads = _html_headings(text)
+    sections = [(lv, i) for lv, i, t in heads if lv >= 2 and t != "Contents"]
+    assert {"Learning curves", "Gait analysis", "Runs"} <= {t for lv, _, t in heads if lv == 2}
+    assert all(i for _, i in sections) and len({i for _, i in sections}) == len(sections)
+    nav = re.search(r'<nav id="contents">(.*?)</nav>', text, re.S).group(1)
+    assert re.findall(r'href="#([^"]+)"', nav) == [i for _, i in sections]   # every section, in order
+    assert text.index('<nav id="contents">') < text.index('id="learning-curves"')
+    md = (html.parent / "report.md").read_text()
+    toc = md[md.index("## Contents"):md.index('<a id="')]
+    links = re.findall(r"\]\(#([^)]+)\)", toc)
+    anchors = re.findall(r'<a id="([^"]+)"></a>\n#{2,6} ', md)
+    assert links == anchors and len(links) == len(set(links)) >= 8
+    assert "Sweep sensitivity" in toc and "Sensitivity" in toc.split("Sweep sensitivity")[1]
+
+
+def test_heading_levels_never_skip(report):
+    _, html = report
+    levels = [lv for lv, _, _ in _html_headings(html.read_text())]
+    md = (html.parent / "report.md").read_text()
+    md_levels = [len(m) for m in re.findall(r"^(#{1,6}) ", md, re.M)]
+    for ls in (levels, md_levels):
+        assert ls[0] == 1
+        assert all(b <= a + 1 for a, b in zip(ls, ls[1:])), ls
+    # sensitivity.md's "# Sensitivity" sits one level under its "Sweep sensitivity" h2
+    assert re.search(r'<h2 id="[^"]*">Sweep sensitivity[^<]*</h2>\s*(<figure>.*?</figure>\s*)*<h3 id="[^"]*">Sensitivity</h3>',
+                     html.read_text(), re.S)
+    assert "\n### Sensitivity\n" in md
+
+
+def test_captions_say_what_seeds_and_terrain(report):
+    _, html = report
+    caps = re.findall(r"<figcaption>(.*?)</figcaption>", html.read_text(), re.S)
+    assert len(caps) >= 6
+    for c in caps:
+        assert "terrain" in c and "seed" in c, c
+    curve = [c for c in caps if c.startswith("Task reward")][0]
+    assert "over 2 seeds (0, 1)" in curve
+    gait = [c for c in caps if "gait cycle" in c][0]
+    assert "1 seed (0)" in gait   # only seed 0 of each group has an eval rollout
