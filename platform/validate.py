@@ -22,7 +22,8 @@ _AT_LEAST = {
     "eval.episodes": 1, "eval.max_steps": 1, "seed": 0, "env.max_episode_steps": 1,
     "algo.num_envs": 1, "algo.batch_size": 1, "algo.warmup_steps": 0, "algo.n_step": 1,
     "algo.collect_steps": 1, "algo.num_steps": 1, "algo.epochs": 1, "algo.minibatches": 1,
-    "algo.amp.batch_size": 0, "algo.amp.expert_transitions": 1,  # amp.batch_size 0: the PPO minibatch "replay.capacity": 1,
+    "algo.amp.batch_size": 0,  # 0: the PPO minibatch size
+    "algo.amp.expert_transitions": 1, "replay.capacity": 1,
     "run.max_jobs": 1, "algo.updates_per_step": 0,
 }
 _POSITIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.lr", "algo.amp.lr", "run.lock_stale_s")

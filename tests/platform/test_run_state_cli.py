@@ -23,6 +23,7 @@ GO2 = ["backend=mujoco", "total_env_steps=8"]
     (["env.id=NoSuchEnv-v0"], "env.id=NoSuchEnv-v0"),
     (["algo.actor.activation=sigmoidish"], "unknown activation; choose one of elu, gelu"),
     (["replay.kind=fifo"], "replay.kind=fifo: choose one of uniform, prioritized, recent"),
+    (["replay.capacity=0"], "replay.capacity=0: must be >= 1"),
     (["backend.device=tpu"], "backend.device=tpu: choose auto, cpu, cuda or cuda:N"),
     (["backend.device=cuda:0"], "backend.device=cuda:0: CUDA is not available"),
     (["total_env_steps=0"], "total_env_steps=0: must be >= 1"),
