@@ -59,7 +59,11 @@ def main(args: argparse.Namespace) -> int:
     _log(f"study {plan.cfg.name}: {len(plan.runs)} runs in {plan.folder} (plan {plan.hash()})")
     previous = signal.signal(signal.SIGTERM, _interrupt)  # stop the runs gracefully, as Ctrl-C does
     try:
-        states = Scheduler(plan, log=_log, only=args.only).run()
+        if sys.stdout.isatty():  # the status table live; log lines print above it
+            with LiveStatus(plan.folder) as live:
+                states = Scheduler(plan, log=live.log, only=args.only, on_poll=live.refresh).run()
+        else:                    # a pipe or a file (a device call, nohup): plain log lines
+            states = Scheduler(plan, log=_log, only=args.only).run()
     finally:
         signal.signal(signal.SIGTERM, previous)
     if not args.no_report:
@@ -131,8 +135,8 @@ def status_rows(folder: Path) -> list[tuple[str, ...]]:
     return rows
 
 
-def show_status(folder: Path) -> int:
-    from rich.console import Console
+def status_table(folder: Path):
+    """The study's runs as a rich Table (see _COLUMNS)."""
     from rich.table import Table
 
     table = Table(title=f"study {folder}")
@@ -140,8 +144,38 @@ def show_status(folder: Path) -> int:
         table.add_column(col, justify="right" if col in ("seed", "env steps", "tracking", "style", "wall s") else "left")
     for row in status_rows(folder):
         table.add_row(*row)
-    Console(width=None if sys.stdout.isatty() else 200).print(table)
+    return table
+
+
+def show_status(folder: Path) -> int:
+    from rich.console import Console
+
+    Console(width=None if sys.stdout.isatty() else 200).print(status_table(folder))
     return 0
+
+
+class LiveStatus:
+    """The running study's status table, redrawn at each scheduler poll (rich.live.Live)."""
+
+    def __init__(self, folder: Path, console=None):
+        from rich.live import Live
+
+        self.folder = folder
+        # redrawn by refresh() only: the table reads every run's files, once per poll is enough
+        self.live = Live(status_table(folder), console=console, auto_refresh=False, transient=True)
+
+    def __enter__(self):
+        self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self.live.__exit__(*exc)
+
+    def log(self, text: str) -> None:
+        self.live.console.print(f"[{time.strftime('%H:%M:%S')}] {text}", markup=False, highlight=False)
+
+    def refresh(self) -> None:
+        self.live.update(status_table(self.folder), refresh=True)
 
 
 def _fmt(v) -> str:

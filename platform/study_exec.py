@@ -156,6 +156,7 @@ class Scheduler:
     slots: list[Slot] = field(default_factory=list)
     stopped: set[str] = field(default_factory=set)   # ended badly in this invocation: not restarted
     only: Optional[list[str]] = None                 # shell patterns of the run ids to execute
+    on_poll: Optional[Callable[[], None]] = None     # called once per poll (the live status table)
 
     def _spawn(self, slot: Slot, run: RunSpec) -> None:
         d = self.plan.run_dir(run)
@@ -235,4 +236,6 @@ class Scheduler:
             ready = [r for r in runs if states[r.id] == PENDING and (r.depends_on is None or states[r.depends_on] == DONE)]
             for slot, r in zip(free, ready):
                 self._spawn(slot, r)
+            if self.on_poll is not None:
+                self.on_poll()
             time.sleep(self.plan.cfg.poll_s)
