@@ -33,6 +33,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     # REMAINDER so that --quiet may stand anywhere among the overrides (taken out in main).
     p.add_argument("overrides", nargs=argparse.REMAINDER, help="Hydra overrides (key=value, group=option, key=a,b, seed=A..B)")
     p.add_argument("--quiet", action="store_true", help="no progress bar: one log line per metrics row")
+    # Hydra's habits: --cfg job prints the composed config; -m is accepted (every run is a multirun)
+    p.add_argument("--cfg", choices=["job"], default=None, help="print the composed config of each job, train nothing")
+    p.add_argument("--dry-run", action="store_true", help="print the planned run folders, train and write nothing")
+    p.add_argument("-m", "--multirun", action="store_true", help="accepted for Hydra's habit; runs are always a multirun")
 
 
 @dataclass
@@ -119,12 +123,60 @@ def main(args: argparse.Namespace) -> int:
     from ampbench.launchers import launch
     from ampbench.runstore import RunStore
 
-    quiet = args.quiet or "--quiet" in args.overrides
-    overrides = [o for o in args.overrides if o != "--quiet"] + (["log.progress=false"] if quiet else [])
+    overrides, flags = _take_flags(args)
+    quiet = args.quiet or "--quiet" in flags
+    overrides += ["log.progress=false"] if quiet else []
     p = plan(overrides)
+    if args.cfg == "job" or "--cfg=job" in flags or args.dry_run or "--dry-run" in flags:
+        return _show_plan(p, show_config=args.cfg == "job" or "--cfg=job" in flags)
     print(f"ampbench: {len(p.jobs)} run(s) in {p.experiment_dir}")
     launch(p.sweep, p.fixed_keys, p.configs[0], n_jobs=len(p.jobs))
     statuses = {d.name: RunStore(d).meta().get("status", "failed") for d in p.run_dirs}
     for name, status in statuses.items():
         print(f"  {name}: {status}")
+    _print_next_steps(p)
     return 0 if all(s == "completed" for s in statuses.values()) else 1
+
+
+_FLAGS = ("--quiet", "--dry-run", "-m", "--multirun", "--cfg=job")
+
+
+def _take_flags(args: argparse.Namespace) -> tuple[list[str], set[str]]:
+    """Overrides without the options REMAINDER swallowed after the first override (``--cfg job`` too)."""
+    overrides, flags, items = [], set(), list(args.overrides)
+    while items:
+        o = items.pop(0)
+        if o == "--cfg":
+            value = items.pop(0) if items else ""
+            if value != "job":
+                raise UserError(f"--cfg {value}: only --cfg job is supported (the composed config of each job)")
+            flags.add("--cfg=job")
+        elif o in _FLAGS:
+            flags.add(o)
+        elif o.startswith("-"):
+            raise UserError(f"unknown option {o}: see `ampbench run --help`")
+        else:
+            overrides.append(o)
+    return overrides, flags
+
+
+def _show_plan(p: Plan, show_config: bool) -> int:
+    """--cfg job / --dry-run: what `run` would do; nothing trains, nothing is written."""
+    from omegaconf import OmegaConf
+
+    print(f"ampbench: {len(p.jobs)} run(s) planned in {p.experiment_dir} (dry run: nothing written)")
+    for cfg, run_dir in zip(p.configs, p.run_dirs):
+        print(f"  {run_dir}")
+        if show_config:
+            print(f"# config of {run_dir}\n{OmegaConf.to_yaml(cfg)}")
+    return 0
+
+
+def _print_next_steps(p: Plan) -> None:
+    """What users do with a finished run next: its report, a rollout, a viewer recording."""
+    exp, first = p.experiment_dir, p.run_dirs[0]
+    print("next steps:")
+    print(f"  ampbench report {exp}          # report.html / report.md of the experiment")
+    if p.configs[0].env.name == "go2":
+        print(f"  ampbench eval {first}        # deterministic rollout into eval.npz")
+        print(f"  ampbench view {first}        # rerun recording (view.rrd)")
