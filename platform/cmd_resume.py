@@ -15,19 +15,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from ampbench.compose import compose_run
-    from ampbench.errors import UserError
-    from ampbench.runstore import RunStore
-    from ampbench.train import train_run
+    from ampbench.launchers import resume_job
 
-    store = RunStore(args.run)
-    meta = store.meta()
-    if not meta:
-        raise UserError(f"cannot resume {args.run}: no run there (meta.json missing)")
-    # no checkpoint (killed before its first one): train_run starts the run over and says so;
-    # a corrupt one fails in train_run's (single) load, recorded in meta.json
-    overrides = [o for o in meta.get("overrides", []) if not o.startswith("resume=")]
-    cfg = compose_run(overrides + ["resume=true"] + (["log.progress=false"] if args.quiet else []))
-    train_run(cfg, args.run, overrides=overrides)
-    print(f"ampbench: {args.run}: {store.meta().get('status')}")
+    # the one launch path (launchers): meta.json's overrides, resume=true. No checkpoint (killed
+    # before its first one): train_run starts the run over and says so; a corrupt one fails in
+    # train_run's (single) load, recorded in meta.json
+    status = resume_job(args.run, quiet=args.quiet)
+    print(f"ampbench: {args.run}: {status}")
     return 0

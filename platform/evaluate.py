@@ -117,7 +117,7 @@ def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | 
     ``overrides``: ``eval.*`` settings of this rollout (e.g. eval.terrain_level=0).
     """
     from ampbench.builders import build_run
-    from ampbench.compose import compose_run
+    from ampbench.launchers import compose_job
     from ampbench.runstore import RunStore, atomic_write_bytes
 
     store = RunStore(Path(run_dir))
@@ -128,8 +128,9 @@ def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | 
     if bad:
         raise UserError(f"ampbench eval takes eval.* overrides only, got {bad[0]!r}")
     stored = [o for o in meta.get("overrides", []) if not o.startswith(("env.num_envs=", "backend."))]
-    cfg = compose_run(stored + ["env.num_envs=1", "algo.num_envs=1", "env.randomization.enabled=false",
-                                *overrides])
+    # the one composition path (launchers), with the run's recorded overrides as they are
+    cfg = compose_job(stored + ["env.num_envs=1", "algo.num_envs=1", "env.randomization.enabled=false",
+                                *overrides], default_scale=False)
     if cfg.env.name != "go2":
         raise UserError(f"ampbench eval records Go2 rollouts; run {run_dir} trained env={cfg.env.name}")
     objs = build_run(cfg)

@@ -97,27 +97,31 @@ def run_dir_of(cfg: DictConfig) -> Path:
     return Path(cfg.runs_dir) / cfg.experiment / cfg.run_name
 
 
-def compose_job(overrides: list[str], resume: bool = False) -> DictConfig:
-    """The typed config of one job (default scale applied, resume set as asked)."""
+def compose_job(overrides: list[str], resume: bool = False, default_scale: bool = True) -> DictConfig:
+    """The typed config of one job (default scale applied unless told not to, resume set as asked)."""
     from ampbench.compose import compose_run
 
-    overrides = [o for o in with_default_scale(overrides) if not o.startswith("resume=")]
+    overrides = with_default_scale(overrides) if default_scale else list(overrides)
+    overrides = [o for o in overrides if not o.startswith("resume=")]
     return compose_run(overrides + (["resume=true"] if resume else []))
 
 
 def train_job(overrides: list[str], resume: bool = False, run_dir: Path | None = None,
-              callbacks=(), quiet: bool = False, cfg: DictConfig | None = None) -> str:
+              callbacks=(), quiet: bool = False, cfg: DictConfig | None = None,
+              default_scale: bool = True) -> str:
     """Compose and train one job into its folder (``run_dir`` for a folder moved elsewhere).
 
     ``cfg``: the config Hydra's launcher already composed from these overrides (not composed
-    twice). Returns the run's final status; the run's own exceptions propagate (marked first).
+    twice). ``default_scale=False``: the overrides as given (a resume, a sweep trial). Returns
+    the run's final status; the run's own exceptions propagate (marked first).
     """
     from ampbench.runstore import RunStore
     from ampbench.train import train_run
 
     # recorded with the scale it ran at: a resume elsewhere composes the same config
-    overrides = with_default_scale([o for o in overrides if not o.startswith("resume=")])
-    cfg = cfg if cfg is not None else compose_job(overrides, resume=resume)
+    overrides = [o for o in overrides if not o.startswith("resume=")]
+    overrides = with_default_scale(overrides) if default_scale else overrides
+    cfg = cfg if cfg is not None else compose_job(overrides, resume=resume, default_scale=default_scale)
     run_dir = Path(run_dir) if run_dir is not None else run_dir_of(cfg)
     train_run(cfg, run_dir, callbacks=callbacks, quiet=quiet, overrides=overrides)
     return RunStore(run_dir).meta().get("status", "failed")
@@ -130,7 +134,9 @@ def resume_job(run_dir: Path, quiet: bool = False) -> str:
     meta = RunStore(run_dir).meta()
     if not meta:
         raise UserError(f"cannot resume {run_dir}: no run there (meta.json missing)")
-    return train_job(list(meta.get("overrides", [])), resume=True, run_dir=Path(run_dir), quiet=quiet)
+    # exactly the recorded overrides: the run already ran at its scale (no default added here)
+    return train_job(list(meta.get("overrides", [])), resume=True, run_dir=Path(run_dir), quiet=quiet,
+                     default_scale=False)
 
 
 def launch(job_overrides: list[str], fixed_keys: list[str], cfg0: DictConfig, n_jobs: int) -> None:

@@ -27,10 +27,14 @@ def platform_compose() -> Callable:
 
 
 def platform_train() -> Callable:
-    """The lead's trainer (ampbench.train.train_run)."""
-    from ampbench.train import train_run
+    """The lead's trainer, through the one launch path (ampbench.launchers.train_job) with the
+    trial's already composed config and its overrides as given (no default scale added)."""
+    from ampbench.launchers import train_job
 
-    return train_run
+    def train(cfg, run_dir, callbacks=(), quiet=False, overrides=None):
+        return train_job(list(overrides or []), run_dir=run_dir, callbacks=callbacks, quiet=quiet,
+                         cfg=cfg, default_scale=False)
+    return train
 
 
 _MISSING = "__ampbench_missing__"
