@@ -20,6 +20,7 @@ class RewardScales:
     dof_acc: float = -2.5e-7
     dof_pos_limits: float = -4.0
     torques: float = -5e-5
+    feet_air_time: float = 0.0   # legged_gym's sum of (air time - 0.5 s) at each foot's landing; off in the paper
 
 
 @dataclass

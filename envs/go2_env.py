@@ -78,12 +78,12 @@ class Go2Env(EnvBase):
     def _make_graphs(self, eager: bool = False) -> None:
         """Step and reset task code as CUDA graphs (``eager`` keeps the plumbing without capture, for tests)."""
         bufs = [self.last_action, self.last_joint_vel, self.episode_steps, self.tracking_sum, self.episode_return,
-                self._bad_worlds]
+                self._bad_worlds, self.feet_air, self.last_foot_contact]
         extra, gens = ([self.command, self.physics.qvel, self.opts.step_counter], [self.rng]) \
             if self.opts.step_draws else ([], [])   # options drawing in the step (envs/options.py)
         self._step_graph = TorchGraph(self._post_step, bufs + extra, generators=gens, eager=eager)
         state = [self.physics.qpos, self.physics.qvel, *self.physics.param_tensors(), self.command,
-                 self.levels, *bufs[:5], *self.rand.values()]
+                 self.levels, *bufs[:5], *bufs[6:], *self.rand.values()]
         self._reset_graph = TorchGraph(self._reset_masked, state, generators=[self.rng], eager=eager)
 
     # ----- setup -----
@@ -117,6 +117,8 @@ class Go2Env(EnvBase):
         self.episode_steps = torch.zeros(n, dtype=torch.long, device=self.device)
         self.tracking_sum = torch.zeros(n, **f32)
         self.episode_return = torch.zeros(n, **f32)
+        self.feet_air = torch.zeros(n, 4, **f32)   # feet_air_time's per-foot state (terms.update_air_time)
+        self.last_foot_contact = torch.zeros(n, 4, dtype=torch.bool, device=self.device)
         self._bad_worlds = torch.zeros((), dtype=torch.long, device=self.device)
         self.rand = {"added_base_mass": torch.zeros(n, **f32), "pd_gain_factor": torch.ones(n, **f32),
                      "friction": torch.full((n,), M.GROUND_FRICTION, **f32)}
@@ -307,6 +309,11 @@ class Go2Env(EnvBase):
                            collision_force=torch.cat((sensor[:, M.SENSOR_THIGH], sensor[:, M.SENSOR_CALF]), -1))
         if self.opts.resample_steps:
             self.opts.resample_commands(self)
+        if self.scales["feet_air_time"] != 0:
+            task.foot_air_time, task.foot_first_contact, air, contact = T.update_air_time(
+                self.feet_air, self.last_foot_contact, task.foot_force, self.control_dt)
+            self.feet_air.copy_(air)
+            self.last_foot_contact.copy_(contact)
         terms = T.compute_terms(task, self.term_params, self.scales, self.control_dt)
         reward = torch.stack(list(terms.values()), 0).sum(0) if terms else torch.zeros(self.n, device=self.device)
         if self.cfg.only_positive_rewards:
@@ -381,6 +388,8 @@ class Go2Env(EnvBase):
         self.episode_steps.copy_(where(torch.zeros_like(self.episode_steps), self.episode_steps))
         self.tracking_sum.copy_(where(torch.zeros_like(self.tracking_sum), self.tracking_sum))
         self.episode_return.copy_(where(torch.zeros_like(self.episode_return), self.episode_return))
+        self.feet_air.copy_(where(torch.zeros_like(self.feet_air), self.feet_air))
+        self.last_foot_contact.copy_(where(torch.zeros_like(self.last_foot_contact), self.last_foot_contact))
         obs, amp = self._observe(self._read_state())
         return {"observation": obs, "amp_obs": amp, **self._episode_stats()}
 

@@ -6,6 +6,7 @@ Every term returns the *unscaled* value; the env multiplies by the term's scale 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import torch
 
@@ -25,6 +26,9 @@ class TaskState:
     torques: torch.Tensor          # [N, 12] actuator forces of the last physics sub-step
     foot_force: torch.Tensor       # [N, 4] normal contact force on each foot
     collision_force: torch.Tensor  # [N, K] normal contact force on thighs and calves
+    # feet_air_time only (None while its scale is 0): see update_air_time
+    foot_air_time: Optional[torch.Tensor] = None       # [N, 4] s in the air, this step included
+    foot_first_contact: Optional[torch.Tensor] = None  # [N, 4] bool: the foot lands this step
 
 
 @dataclass
@@ -42,6 +46,19 @@ def soft_limits(lower: torch.Tensor, upper: torch.Tensor, soft: float) -> tuple[
     """Limits shrunk about each range's middle to ``soft`` of its width."""
     mid, half = (lower + upper) / 2, (upper - lower) / 2 * soft
     return mid - half, mid + half
+
+
+def update_air_time(air: torch.Tensor, last_contact: torch.Tensor, foot_force: torch.Tensor, dt: float):
+    """legged_gym's per-foot air-time bookkeeping: (air time this step, first contact, next air time, contact).
+
+    A contact is a foot force above 1 N, filtered by an OR with the last step's (legged_gym's guard
+    against flickering contacts), so a foot in the air for k steps lands with k * dt.
+    """
+    contact = foot_force > CONTACT_THRESHOLD
+    filtered = contact | last_contact
+    first = (air > 0) & filtered
+    now = air + dt
+    return now, first, now * ~filtered, contact
 
 
 def tracking_lin_vel_x(s: TaskState, p: TermParams) -> torch.Tensor:
@@ -96,8 +113,14 @@ def torques(s: TaskState, p: TermParams) -> torch.Tensor:
     return s.torques.square().sum(-1)
 
 
+def feet_air_time(s: TaskState, p: TermParams) -> torch.Tensor:
+    """Sum over feet landing this step of (air time - 0.5 s); 0 when the command's norm is <= 0.1 m/s."""
+    landed = ((s.foot_air_time - 0.5) * s.foot_first_contact).sum(-1)
+    return landed * (s.command.abs() > 0.1)
+
+
 TERMS = {f.__name__: f for f in (tracking_lin_vel_x, lin_vel_z, ang_vel_xy, ang_vel_z, base_height, collision,
-                                 feet_contact_forces, dof_acc, dof_pos_limits, torques)}
+                                 feet_contact_forces, dof_acc, dof_pos_limits, torques, feet_air_time)}
 
 
 def compute_terms(s: TaskState, p: TermParams, scales: dict[str, float], dt: float) -> dict[str, torch.Tensor]:

@@ -49,7 +49,7 @@ def test_reward_is_sum_of_terms_and_tracking_ratio():
     total = sum(terms[k] for k in terms.keys())
     torch.testing.assert_close(out["reward"][:, 0], total)
     torch.testing.assert_close(out["tracking_ratio"], terms["tracking_lin_vel_x"] / (240.0 * env.control_dt))
-    assert set(terms.keys()) == set(vars(EnvConfig().rewards))
+    assert set(terms.keys()) == {k for k, v in vars(EnvConfig().rewards).items() if v != 0}   # scale 0: left out
 
 
 class SnapshotEnv(Go2Env):

@@ -23,6 +23,7 @@ env:
   termination_height: -1.0
   termination_tilt: 2.0
   only_positive_rewards: true
+  rewards: {feet_air_time: 1.0}
   randomization:
     friction: [1.0, 1.0]
     kp_factor: [0.9, 1.1]
