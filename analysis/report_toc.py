@@ -62,15 +62,18 @@ def html_with_toc(page: str) -> str:
     page = HTML_HEADING.sub(add_id, page)
     if not entries:
         return page
-    # nested <ul>s: open one per level down, close one per level up
+    # nested lists: a deeper entry opens a <ul> inside the open <li>; a shallower one closes them
     parts, depth = [], 0
     top = min(level for level, _, _ in entries)
     for level, ident, inner in entries:
         d = level - top + 1
-        parts.append("<ul>" * (d - depth) + "</ul>" * (depth - d))
+        if d > depth:
+            parts.append("<ul>" * (d - depth))
+        else:
+            parts.append("</li>" + "</ul></li>" * (depth - d))
         depth = d
-        parts.append(f'<li><a href="#{ident}">{inner}</a></li>')
-    parts.append("</ul>" * depth)
+        parts.append(f'<li><a href="#{ident}">{inner}</a>')
+    parts.append("</li>" + "</ul></li>" * (depth - 1) + "</ul>")
     toc = f'<nav id="contents"><h2>{TOC_TITLE}</h2>{"".join(parts)}</nav>'
     return re.sub(r"(</h1>)", lambda m: m.group(1) + "\n" + toc, page, count=1)
 

@@ -205,3 +205,30 @@ def test_captions_say_what_seeds_and_terrain(report):
     assert "over 2 seeds (0, 1)" in curve
     gait = [c for c in caps if "gait cycle" in c][0]
     assert "1 seed (0)" in gait   # only seed 0 of each group has an eval rollout
+
+
+def test_toc_nests_sublists_inside_their_items():
+    from html.parser import HTMLParser
+
+    from ampbench.analysis.report_toc import html_with_toc
+
+    page = html_with_toc("<h1>T</h1><h2>a</h2><h3>b</h3><h4>c</h4><h2>d &amp; e</h2><h3>b</h3><h2>f</h2>")
+    nav = re.search(r"<nav.*?</nav>", page).group(0)
+
+    class Check(HTMLParser):
+        stack, bad = [], []
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "ul" and self.stack[-1] not in ("li", "nav"):
+                self.bad.append(self.stack[-1])
+            self.stack.append(tag)
+
+        def handle_endtag(self, tag):
+            assert self.stack.pop() == tag
+
+    c = Check()
+    c.feed(nav)
+    assert c.stack == [] and c.bad == []
+    # the two "b" headings get distinct ids; "d & e" a clean one
+    assert re.findall(r'href="#([^"]+)"', nav) == ["a", "b", "c", "d-e", "b-2", "f"]
+    assert '<h3 id="b-2">b</h3>' in page
