@@ -2,14 +2,12 @@
 budget, an evaluation of every run), the controls' actor stays as initialised, and one learner's
 run with its control, cut to a few iterations, trains and is evaluated through `ampbench study`.
 
-The study itself (an hour on 2 cores) is not run here: docs/studies.md, "study=cpu_flat".
+The study itself (20 runs, up to an hour on 2 cores) is not run here: docs/studies.md, "study=cpu_flat".
 """
 
 import json
-from pathlib import Path
 
 import pytest
-import torch
 
 from ampbench.launchers import compose_job
 from ampbench.runstore import read_metrics
@@ -29,7 +27,7 @@ LIVE = {"sac_amp": "algo.actor_lr=1e-3", "ppo_amp": "algo.freeze_actor=false"}
 
 
 def _managed(overrides: list[str]) -> list[str]:
-    """A run's overrides less the ones naming its arm (folder, tags) and its learning rate."""
+    """A run's overrides less the ones naming its arm (folder, tags) and freezing its actor."""
     skip = ("experiment=", "++tags.arm=", "++tags.control_of=", "algo.actor_lr=", "algo.freeze_actor=",
             "algo.adaptive_lr=")
     return [o for o in overrides if not o.startswith(skip)]

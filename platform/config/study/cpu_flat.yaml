@@ -28,8 +28,8 @@ overrides:
   - log.interval=10        # a metrics row every 10 iterations: >= 100 rows per run for the curves
   - log.checkpoint_interval=500
 arms:
-  # Budgets in transitions, the same for a learner and its control (a time budget would give the
-  # control more steps: a frozen actor skips nothing, but the runs' speeds differ). AMP+SAC is
+  # Budgets in transitions, the same for a learner and its control (a time budget would give them
+  # different numbers of transitions: their speeds differ). AMP+SAC is
   # update-bound on the CPU (85 % of an iteration is its one update of batch 512; pilot bench,
   # docs/studies.md): 48 000 transitions = scale=cpu's default run, 3 000 updates, about 2-3
   # minutes per run on a quiet core. AMP+PPO costs less per transition (one update phase per
