@@ -30,7 +30,8 @@ def _threshold(text: str) -> tuple[str, float]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("folders", nargs="+", type=Path, help="experiment, run or sweep folders")
+    p.add_argument("folders", nargs="+", type=Path, help="experiment, run or sweep folders (or names as `ampbench ls` shows them)")
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where experiment names are looked up")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: <first folder>/report)")
     p.add_argument("--metric", action="append", default=None,
                    help="metric to plot (repeatable; default task_reward and disc_reward)")
@@ -57,6 +58,9 @@ def main(args: argparse.Namespace) -> int:
     cfg = AnalysisConfig(x=args.x, grid_step=args.grid_step, normalise=not args.raw,
                          thresholds=dict(args.threshold), final_last_n=args.last_n,
                          contact_force_threshold=args.contact_force, ref_height_threshold=args.ref_height)
+    from ampbench.runstore import resolve_folder
+
+    args.folders = [resolve_folder(f, args.runs_dir) for f in args.folders]
     out = args.out or (args.folders[0] / "report")
     html = build_report(args.folders, out, args.metric, cfg, progress=True, snapshots=not args.no_snapshots)
     print(f"ampbench: wrote {html} and {html.parent / 'report.md'}")

@@ -116,7 +116,7 @@ def _check_run_dir(cfg: DictConfig, run_dir: Path) -> None:
     if cfg.init_from:
         from ampbench.warmstart import resolve_init_from
 
-        resolve_init_from(cfg.init_from, cfg.seed)
+        resolve_init_from(cfg.init_from, cfg.seed, cfg.runs_dir)
 
 
 def main(args: argparse.Namespace) -> int:

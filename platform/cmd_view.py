@@ -18,8 +18,9 @@ the discriminator output, the command and the base velocity over time. Examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", type=Path, help="run folder runs/<experiment>/<run>")
+    p.add_argument("run", type=Path, help="run folder runs/<experiment>/<run>, or its name as `ampbench ls` shows it")
     p.add_argument("--out", type=Path, default=None, help="output .rrd (default <run>/view.rrd)")
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where run names are looked up")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer on the recording")
     p.add_argument("--contact-force", type=float, default=1.0, help="stance threshold (N) for contacts")
 
@@ -41,7 +42,9 @@ def main(args: argparse.Namespace) -> int:
     from ampbench.analysis.config import AnalysisConfig
     from ampbench.analysis.view import record_view
 
-    path = record_view(args.run, args.out, AnalysisConfig(contact_force_threshold=args.contact_force))
+    from ampbench.runstore import resolve_folder
+
+    path = record_view(resolve_folder(args.run, args.runs_dir), args.out, AnalysisConfig(contact_force_threshold=args.contact_force))
     print(f"ampbench: wrote {path}")
     if args.spawn:
         _spawn(path)

@@ -118,7 +118,7 @@ def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | 
     """
     from ampbench.builders import build_run
     from ampbench.launchers import compose_job
-    from ampbench.runstore import RunStore, atomic_write_bytes
+    from ampbench.runstore import RunStore, atomic_write_bytes, first_mismatch, load_learner_state, one_line
 
     store = RunStore(Path(run_dir))
     meta = store.meta()
@@ -136,10 +136,16 @@ def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | 
     objs = build_run(cfg)
     # the policy and the discriminator only: the rest (replay, n-step window) is shaped by the
     # training run's num_envs, and evaluation steps a single world
-    state = store.load_checkpoint()["learner"]
-    objs.learner.load_state_dict(state, parts="actor")
+    # a checkpoint of another structure (copied over, another algorithm): one line naming file and key
+    ckpt = store.load_checkpoint()
+    load_learner_state(objs.learner, ckpt, store.checkpoint_path, parts="actor")
+    state = ckpt["learner"]
     if objs.amp is not None and "amp" in state:
-        objs.amp.load_state_dict(state["amp"])
+        try:
+            objs.amp.load_state_dict(state["amp"])
+        except (KeyError, RuntimeError, ValueError, TypeError) as e:
+            where = first_mismatch(objs.amp.state_dict(), state["amp"]) or one_line(e)
+            raise UserError(f"checkpoint {store.checkpoint_path} does not fit this run's discriminator: {where}") from None
     speeds = [float(v) for v in objs.motion_lib.clip_speeds] if objs.motion_lib is not None else []
     schedule = command_schedule(cfg, objs.env.command_range, speeds)
     cell = terrain_cell(cfg, objs.env.terrain)

@@ -290,3 +290,15 @@ def check_resume_overrides(store: RunStore, given: list[str] | None, allow: bool
         raise UserError(f"resume of {store.path} with overrides that differ from the run's: "
                         f"{'; '.join(changes)} (pass run.allow_changes=true to accept and record them)")
     return changes
+
+
+def resolve_folder(given: str | Path, runs_dir: str | Path = "runs") -> Path:
+    """A folder as given, else the experiment or run of that name under ``runs_dir`` (as `ampbench ls` shows it).
+
+    Unchanged when neither exists: the caller's own error names the value the user gave.
+    """
+    path = Path(given)
+    if path.exists() or path.is_absolute():
+        return path
+    under = Path(runs_dir) / path
+    return under if under.exists() else path

@@ -149,7 +149,8 @@ class _Trainer:
         elif self.cfg.resume:  # killed before its first checkpoint: start over, rows included
             self.writer.truncate_after(0)
         elif self.cfg.init_from:
-            src = warm_start(self.learner, self.cfg.init_from, self.cfg.seed, self.cfg.init_parts)
+            src = warm_start(self.learner, self.cfg.init_from, self.cfg.seed, self.cfg.init_parts,
+                             self.cfg.runs_dir)
             self.store.update_meta(init_from=str(src), init_parts=self.cfg.init_parts)
         self.stop.check("before the training loop: no checkpoint (resume starts the run over)")
         self.store.set_status("running")

@@ -8,9 +8,11 @@ from ampbench.errors import UserError
 from ampbench.runstore import RunStore, load_learner_state
 
 
-def resolve_init_from(init_from: str | Path, seed: int) -> Path:
-    """A run folder as given, or in an experiment folder the run of the same seed."""
-    src = Path(init_from)
+def resolve_init_from(init_from: str | Path, seed: int, runs_dir: str | Path = "runs") -> Path:
+    """A run folder as given, or in an experiment folder the run of the same seed (names as `ls` shows them)."""
+    from ampbench.runstore import resolve_folder
+
+    src = resolve_folder(init_from, runs_dir)
     if (src / "meta.json").exists():
         return src
     if not src.is_dir():
@@ -22,11 +24,11 @@ def resolve_init_from(init_from: str | Path, seed: int) -> Path:
     raise UserError(f"init_from={src}: no run with seed {seed} among its {len(runs)} runs")
 
 
-def warm_start(learner, init_from: str | Path, seed: int, parts: str) -> Path:
+def warm_start(learner, init_from: str | Path, seed: int, parts: str, runs_dir: str | Path = "runs") -> Path:
     """Load ``parts`` (actor | all) of the matching run's last checkpoint into ``learner``."""
     if parts not in ("actor", "all"):
         raise UserError(f"init_parts={parts!r}: choose actor or all")
-    src = resolve_init_from(init_from, seed)
+    src = resolve_init_from(init_from, seed, runs_dir)
     store = RunStore(src)
     load_learner_state(learner, store.load_checkpoint(), store.checkpoint_path, parts)
     return src

@@ -52,3 +52,87 @@ def test_a_finished_run_prints_the_next_steps(tmp_path, monkeypatch, capsys):
     assert "next steps:" in out and "ampbench report runs/e " in out
     # eval / view record Go2 rollouts: not offered for a gym run
     assert "ampbench eval" not in out
+
+
+# A tiny but real AMP+SAC flat experiment of two seeds on the CPU (about 15 s), shared below.
+GO2_TINY = ["algo=sac_amp", "scale=cpu", "backend=mujoco", "total_env_steps=16", "env.num_envs=2", "algo.num_envs=2",
+            "algo.batch_size=16", "algo.warmup_steps=2", "algo.updates_per_step=1", "replay.capacity=1000",
+            "algo.actor.hidden=[16,16]", "algo.critic.hidden=[16,16]", "algo.amp.batch_size=16",
+            "algo.amp.discriminator.hidden=[16,16]", "algo.amp.expert_transitions=500", "eval.interval=0",
+            "log.interval=4", "log.checkpoint_interval=8", "eval.schedule=[[0.5,0.3]]", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def go2_exp(tmp_path_factory):
+    """runs/g/seed=0 and seed=1 under a fresh folder (in-process, so cwd is restored after)."""
+    import os
+
+    root = tmp_path_factory.mktemp("habits")
+    old = os.getcwd()
+    os.chdir(root)
+    try:
+        assert main(["run", *GO2_TINY, "experiment=g", "seed=0,1"]) == 0
+    finally:
+        os.chdir(old)
+    return root
+
+
+def test_eval_takes_an_experiment_name_and_evaluates_every_seed(go2_exp, monkeypatch, capsys):
+    import numpy as np
+
+    monkeypatch.chdir(go2_exp)
+    for s in (0, 1):
+        (go2_exp / f"runs/g/seed={s}/eval.npz").unlink(missing_ok=True)
+    assert main(["eval", "g"]) == 0
+    out = capsys.readouterr().out
+    for s in (0, 1):
+        assert f"wrote runs/g/seed={s}/eval.npz" in out
+        assert len(np.load(go2_exp / f"runs/g/seed={s}/eval.npz")["time"]) == 10   # 0.3 s at 0.03 s
+    assert main(["eval", "g", "--out", "x.npz"]) == 2
+    assert "holds 2 runs" in capsys.readouterr().err and not (go2_exp / "x.npz").exists()
+
+
+def test_a_run_name_as_ls_shows_it_resolves_under_runs_dir(go2_exp, tmp_path, monkeypatch):
+    from ampbench.runstore import resolve_folder
+    from ampbench.warmstart import resolve_init_from
+
+    monkeypatch.chdir(go2_exp)
+    assert resolve_folder("g") == go2_exp.joinpath("runs/g").relative_to(go2_exp)
+    assert resolve_folder("g/seed=1") == go2_exp.joinpath("runs/g/seed=1").relative_to(go2_exp)
+    assert resolve_folder("nothing") == type(resolve_folder("g"))("nothing")   # unchanged: the caller names it
+    assert str(resolve_init_from("g", 1)) == "runs/g/seed=1"
+    monkeypatch.chdir(tmp_path)
+    assert str(resolve_init_from("g", 0, go2_exp / "runs")) == str(go2_exp / "runs/g/seed=0")
+
+
+def test_init_from_an_experiment_name(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", *TINY, "experiment=src"]) == 0
+    assert main(["run", *TINY, "experiment=warm", "init_from=src"]) == 0
+    import json
+
+    meta = json.loads((tmp_path / "runs/warm/seed=0/meta.json").read_text())
+    assert meta["init_from"] == "runs/src/seed=0"
+
+
+@pytest.mark.parametrize("cmd", ["eval", "view"])
+def test_eval_and_view_of_a_checkpoint_of_another_structure_is_one_line(go2_exp, tmp_path, monkeypatch, capsys, cmd):
+    import shutil
+
+    import torch
+
+    run = tmp_path / "runs/g/seed=0"
+    shutil.copytree(go2_exp / "runs/g/seed=0", run)
+    for f in ("eval.npz", "view.rrd"):
+        (run / f).unlink(missing_ok=True)
+    path = run / "checkpoints/last.pt"
+    ckpt = torch.load(path, weights_only=False)
+    first = next(iter(ckpt["learner"]["actor"]))
+    ckpt["learner"]["actor"][first] = torch.zeros(3, 3)   # another network size
+    torch.save(ckpt, path)
+    monkeypatch.chdir(tmp_path)
+    assert main([cmd, "g/seed=0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "runs/g/seed=0/checkpoints/last.pt does not fit" in err[0], err
+    assert f"key 'actor.{first}' has shape [3, 3]" in err[0]
+    assert not (run / "eval.npz").exists() and not (run / "view.rrd").exists()
