@@ -62,7 +62,7 @@ def test_report_opens_with_the_summary_and_folds_partial_config_keys(tmp_path):
     md = (html.parent / "report.md").read_text()
     assert md.index("## Summary (flat)") < md.index("## Groups and the configs")
     assert "mean ± std over 3 seeds (0, 1, 2) per group; terrain flat" in md
-    assert "<h2>Summary (flat)</h2>" in html.read_text()
+    assert '<h2 id="summary-flat">Summary (flat)</h2>' in html.read_text()   # with its TOC anchor
 
 
 def test_a_control_arm_is_not_a_learner_of_the_comparison(tmp_path):
