@@ -39,8 +39,9 @@ def main(args: argparse.Namespace) -> int:
         raise UserError(f"no experiment folder {root}")
     runs = find_runs(root)
     table = Table(title=f"runs under {root}")
-    for col in ("run", "status", "step", "env steps", *_METRICS, "updated"):
-        table.add_column(col, justify="left" if col in ("run", "status") else "right")
+    for col in ("run", "status", "algo", "terrain", "step", "env steps", *_METRICS, "updated"):
+        table.add_column(col, justify="left" if col in ("run", "status", "algo", "terrain") else "right")
+    per_experiment: dict[str, list[dict]] = {}
     for run in runs:
         store = RunStore(run)
         try:
@@ -53,15 +54,68 @@ def main(args: argparse.Namespace) -> int:
         except UserError:
             rows = []
         last = rows[-1] if rows else {}
+        per_experiment.setdefault(_experiment_of(run, root, meta), []).append(_last_scores(rows))
         updated = (run / "metrics.csv").stat().st_mtime if (run / "metrics.csv").exists() else meta.get("start_time", 0)
-        table.add_row(str(run.relative_to(root)) if run != root else run.name, _status(run, meta),
+        algo, task = _algo_task(store)
+        table.add_row(str(run.relative_to(root)) if run != root else run.name, _status(run, meta), algo, task,
                       _fmt(last.get("step")), _fmt(last.get("env_steps")), *(_fmt(last.get(m)) for m in _METRICS),
                       time.strftime("%Y-%m-%d %H:%M", time.localtime(updated)))
     # piped output (scripts, tests) gets a wide table rather than rich's 80-column default
     Console(width=None if sys.stdout.isatty() else 200).print(table)
     if not runs:
         print(f"no runs under {root}")
+    elif per_experiment:
+        Console(width=None if sys.stdout.isatty() else 200).print(_experiment_table(per_experiment))
     return 0
+
+
+_SCORES = ("tracking_ratio", "style_score")
+
+
+def _last_scores(rows: list[dict]) -> dict[str, float]:
+    """Each score's last logged (finite) value of one run."""
+    import math
+
+    out = {}
+    for key in _SCORES:
+        vals = [r[key] for r in rows if isinstance(r.get(key), (int, float)) and math.isfinite(r[key])]
+        if vals:
+            out[key] = float(vals[-1])
+    return out
+
+
+def _experiment_of(run: Path, root: Path, meta: dict) -> str:
+    return meta.get("experiment") or (run.parent.name if run != root else run.name)
+
+
+def _algo_task(store) -> tuple[str, str]:
+    """(algo, terrain) from config.yaml; a gym run's task is its env id."""
+    try:
+        cfg = store.config()
+        algo = str(cfg.algo.name)
+        task = str(cfg.terrain.name) if cfg.env.name == "go2" else str(cfg.env.id)
+    except Exception:  # an old or partial config.yaml: the table still lists the run
+        return "-", "-"
+    return algo, task
+
+
+def _experiment_table(per_experiment: dict[str, list[dict]]):
+    """Per experiment: mean ± std (over its seeds) of the last tracking ratio and style score."""
+    import numpy as np
+    from rich.table import Table
+
+    table = Table(title="experiments: last value, mean ± std over runs")
+    for col in ("experiment", "runs", *_SCORES):
+        table.add_column(col, justify="left" if col == "experiment" else "right")
+    for name, scores in sorted(per_experiment.items()):
+        cells = []
+        for key in _SCORES:
+            vals = np.array([s[key] for s in scores if key in s])
+            # std over runs (ddof=1); one run has no spread to show
+            cells.append("-" if not len(vals) else f"{vals.mean():.3g}" if len(vals) == 1
+                         else f"{vals.mean():.3g} ± {vals.std(ddof=1):.2g} (n={len(vals)})")
+        table.add_row(name, str(len(scores)), *cells)
+    return table
 
 
 def _status(run: Path, meta: dict) -> str:

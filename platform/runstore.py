@@ -138,7 +138,9 @@ class RunStore:
             raise UserError(f"run folder {path} exists: pass resume=true to continue it, "
                             "or choose another experiment=")
         store.path.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(store.path / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+        # backend=auto says what was asked; the header says what ran (also meta.json's "backend")
+        used = f"# backend used: {provenance['backend']}\n" if provenance.get("backend") else ""
+        atomic_write_text(store.path / "config.yaml", used + OmegaConf.to_yaml(cfg, resolve=True))
         now = time.time()
         store.write_meta({"status": "running", "start_time": now, "start_time_iso": iso_time(now), **provenance})
         return store

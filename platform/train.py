@@ -70,6 +70,13 @@ def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = ()
         lock.release()
 
 
+def _backend_used(cfg: DictConfig) -> str:
+    """The simulator a run steps: backend=auto resolved (mujoco / mjwarp), ``gym`` for gym envs."""
+    from ampbench.builders import resolve_backend
+
+    return "gym" if cfg.env.name == "gym" else resolve_backend(cfg)
+
+
 def _open_store(cfg: DictConfig, run_dir: Path, device, overrides) -> tuple[RunStore, dict | None]:
     """Create the run folder, or reopen it for a resume (under the lock: nobody else writes it)."""
     store = RunStore(run_dir)
@@ -77,7 +84,7 @@ def _open_store(cfg: DictConfig, run_dir: Path, device, overrides) -> tuple[RunS
         meta = provenance.collect(str(device))
         store = RunStore.create(run_dir, cfg, {**meta, "overrides": list(overrides or []),
                                                "experiment": cfg.experiment, "seed": cfg.seed,
-                                               "tags": dict(cfg.tags)})
+                                               "tags": dict(cfg.tags), "backend": _backend_used(cfg)})
         return store, None
     if not store.exists():
         raise UserError(f"cannot resume {run_dir}: no run there")

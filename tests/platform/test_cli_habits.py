@@ -136,3 +136,38 @@ def test_eval_and_view_of_a_checkpoint_of_another_structure_is_one_line(go2_exp,
     assert len(err) == 1 and "runs/g/seed=0/checkpoints/last.pt does not fit" in err[0], err
     assert f"key 'actor.{first}' has shape [3, 3]" in err[0]
     assert not (run / "eval.npz").exists() and not (run / "view.rrd").exists()
+
+
+def test_a_run_records_the_backend_it_used(go2_exp):
+    import json
+
+    run = go2_exp / "runs/g/seed=0"
+    assert json.loads((run / "meta.json").read_text())["backend"] == "mujoco"
+    assert (run / "config.yaml").read_text().startswith("# backend used: mujoco\n")
+
+
+def _fake_run(folder, algo, terrain, rows):
+    """A finished run folder as train writes it (meta.json, config.yaml, metrics.csv), no training."""
+    import json
+
+    folder.mkdir(parents=True)
+    (folder / "meta.json").write_text(json.dumps({"status": "completed", "start_time": 0, "experiment": folder.parent.name}))
+    (folder / "config.yaml").write_text(f"algo: {{name: {algo}}}\nenv: {{name: go2, id: ''}}\nterrain: {{name: {terrain}}}\n")
+    lines = ["step,env_steps,tracking_ratio,style_score"] + [",".join(map(str, r)) for r in rows]
+    (folder / "metrics.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_ls_shows_algo_terrain_and_mean_std_of_last_scores_per_experiment(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _fake_run(tmp_path / "runs/a/seed=0", "sac_amp", "wave", [(1, 8, 0.1, 0.9), (2, 16, 0.5, 0.3)])
+    _fake_run(tmp_path / "runs/a/seed=1", "sac_amp", "wave", [(1, 8, 0.2, 0.4), (2, 16, 0.7, 0.5)])
+    _fake_run(tmp_path / "runs/b/seed=0", "ppo_amp", "flat", [(1, 8, 0.25, 0.75)])
+    assert main(["ls"]) == 0
+    out = capsys.readouterr().out
+    run_rows = [line for line in out.splitlines() if "seed=" in line]
+    assert "sac_amp" in run_rows[0] and "wave" in run_rows[0] and "ppo_amp" in run_rows[2] and "flat" in run_rows[2]
+    a = next(line for line in out.splitlines() if line.strip("│ ").startswith("a "))
+    # last values 0.5, 0.7 -> mean 0.6, std (ddof 1) 0.1414; style 0.3, 0.5 -> 0.4 ± 0.1414
+    assert "0.6 ± 0.14 (n=2)" in a and "0.4 ± 0.14 (n=2)" in a
+    b = next(line for line in out.splitlines() if line.strip("│ ").startswith("b "))
+    assert "0.25" in b and "0.75" in b and "±" not in b
