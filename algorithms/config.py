@@ -66,6 +66,7 @@ class SACConfig:
     actor: MLPConfig = field(default_factory=lambda: MLPConfig(hidden=[256, 256], activation="gelu"))
     critic: MLPConfig = field(default_factory=lambda: MLPConfig(hidden=[256, 256], activation="gelu"))
     actor_lr: float = 1e-3
+    freeze_actor: bool = False             # control run: the policy keeps its initial state; critic, alpha, discriminator learn
     critic_lr: float = 1e-3
     alpha_lr: float = 1e-3
     weight_decay: float = 0.0              # AdamW weight decay (actor, critic, alpha)

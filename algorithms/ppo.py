@@ -212,7 +212,8 @@ class PPOLearner(Learner):
             rollout.set("advantage", (adv - adv.mean()) / (adv.std() + 1e-8))
         # only what the loss reads, so each minibatch gathers no next-step data
         self._update(rollout.select(*_LOSS_KEYS).reshape(-1))
-        self.obs_norm.update(rollout.get("observation"))
+        if not self.cfg.freeze_actor:   # a frozen policy keeps its input normalisation too
+            self.obs_norm.update(rollout.get("observation"))
         if self.amp is not None:
             self.amp.observe_policy(rollout.get("amp_obs").flatten(0, 1))
         self.step += self.steps_per_iteration

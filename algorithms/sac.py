@@ -101,7 +101,10 @@ class SACLearner(Learner):
             kw["capturable"] = True           # step counters on the device: optimiser steps replay in the graph
         actor_params = [p for p in self.loss.actor_network_params.values(True, True) if p.requires_grad]
         critic_params = [p for p in self.loss.qvalue_network_params.values(True, True) if p.requires_grad]
-        groups = [{"params": actor_params, "lr": cfg.actor_lr, "weight_decay": cfg.weight_decay, "name": "actor"}]
+        # a frozen actor (a control run) keeps its group at rate 0 and no decay: AdamW then leaves
+        # it exactly as initialised, while the discriminator groups coupled into this optimiser learn
+        actor_lr, actor_wd = (0.0, 0.0) if cfg.freeze_actor else (cfg.actor_lr, cfg.weight_decay)
+        groups = [{"params": actor_params, "lr": actor_lr, "weight_decay": actor_wd, "name": "actor"}]
         self.opt_disc = None
         if self.amp is not None:
             disc_groups = [dict(g, lr=self.amp_cfg.lr) for g in self.amp.parameter_groups()]
@@ -161,7 +164,8 @@ class SACLearner(Learner):
             td["action"] = self._act_graph(td.select("observation"))["action"].clone()
         out, self._td = self.env.step_and_maybe_reset(td)
         nxt = out["next"]
-        self.norm.update(out["observation"])
+        if not self.cfg.freeze_actor:   # a frozen policy keeps its input normalisation too
+            self.norm.update(out["observation"])
         task = nxt["reward"].reshape(-1)
         step = TensorDict({
             "observation": out["observation"], "action": out["action"],

@@ -23,12 +23,12 @@ CUT = ["study.stages.0.total_env_steps=768", "log.interval=1", "study.stages.0.e
 # a few cheap iterations of a learner built in-process
 SHORT = {"sac_amp": ["algo.warmup_steps=2", "env.num_envs=4", "algo.num_envs=4"],
          "ppo_amp": ["algo.num_steps=4", "env.num_envs=4", "algo.num_envs=4"]}
-LIVE = {"sac_amp": "algo.actor_lr=1e-3", "ppo_amp": "algo.freeze_actor=false"}
+LIVE = {"sac_amp": "algo.freeze_actor=false", "ppo_amp": "algo.freeze_actor=false"}
 
 
 def _managed(overrides: list[str]) -> list[str]:
     """A run's overrides less the ones naming its arm (folder, tags) and freezing its actor."""
-    skip = ("experiment=", "++tags.arm=", "++tags.control_of=", "algo.actor_lr=", "algo.freeze_actor=",
+    skip = ("experiment=", "++tags.arm=", "++tags.control_of=", "algo.freeze_actor=",
             "algo.adaptive_lr=")
     return [o for o in overrides if not o.startswith(skip)]
 
@@ -64,7 +64,7 @@ def test_cpu_flat_run_config_is_the_cpu_scale_go2_on_flat_ground(learner):
     assert cfg.seed == 3 and cfg.tags.control_of == learner
     if learner == "sac_amp":
         assert list(cfg.algo.actor.hidden) == [256, 256] and cfg.algo.batch_size == 512
-        assert cfg.algo.actor_lr == pytest.approx(1e-30)
+        assert cfg.algo.freeze_actor is True
     else:
         assert list(cfg.algo.actor.hidden) == [128, 128] and cfg.algo.lr == pytest.approx(1e-3)
         assert cfg.algo.freeze_actor is True and cfg.algo.adaptive_lr is False
@@ -88,9 +88,8 @@ def test_cpu_flat_control_keeps_its_actor_as_initialised_while_its_discriminator
     control = build_plan(["study=cpu_flat"]).by_id()[f"flat/{LEARNERS[learner]}/seed=0"]
     overrides = [*control.overrides, *SHORT[learner]]
     actor, disc = _changes(overrides)
-    # SAC's Adam step at rate 1e-30 moves a weight by ~1e-30 at most (only a zero bias can show
-    # it); PPO's frozen actor gets no gradient at all
-    assert actor < 1e-25 and disc > 1e-6
+    # SAC's frozen actor group steps at rate 0, PPO's frozen actor gets no gradient: not one bit moves
+    assert actor == 0.0 and disc > 1e-6
     # the same run as the learner does move its actor
     assert _changes([*overrides, LIVE[learner]])[0] > 1e-6
 

@@ -41,14 +41,13 @@ arms:
   # frozen-policy controls (docs/studies.md, "Control runs"): the actor stays as initialised, the
   # critic and the discriminator learn; "learning is visible" = the learner's last-20 % style
   # score and tracking ratio are above its control's, seed by seed.
-  # SAC: actor_lr 1e-30, not 0 (run validation refuses a zero rate, platform/validate.py): an Adam
-  # step of 1e-30 x (m / sqrt(v)) is below float32's resolution of any non-zero weight (a zero
-  # bias moves by ~1e-30), so the actor is frozen in effect (tests/platform/test_study_cpu_flat.py).
-  # PPO: algo.freeze_actor (algo.lr=0 would freeze the discriminator too: PPO's one Adam drives
-  # actor, critic and discriminator at one rate); the KL-adaptive rate is off, or a KL of 0 would
-  # push the critic's and discriminator's rate to its ceiling of 1e-2 (they learn at 1e-3).
+  # algo.freeze_actor for both learners: the actor and its observation normaliser keep their
+  # initial state (SAC: the actor's AdamW group at rate 0; PPO: no gradient reaches the actor;
+  # algo.lr=0 would freeze PPO's discriminator too: one Adam drives actor, critic and discriminator).
+  # PPO's KL-adaptive rate is off, or a KL of 0 would push the critic's and discriminator's rate
+  # to its ceiling of 1e-2 (they learn at 1e-3).
   - name: sac_amp_frozen
-    overrides: [algo=sac_amp, total_env_steps=48000, algo.actor_lr=1.0e-30]
+    overrides: [algo=sac_amp, total_env_steps=48000, algo.freeze_actor=true]
     control_of: sac_amp
   - name: ppo_amp_frozen
     overrides: [algo=ppo_amp, total_env_steps=96000, algo.freeze_actor=true, algo.adaptive_lr=false]
