@@ -19,4 +19,7 @@ defaults:
   # learner-specific part in preset_overrides/<preset>_<algo>.yaml): docs/reproducing.md
   - preset: default
   - optional preset_overrides@_global_: ${preset}_${algo}
+  # preset x terrain settings (preset_terrain_overrides/<preset>_<terrain>.yaml), e.g. the author's
+  # terrain config for `preset=author_code terrain=author`
+  - optional preset_terrain_overrides@_global_: ${preset}_${terrain}
   - _self_

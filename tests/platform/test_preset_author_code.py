@@ -1,20 +1,23 @@
 """preset=author_code: it composes, differs from preset=default exactly by docs/reproducing.md's
-table (each row traced to the author's file and key), and a tiny CPU run of it trains."""
+table (each row traced to the author's file and key), adds exactly the terrain table's rows on
+terrain=author (233 policy inputs), and a tiny CPU run of it trains."""
 
 import csv
 import re
 
+import torch
 from omegaconf import OmegaConf
 
+from ampbench.builders import build_env
 from ampbench.compose import compose_run
 from tests.conftest import REPO
 from tests.platform.test_preset import _flat, _yaml_text
 
 
-def documented_settings() -> dict[str, str]:
+def documented_settings(table: str = "author-code-settings") -> dict[str, str]:
     text = (REPO / "docs" / "reproducing.md").read_text()
-    block = re.search(r"<!-- author-code-settings:.*?-->(.*?)<!-- /author-code-settings -->", text, re.S)
-    assert block, "docs/reproducing.md lost its author-code-settings table"
+    block = re.search(rf"<!-- {table}:.*?-->(.*?)<!-- /{table} -->", text, re.S)
+    assert block, f"docs/reproducing.md lost its {table} table"
     out = {}
     for line in block.group(1).splitlines():
         cells = [c.strip().strip("`") for c in line.strip().strip("|").split("|")]
@@ -32,6 +35,24 @@ def test_author_code_differs_from_default_exactly_by_the_documented_table():
     diff = {k: _yaml_text(author.get(k)) for k in default.keys() | author.keys() if default.get(k) != author.get(k)}
     assert diff.pop("preset") == "author_code"
     assert diff == documented_settings()
+
+
+def test_author_code_on_author_terrain_adds_exactly_the_documented_terrain_rows():
+    base = ["preset=author_code", "algo=sac_amp", "scale=full"]
+    flat = _flat(OmegaConf.to_container(compose_run(base + ["terrain=flat"])))
+    author = _flat(OmegaConf.to_container(compose_run(base + ["terrain=author"])))
+    diff = {k: _yaml_text(author.get(k)) for k in flat.keys() | author.keys()
+            if flat.get(k) != author.get(k) and not k.startswith("terrain.")}
+    assert diff == documented_settings("author-code-terrain-settings")
+
+
+def test_author_code_on_author_terrain_policy_sees_233_inputs():
+    cfg = compose_run(["preset=author_code", "terrain=author", "scale=cpu", "backend=mujoco"])
+    env = build_env(cfg, torch.device("cpu"), n=2, seed=0)
+    assert env.observation_spec["observation"].shape == (2, 46 + 17 * 11)
+    assert env.command_range == (0.3, 1.0)
+    obs = env.reset()["observation"]
+    assert obs.shape == (2, 233) and torch.isfinite(obs).all()
 
 
 def test_author_code_keeps_the_scale_groups_sizes():
