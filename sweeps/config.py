@@ -22,6 +22,8 @@ class SweepConfig:
     seeds_per_trial: int = 1
     heartbeat_interval: int = 60           # s; stale trials of killed workers are failed/retried
     params: dict[str, Any] = field(default_factory=dict)   # search space: name -> spec
+    cpu_params: dict[str, Any] = field(default_factory=dict)   # trials at scale=cpu: these specs replace params' (CPU-sized batches)
+    trial_timeout_s: Optional[float] = None   # s of training per run of a trial; past it the trial is PRUNED (checked per metrics row)
     # Added by the sweeps package (issue 5):
     folder: Optional[str] = None           # None -> runs/sweeps/<name>
     overrides: list[str] = field(default_factory=list)     # fixed Hydra overrides of every trial

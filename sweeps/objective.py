@@ -84,3 +84,23 @@ class PruningCallback:
         if self.trial.should_prune():
             self.pruned_at = int(step)
             raise RunPruned(f"pruned by Optuna at step {step} (intermediate objective {value:.4g})")
+
+
+class TimeLimitCallback:
+    """Trainer callback: stops a trial's run once it has trained ``limit_s`` seconds (sweep.trial_timeout_s).
+
+    Checked after each metrics row, so a run may overrun by one log interval. The run ends
+    `pruned` and the trial PRUNED: a partial run is not scored as if it had finished.
+    """
+
+    def __init__(self, limit_s: float):
+        import time
+
+        self.limit_s, self._clock = float(limit_s), time.monotonic
+        self.t0 = self._clock()
+
+    def on_log(self, step: int, row: dict) -> None:
+        elapsed = self._clock() - self.t0
+        if elapsed > self.limit_s:
+            raise RunPruned(f"trial time limit sweep.trial_timeout_s={self.limit_s:g} reached at step {step} "
+                            f"({elapsed:.0f} s)")

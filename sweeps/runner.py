@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from collections import Counter
 from pathlib import Path
 from typing import Callable, Optional
@@ -38,17 +39,36 @@ def with_scale(overrides: list[str]) -> list[str]:
     return overrides + ["scale=cpu"]
 
 
+def params_for_scale(cfg, overrides: list[str]) -> dict:
+    """The search space at the trials' scale: at scale=cpu, sweep.cpu_params' specs replace params' own."""
+    scale = next((o.split("=", 1)[1] for o in reversed(overrides) if o.startswith("scale=")), None)
+    if scale != "cpu" or not cfg.cpu_params:
+        return cfg.params
+
+    def merge(base: dict, over: dict) -> dict:
+        out = dict(base)
+        for k, v in over.items():
+            # a spec (has type:) replaces; a nested group (algo: {...}) merges key by key
+            is_group = isinstance(v, dict) and "type" not in v and isinstance(out.get(k), dict)
+            out[k] = merge(out[k], v) if is_group else v
+        return out
+    return merge(dict(cfg.params), dict(cfg.cpu_params))
+
+
 def prepare(tokens: list[str], compose: Optional[Callable] = None):
     """Check every input, then create (or load) the study; nothing is written before the checks pass."""
     req = split_tokens(tokens)
     cfg = compose_sweep(req)
+    overrides = with_scale(list(cfg.overrides) + req.trial_overrides)
+    cfg.params = params_for_scale(cfg, overrides)
     space = parse_space(cfg.params)
     check_objective(cfg.objective_reduce, cfg.objective_fraction, cfg.objective_bounds)
     check_settings(cfg, space)
     check_importance(cfg.importance)
     if cfg.heartbeat_interval < 0 or cfg.max_retry < 0:
         raise UserError("sweep.heartbeat_interval and sweep.max_retry must be >= 0")
-    overrides = with_scale(list(cfg.overrides) + req.trial_overrides)
+    if cfg.trial_timeout_s is not None and cfg.trial_timeout_s <= 0:
+        raise UserError(f"sweep.trial_timeout_s={cfg.trial_timeout_s:g}: must be > 0 (or null: no limit)")
     base = validate_space(space, overrides, compose)
     folder = sweep_folder(cfg, base.runs_dir)
     url = resolve_url(cfg.storage, folder)
@@ -78,7 +98,7 @@ def worker_env(index: int) -> dict:
     return env
 
 
-def launch_workers(folder: Path, n: int) -> list[int]:
+def launch_workers(folder: Path, n: int, study=None) -> list[int]:
     """Start n worker processes on this machine, wait for them, return their exit codes."""
     logs = folder / "logs"
     logs.mkdir(exist_ok=True)
@@ -92,11 +112,28 @@ def launch_workers(folder: Path, n: int) -> list[int]:
                                        start_new_session=True), out))
     print(f"sweep: {n} workers started (logs in {logs})", file=sys.stderr)
     with _forward_signals([p for p, _ in procs]):
+        seen: set[int] = set()
+        while any(proc.poll() is None for proc, _ in procs):
+            _print_finished(study, seen)  # the workers' own lines go to their logs
+            time.sleep(2)
+        _print_finished(study, seen)
         codes = []
         for proc, out in procs:
             codes.append(proc.wait())
             out.close()
     return codes
+
+
+def _print_finished(study, seen: set[int]) -> None:
+    """A line per trial finished since the last call (as a single worker prints them)."""
+    from ampbench.sweeps.worker import print_trial
+
+    if study is None:
+        return
+    for t in study.get_trials(deepcopy=False):
+        if t.state.is_finished() and t.number not in seen:
+            seen.add(t.number)
+            print_trial(t, t.state.name, t.value)
 
 
 @contextlib.contextmanager
@@ -143,7 +180,7 @@ def run_sweep(tokens: list[str], compose: Optional[Callable] = None, train: Opti
     if cfg.workers == 1:
         run_worker(folder, 0, compose=compose, train=train)
     else:
-        codes = launch_workers(folder, cfg.workers)
+        codes = launch_workers(folder, cfg.workers, study)
         dead = [f"worker {i} (exit {c})" for i, c in enumerate(codes) if c != 0]
         if dead:
             print(f"sweep: {', '.join(dead)} stopped abnormally; re-run the command to continue the study",

@@ -137,6 +137,12 @@ class TrialRunner:
         base = int(lookup(self.compose, over, "seed"))
         return [[f"seed={base + k}"] for k in range(self.cfg.seeds_per_trial)]
 
+    def _time_limit(self) -> list:
+        """sweep.trial_timeout_s: a callback that prunes a run past its time (none when unset)."""
+        from ampbench.sweeps.objective import TimeLimitCallback
+
+        return [TimeLimitCallback(self.cfg.trial_timeout_s)] if self.cfg.trial_timeout_s else []
+
     def _run_name(self, number: int, k: int) -> str:
         """trial_<n> or trial_<n>_seed<k>."""
         return f"trial_{number}" if self.cfg.seeds_per_trial == 1 else f"trial_{number}_seed{k}"
@@ -159,7 +165,7 @@ class TrialRunner:
                                    c.objective_bounds, report=report)
         try:
             # The trainer re-raises RunPruned after closing the run with status "pruned".
-            self.train(run_cfg, run_dir, callbacks=[callback], quiet=True, overrides=over)
+            self.train(run_cfg, run_dir, callbacks=[callback, *self._time_limit()], quiet=True, overrides=over)
         except RunPruned as exc:
             raise optuna.TrialPruned(str(exc)) from None
         finally:

@@ -141,8 +141,9 @@ def run_one_trial(study: optuna.Study, runner) -> None:
     with get_heartbeat_thread(trial._trial_id, study._storage):
         try:
             value = runner(trial)
-        except optuna.TrialPruned:
+        except optuna.TrialPruned as exc:
             study.tell(trial, state=TrialState.PRUNED)
+            print_trial(trial, "PRUNED", None, str(exc))
         except KeyboardInterrupt:
             study._storage.set_trial_state_values(trial._trial_id, TrialState.WAITING)
             log.warning("trial %d interrupted: back to WAITING, resumed on the next run", trial.number)
@@ -150,8 +151,17 @@ def run_one_trial(study: optuna.Study, runner) -> None:
         except Exception as exc:  # noqa: BLE001 - recorded on the trial, the study goes on
             study.tell(trial, state=TrialState.FAIL)
             log.warning("trial %d failed: %s", trial.number, f"{type(exc).__name__}: {exc}"[:500])
+            print_trial(trial, "FAIL", None, f"{type(exc).__name__}: {exc}"[:200])
         else:
             study.tell(trial, value)
+            print_trial(trial, "COMPLETE", value)
+
+
+def print_trial(trial, state: str, value: float | None, why: str = "") -> None:
+    """One console line per finished trial: number, state, value, parameters (and why, if not COMPLETE)."""
+    params = " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in trial.params.items())
+    shown = "-" if value is None else f"{value:.4g}"
+    print(f"trial {trial.number}: {state} value={shown} {params}" + (f" ({why})" if why else ""), flush=True)
 
 
 def trial_is_dead(trial, stale_s: float = 600.0) -> bool:

@@ -42,3 +42,9 @@ params:
       lambda_grad: {type: float, low: 0.01, high: 10.0, log: true, times: algo.amp.lambda_amp}
       style_weight: {type: float, low: 0.2, high: 0.8}
   replay: {type: categorical, choices: [uniform, prioritized, recent]}   # the replay group
+
+# At scale=cpu (the default without CUDA: 16 worlds, batch 512) the GPU batch sizes above would
+# make each update cost minutes; trials there draw these instead (specs replace params' own).
+cpu_params:
+  algo:
+    batch_size: {type: categorical, choices: [128, 256, 512]}
