@@ -23,9 +23,10 @@ from ampbench.envs.go2 import model as M
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2_setup import (OBS_EXTRA, action_scale_per_joint, build_scene, check_config,
                                      std_floor_ranges, warn_if_clips_unreachable)
-from ampbench.envs.terrain import level_distribution, update_levels
+from ampbench.envs.go2_reset import ResetDraws
+from ampbench.envs.terrain import level_distribution
 
-class Go2Env(EnvBase):
+class Go2Env(ResetDraws, EnvBase):
     """Unitree Go2 forward-velocity task (paper settings); see docs/architecture.md, "Env contract"."""
 
     def __init__(self, cfg: EnvConfig, terrain: TerrainConfig, backend: BackendConfig, num_envs: int,
@@ -403,94 +404,3 @@ class Go2Env(EnvBase):
             raise ValueError(f"terrain cell ({level}, {column}) is not on this terrain")
         self._cell.copy_(torch.tensor([level, column]))   # in place: a captured reset graph reads them
         self._cell_pinned.fill_(True)
-
-    def _update_curriculum(self, where) -> None:
-        """Move worlds between levels by their episode's tracking score; the first reset places them."""
-        t, n = self.terrain, self.n
-        if hasattr(t, "update_curriculum"):   # terrain=author: its own rule (envs/terrain_author.py)
-            t.update_curriculum(self, where)
-        elif self._first_reset:
-            if self.terrain_cfg.curriculum:
-                self.levels.zero_()
-            else:
-                self.levels.copy_(torch.randint(0, t.levels, (n,), generator=self.rng, device=self.device))
-            self.columns.copy_(torch.randint(0, t.columns, (n,), generator=self.rng, device=self.device))
-        elif self.terrain_cfg.curriculum:
-            score = self.tracking_sum / self.cfg.max_episode_steps
-            new = update_levels(self.levels, score, self.terrain_cfg.promote_threshold,
-                                self.terrain_cfg.demote_threshold, t.levels)
-            self.levels.copy_(where(new, self.levels))
-        self.levels.copy_(torch.where(self._cell_pinned, self._cell[0], self.levels))   # evaluation pin
-        self.columns.copy_(torch.where(self._cell_pinned, self._cell[1], self.columns))
-
-    def _reset_draws(self) -> dict[str, torch.Tensor]:
-        """Every number a reset draws from ``self.rng``, for all worlds, in one fixed order.
-
-        Kept apart from their use so that a CPU step that resets no world can make the same draws
-        and skip the rest (the motion library's reset states draw from torch's global generator,
-        and only when a world resets).
-        """
-        n, g, dev, d = self.n, self.rng, self.device, {}
-        if self.motion_lib is None or not self.cfg.reset_from_motion:
-            d["noise"] = torch.rand(n, 12, generator=g, device=dev) * 2 - 1
-        if self.terrain is not None:
-            d["jitter"] = torch.rand(n, 2, generator=g, device=dev) * 2 - 1
-        r = self.cfg.randomization
-        if r.enabled:
-            for name in ("added_base_mass", "pd_gain_factor", "friction"):
-                d[name] = self._uniform(n, *getattr(r, name))
-        d["command"] = self._uniform(n, *self.command_range)
-        return d
-
-    def _sample_states(self, draws: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        """Reference-state initialisation from the motion library, else the default pose with noise."""
-        n = self.n
-        qpos = torch.zeros(n, self.model.nq, device=self.device)
-        qvel = torch.zeros(n, self.model.nv, device=self.device)
-        if self.motion_lib is not None and self.cfg.reset_from_motion:
-            # A graph needs fixed shapes: there every world gets a clip state. On the CPU only the
-            # flagged worlds do (the others are masked out anyway), often a few of many.
-            rows = self._reset_mask.nonzero().squeeze(-1) if self._reset_graph is None \
-                and self.device.type == "cpu" else None
-            if rows is None or rows.numel():
-                q, v = self._clip_states(n if rows is None else int(rows.numel()))
-                if rows is None:
-                    qpos, qvel = q, v
-                else:
-                    qpos.index_copy_(0, rows, q)
-                    qvel.index_copy_(0, rows, v)
-        else:
-            noise = self.cfg.reset_noise
-            qpos[:, 2] = self.term_params.base_height_target + 0.01
-            qpos[:, 3] = 1.0
-            qpos[:, 7:] = self.default_pose + draws["noise"] * noise
-        if self.terrain is not None:
-            xy = self.terrain.origin(self.levels, self.columns)
-            j = self.terrain_cfg.spawn_jitter
-            xy = xy + draws["jitter"] * j
-            qpos[:, :2] = xy
-            qpos[:, 2] += self.terrain.height_at(xy) + 0.01
-        return qpos, qvel
-
-    def _clip_states(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """(qpos [k, nq], qvel [k, nv]) of ``k`` reference states drawn from the motion library."""
-        qpos = torch.zeros(k, self.model.nq, device=self.device)
-        qvel = torch.zeros(k, self.model.nv, device=self.device)
-        s = self.motion_lib.sample_reset_states(k)
-        quat = rot.quat_normalize(s.root_quat.to(self.device, torch.float32))
-        qpos[:, 2], qpos[:, 3:7] = s.root_pos[:, 2].to(self.device), quat
-        qpos[:, 7:], qvel[:, 6:] = s.joint_pos.to(self.device), s.joint_vel.to(self.device)
-        qvel[:, :3] = rot.quat_rotate(quat, s.base_lin_vel.to(self.device, torch.float32))
-        qvel[:, 3:6] = s.base_ang_vel.to(self.device)
-        return qpos, qvel
-
-    def _randomize(self, where, draws: dict[str, torch.Tensor]) -> None:
-        """Per-world base mass, PD gain factor and ground friction for the new episodes."""
-        if self.opts.custom_draws:   # per-joint gains, robot friction, draws at creation (envs/options.py)
-            return self.opts.randomize(self, where)
-        if not self.cfg.randomization.enabled:
-            return   # nominal model values stay in place
-        for name in ("added_base_mass", "pd_gain_factor", "friction"):
-            self.rand[name].copy_(where(draws[name], self.rand[name]))
-        self.physics.set_world_params_masked(self._reset_mask, robot.BASE_MASS + self.rand["added_base_mass"],
-                                             self.rand["pd_gain_factor"], self.rand["friction"])
