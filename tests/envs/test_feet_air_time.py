@@ -75,3 +75,22 @@ def test_env_tracks_air_time_and_reset_worlds_start_from_zero():
     env._reset(TensorDict({"_reset": torch.tensor([[True], [False]])}, batch_size=[2]))   # masked reset of world 0
     torch.testing.assert_close(env.feet_air, torch.tensor([[0.0] * 4, [0.4] * 4]))
     assert env.last_foot_contact.tolist() == [[False] * 4, [True] * 4]
+
+
+def test_graph_path_resets_air_time_of_done_worlds():
+    """The CUDA-graph code path (eager, on the CPU) with the term on: the same rewards as the plain path."""
+    cfg = EnvConfig(rewards=RewardScales(feet_air_time=1.0), max_episode_steps=3)
+    ref, env = (Go2Env(cfg, TerrainConfig(), BackendConfig(name="mujoco", threads=1), 3, seed=0) for _ in range(2))
+    env._make_graphs(eager=True)
+    tds = [e.reset() for e in (ref, env)]
+    for _ in range(7):
+        outs = []
+        for k, e in enumerate((ref, env)):
+            tds[k]["action"] = torch.full((3, 12), 0.3)
+            full, tds[k] = e.step_and_maybe_reset(tds[k])
+            outs.append(full)
+        torch.testing.assert_close(outs[0]["next", "reward_terms", "feet_air_time"],
+                                   outs[1]["next", "reward_terms", "feet_air_time"])
+        done = outs[1]["next", "done"].squeeze(-1)
+        assert (env.feet_air[done] == 0).all() and not env.last_foot_contact[done].any()
+    torch.testing.assert_close(ref.feet_air, env.feet_air)
