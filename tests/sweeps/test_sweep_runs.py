@@ -83,6 +83,8 @@ def test_two_workers_complete_every_trial(done_sweep):
     assert f"COMPLETE {len(trials)}" in md and "## Best trials" in md
     assert (folder / "slice.png").exists() and (folder / "parallel_coordinate.png").exists()
     assert f"study pendulum_smoke: COMPLETE {len(trials)}" in proc.stdout
+    for t in trials:  # the parent prints a line per trial its workers finish
+        assert f"trial {t.number}: COMPLETE value={t.value:.4g} " in proc.stdout
 
 
 @pytest.mark.parametrize("bad, words", [
