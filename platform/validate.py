@@ -7,6 +7,7 @@ a device this machine has, run names that stay inside ``runs_dir``.
 
 from __future__ import annotations
 
+import importlib
 import math
 import re
 from pathlib import PurePath
@@ -124,7 +125,11 @@ def _check_env(cfg: DictConfig) -> None:
         if not cfg.env.id:
             raise UserError("env=gym needs env.id (a gymnasium id such as Pendulum-v1)")
         try:
-            gym.spec(cfg.env.id)
+            # "module:Id" registers Id on importing module, as gym.make does it (gym.spec alone does not)
+            module, _, env_id = cfg.env.id.rpartition(":")
+            if module:
+                importlib.import_module(module)
+            gym.spec(env_id)
         except Exception as e:  # gymnasium's errors name close ids ("Did you mean ...")
             raise UserError(f"env.id={cfg.env.id}: {str(e).splitlines()[0]}") from None
     elif cfg.env.name == "go2":
