@@ -112,6 +112,13 @@ def owner(run_dir: str | Path) -> LockOwner | None:
         return LockOwner(host="?", pid=0, started=mtime, heartbeat=mtime)
 
 
+def _command() -> str:
+    """The user's command line with URL passwords redacted (a sweep's storage URL holds one)."""
+    from ampbench.provenance import command
+
+    return command()
+
+
 class RunLock:
     """The exclusive writer's lock of one run folder (see the module docstring)."""
 
@@ -123,7 +130,7 @@ class RunLock:
         self.refresh_s = refresh_s if refresh_s is not None else max(0.5, min(30.0, self.stale_s / 10))
         self.me = LockOwner(host=socket.gethostname(), pid=os.getpid(), started=0.0, heartbeat=0.0,
                             proc_start=_proc_start(os.getpid()),
-                            command=os.environ.get("AMPBENCH_COMMAND", " ".join(sys.argv))[:300],
+                            command=_command()[:300],  # redacted first: no storage password in the lock
                             token=uuid.uuid4().hex)
         self.held = False
         self._last = 0.0
