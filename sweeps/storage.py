@@ -39,6 +39,18 @@ def _one_line(exc: BaseException) -> str:
     return redact(f"{type(exc).__name__}: {text[0] if text else ''}")
 
 
+def engine_url(url: str) -> str:
+    """The URL SQLAlchemy connects to: a bare ``postgresql://`` names the psycopg2 driver when
+    only that one is installed (the ``[postgres]`` extra); SQLAlchemy 2.1 defaults to psycopg 3."""
+    if not url.startswith("postgresql://"):
+        return url
+    import importlib.util
+
+    if importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2") is not None:
+        return "postgresql+psycopg2://" + url[len("postgresql://"):]
+    return url
+
+
 def open_storage(
     url: str,
     heartbeat_interval: Optional[int] = None,
@@ -68,7 +80,7 @@ def open_storage(
                       grace_period=int(grace_period) if grace_period else None,
                       heartbeat_stale_trial_callback=stale_callback)
     try:
-        return optuna.storages.RDBStorage(url, **kwargs)
+        return optuna.storages.RDBStorage(engine_url(url), **kwargs)
     except Exception as exc:  # noqa: BLE001 - driver missing, host down, bad URL: all one-line errors
         from ampbench.provenance import redact
 

@@ -18,7 +18,9 @@ from pathlib import Path
 import pytest
 from optuna.trial import TrialState
 
-pytestmark = [pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning"), pytest.mark.slow]
+from ampbench.sweeps.storage import engine_url
+
+pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
 
 USER = "ampbench"
 # The cheap real objective of test_sweep_runs.py (small SAC on Pendulum), a bit longer so that
@@ -97,7 +99,8 @@ def postgres():
         assert started, up.stdout[-2000:] + up.stderr[-2000:]
         db = server("createdb", "-h", "127.0.0.1", "-p", str(port), "-U", USER, "sweeps")
         assert db.returncode == 0, db.stderr[-2000:]
-        yield f"postgresql+psycopg2://{USER}:{password}@127.0.0.1:{port}/sweeps", password
+        # a bare postgresql:// as the docs write it (ampbench picks the installed driver)
+        yield f"postgresql://{USER}:{password}@127.0.0.1:{port}/sweeps", password
     finally:
         if started:
             server("pg_ctl", "stop", "-D", str(data), "-m", "immediate", "-w", timeout=60)
@@ -112,6 +115,7 @@ def running_victim(study):
     return None
 
 
+@pytest.mark.slow
 def test_four_workers_on_postgres_survive_a_sigkill_and_keep_the_password_out(postgres, tmp_path):
     import optuna
 
@@ -122,7 +126,7 @@ def test_four_workers_on_postgres_survive_a_sigkill_and_keep_the_password_out(po
            "sweep.grace_period=10", "sweep.max_retry=1", *TRIAL]
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    storage = optuna.storages.RDBStorage(url)
+    storage = optuna.storages.RDBStorage(engine_url(url))
     victim, deadline = None, time.time() + 300
     try:
         while victim is None and time.time() < deadline and proc.poll() is None:
@@ -160,3 +164,17 @@ def test_four_workers_on_postgres_survive_a_sigkill_and_keep_the_password_out(po
     holding = [str(p) for p in files if password.encode() in p.read_bytes()]
     assert holding == []
     assert password not in out and password not in err
+
+
+@pytest.mark.parametrize("psycopg, psycopg2, url, expected", [
+    (False, True, "postgresql://u:p@h/db", "postgresql+psycopg2://u:p@h/db"),  # only the [postgres] extra's driver
+    (True, True, "postgresql://u:p@h/db", "postgresql://u:p@h/db"),            # SQLAlchemy's default is there
+    (False, True, "postgresql+pg8000://u@h/db", "postgresql+pg8000://u@h/db"),  # a named driver is kept
+    (False, True, "sqlite:///x.db", "sqlite:///x.db"),
+])
+def test_bare_postgresql_url_uses_the_installed_driver(monkeypatch, psycopg, psycopg2, url, expected):
+    import importlib.util
+
+    present = {"psycopg": psycopg, "psycopg2": psycopg2}
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: object() if present.get(name) else None)
+    assert engine_url(url) == expected
