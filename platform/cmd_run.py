@@ -37,6 +37,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cfg", choices=["job"], default=None, help="print the composed config of each job, train nothing")
     p.add_argument("--dry-run", action="store_true", help="print the planned run folders, train and write nothing")
     p.add_argument("-m", "--multirun", action="store_true", help="accepted for Hydra's habit; runs are always a multirun")
+    p.add_argument("--allow-changes", action="store_true",
+                   help="with resume=true: accept overrides that differ from the stored run's (recorded in meta.json)")
 
 
 @dataclass
@@ -126,6 +128,7 @@ def main(args: argparse.Namespace) -> int:
     overrides, flags = _take_flags(args)
     quiet = args.quiet or "--quiet" in flags
     overrides += ["log.progress=false"] if quiet else []
+    overrides += ["run.allow_changes=true"] if args.allow_changes or "--allow-changes" in flags else []
     p = plan(overrides)
     if args.cfg == "job" or "--cfg=job" in flags or args.dry_run or "--dry-run" in flags:
         return _show_plan(p, show_config=args.cfg == "job" or "--cfg=job" in flags)
@@ -138,7 +141,7 @@ def main(args: argparse.Namespace) -> int:
     return 0 if all(s == "completed" for s in statuses.values()) else 1
 
 
-_FLAGS = ("--quiet", "--dry-run", "-m", "--multirun", "--cfg=job")
+_FLAGS = ("--quiet", "--dry-run", "-m", "--multirun", "--cfg=job", "--allow-changes")
 
 
 def _take_flags(args: argparse.Namespace) -> tuple[list[str], set[str]]:

@@ -290,7 +290,7 @@ def check_resume_overrides(store: RunStore, given: list[str] | None, allow: bool
     changes = override_changes(store.meta()["overrides"], given)
     if changes and not allow:
         raise UserError(f"resume of {store.path} with overrides that differ from the run's: "
-                        f"{'; '.join(changes)} (pass run.allow_changes=true to accept and record them)")
+                        f"{'; '.join(changes)} (pass --allow-changes or run.allow_changes=true to accept and record them)")
     return changes
 
 

@@ -158,7 +158,7 @@ def test_lock_refuses_a_second_writer_then_sigterm_and_resume_lose_no_row(tmp_pa
     total = f"total_env_steps={2 * end}"
     out = cli("run", *args, total, "resume=true", cwd=tmp_path, check=False)
     assert out.returncode == 2 and f"total_env_steps: 1000000 -> {2 * end}" in out.stderr
-    cli("run", *args, total, "resume=true", "run.allow_changes=true", cwd=tmp_path)
+    cli("run", *args, total, "resume=true", "--allow-changes", cwd=tmp_path)  # = run.allow_changes=true
     steps = [r["step"] for r in read_metrics(run / "metrics.csv")]
     assert steps == list(range(10, end + 1, 10))   # none lost, none twice
     meta = _meta(run)
