@@ -10,27 +10,12 @@ import torch
 from ampbench.algorithms.amp import AMPComponent
 from ampbench.algorithms.config import AMPConfig, MLPConfig
 
-# Hand-made expert batch (F = 1): raw s and s'.
-EXPERT_S = torch.tensor([[3.0], [5.0]])
-EXPERT_S_NEXT = torch.tensor([[1.0], [7.0]])
-POLICY_S = torch.tensor([[1.0], [-1.0]])
-POLICY_S_NEXT = torch.tensor([[3.0], [1.0]])
+from tests.algorithms._amp_fixtures import EXPERT_S, EXPERT_S_NEXT, POLICY_S, POLICY_S_NEXT, hand_discriminator
 
 
 def _tiny(grad_penalty: float = 10.0, reward_coef: float = 2.0) -> AMPComponent:
-    """D(s, s') = 0.5 * relu(x + 2 x' + 0.5) - 0.25 with x = (s - 1) / 2 (normaliser mean 1, var 4)."""
-    cfg = AMPConfig(discriminator=MLPConfig(hidden=[1], activation="relu"), grad_penalty=grad_penalty,
-                    reward_coef=reward_coef, style_weight=0.6, task_weight=0.4)
-    amp = AMPComponent(1, cfg, lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]), "cpu")
-    with torch.no_grad():
-        amp.trunk[0].weight.copy_(torch.tensor([[1.0, 2.0]]))
-        amp.trunk[0].bias.fill_(0.5)
-        amp.head.weight.fill_(0.5)
-        amp.head.bias.fill_(-0.25)
-        amp.normalizer.mean.fill_(1.0)
-        amp.normalizer.var.fill_(4.0)
-        amp.normalizer.count.fill_(100.0)
-    return amp
+    """The hand-set discriminator (tests/algorithms/_amp_fixtures.py) with the paper's 0.6/0.4 mix."""
+    return hand_discriminator(grad_penalty=grad_penalty, reward_coef=reward_coef, style_weight=0.6, task_weight=0.4)
 
 
 def test_discriminator_output_by_hand():

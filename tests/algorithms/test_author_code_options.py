@@ -14,9 +14,10 @@ from ampbench.algorithms.config import AMPConfig, MLPConfig, ReplayConfig, SACCo
 from ampbench.algorithms.sac import SACLearner
 from ampbench.envs.config import EnvConfig
 from ampbench.envs.gym_env import make_gym_env
+from tests.algorithms._amp_fixtures import EXPERT_S, EXPERT_S_NEXT, POLICY_S, POLICY_S_NEXT, hand_discriminator
 
-EXPERT = (torch.tensor([[3.0], [5.0]]), torch.tensor([[1.0], [7.0]]))
-POLICY = (torch.tensor([[1.0], [-1.0]]), torch.tensor([[3.0], [1.0]]))
+EXPERT = (EXPERT_S, EXPERT_S_NEXT)
+POLICY = (POLICY_S, POLICY_S_NEXT)
 softplus = lambda x: math.log1p(math.exp(x))
 
 
@@ -26,17 +27,7 @@ def tiny(**kw) -> AMPComponent:
     Input gradients (normalised inputs): 0.5 (1, 2) where the ReLU is active, so ||grad||^2 = 1.25 on
     both expert pairs and the first policy pair, 0 on the second policy pair.
     """
-    cfg = AMPConfig(discriminator=MLPConfig(hidden=[1], activation="relu"), grad_penalty=10.0, **kw)
-    amp = AMPComponent(1, cfg, lambda n: (EXPERT[0][:n], EXPERT[1][:n]), "cpu")
-    with torch.no_grad():
-        amp.trunk[0].weight.copy_(torch.tensor([[1.0, 2.0]]))
-        amp.trunk[0].bias.fill_(0.5)
-        amp.head.weight.fill_(0.5)
-        amp.head.bias.fill_(-0.25)
-        amp.normalizer.mean.fill_(1.0)
-        amp.normalizer.var.fill_(4.0)
-        amp.normalizer.count.fill_(100.0)
-    return amp
+    return hand_discriminator(grad_penalty=10.0, **kw)
 
 
 def test_bce_loss_penalty_on_both_sides_and_head_reg():
