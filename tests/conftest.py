@@ -55,6 +55,23 @@ def run_cli(*args: str, cwd: Path, timeout: float = 600, check: bool = True) -> 
     return proc
 
 
+def sigkill_after_first_checkpoint(args: list[str], cwd: Path, run: Path) -> None:
+    """Start ``ampbench run <args>`` (a fresh process), SIGKILL it a second after ``run``'s first
+    checkpoint appeared (so that it has logged past it), and wait for it to die."""
+    import signal
+    import time
+
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "ampbench.cli", "run", *args], cwd=cwd, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (run / "checkpoints/last.pt").exists():
+        time.sleep(0.2)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+
+
 @pytest.fixture
 def cli():
     return run_cli

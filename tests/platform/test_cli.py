@@ -2,15 +2,12 @@
 
 import json
 import os
-import signal
-import subprocess
-import sys
-import time
 
 import pytest
 import yaml
 
 from ampbench.runstore import read_metrics
+from tests.conftest import sigkill_after_first_checkpoint
 
 
 def test_help_explains_itself(cli, tmp_path):
@@ -85,16 +82,8 @@ def test_existing_run_needs_resume_and_resume_needs_a_run(cli, tmp_path, pendulu
 def test_sigkill_then_resume_loses_and_duplicates_no_row(tmp_path, pendulum_sac, cli):
     args = [a for a in pendulum_sac if not a.startswith(("total_env_steps", "log."))]
     args += ["total_env_steps=1600", "log.interval=10", "log.checkpoint_interval=50", "experiment=k"]
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "ampbench.cli", "run", *args], cwd=tmp_path, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     run = tmp_path / "runs/k/seed=0"
-    deadline = time.time() + 300
-    while time.time() < deadline and not (run / "checkpoints/last.pt").exists():
-        time.sleep(0.2)
-    time.sleep(1.0)  # let it log past the checkpoint
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    sigkill_after_first_checkpoint(args, tmp_path, run)
     killed_rows = read_metrics(run / "metrics.csv")
     assert json.loads((run / "meta.json").read_text())["status"] == "running"
     assert 0 < len(killed_rows) < 80

@@ -2,15 +2,11 @@
 evaluation; the seconds are training time, counted across resumes."""
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 
 import torch
 
 from ampbench.runstore import read_metrics
+from tests.conftest import sigkill_after_first_checkpoint
 
 
 def _long(pendulum_sac, *extra):
@@ -41,16 +37,8 @@ def test_steps_end_a_run_before_its_budget(cli, tmp_path, pendulum_sac):
 
 def test_budget_seconds_count_across_a_resume(cli, tmp_path, pendulum_sac):
     args = _long(pendulum_sac, "budget.seconds=6", "log.interval=10", "log.checkpoint_interval=50", "experiment=r")
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "ampbench.cli", "run", *args], cwd=tmp_path, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     run = tmp_path / "runs/r/seed=0"
-    deadline = time.time() + 300
-    while time.time() < deadline and not (run / "checkpoints/last.pt").exists():
-        time.sleep(0.2)
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    sigkill_after_first_checkpoint(args, tmp_path, run)
     saved = torch.load(run / "checkpoints/last.pt", weights_only=True)["trainer"]
     cli("resume", str(run), "--quiet", cwd=tmp_path)
     meta = json.loads((run / "meta.json").read_text())
