@@ -46,7 +46,7 @@ class LockLost(RuntimeError):
     """Our lock was taken over (our heartbeat went stale): this process must stop writing."""
 
 
-def _proc_start(pid: int) -> str:
+def proc_start(pid: int) -> str:
     """The process's start time in clock ticks since boot (Linux), '' elsewhere: tells pid reuse apart."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
@@ -84,7 +84,7 @@ class LockOwner:
         if self.host == socket.gethostname():
             if not pid_alive(self.pid):
                 return f"process {self.pid} is gone"
-            start = _proc_start(self.pid)
+            start = proc_start(self.pid)
             if self.proc_start and start and start != self.proc_start:
                 return f"pid {self.pid} now belongs to another process"
         age = time.time() - self.heartbeat
@@ -129,7 +129,7 @@ class RunLock:
         # refresh often enough that a live owner never looks stale, rarely enough to cost nothing
         self.refresh_s = refresh_s if refresh_s is not None else max(0.5, min(30.0, self.stale_s / 10))
         self.me = LockOwner(host=socket.gethostname(), pid=os.getpid(), started=0.0, heartbeat=0.0,
-                            proc_start=_proc_start(os.getpid()),
+                            proc_start=proc_start(os.getpid()),
                             command=_command()[:300],  # redacted first: no storage password in the lock
                             token=uuid.uuid4().hex)
         self.held = False

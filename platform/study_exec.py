@@ -21,6 +21,7 @@ from fnmatch import fnmatch
 from pathlib import Path
 from typing import Callable, Optional
 
+from ampbench.runlock import DEFAULT_STALE_S, owner, pid_alive, proc_start
 from ampbench.runstore import RunStore, atomic_write_text
 from ampbench.study import RunSpec, StudyPlan
 
@@ -29,27 +30,16 @@ DONE, FAILED, BLOCKED, PENDING, RUNNING = "done", "failed", "blocked", "pending"
 INTERRUPTED, NOT_SELECTED = "interrupted", "not selected"
 
 
-def _proc_start(pid: int) -> str:
-    """Start time in clock ticks (Linux): tells a reused pid apart; '' where unknown."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
-    except (OSError, IndexError):
-        return ""
-
-
 def _alive(pid: int, start: str) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+    """The run lock's liveness test, and a zombie (exited, not yet reaped by its new parent) is gone."""
+    if not pid_alive(pid):
         return False
-    except PermissionError:
-        return True
-    try:  # a zombie (exited, not yet reaped by its new parent) is gone for our purposes
+    try:
         if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
             return False
     except (OSError, IndexError):
         pass
-    now = _proc_start(pid)
+    now = proc_start(pid)
     return not (start and now and now != start)
 
 
@@ -64,10 +54,6 @@ def run_owner(run_dir: Path) -> Optional[str]:
         if _alive(int(job.get("pid", 0)), job.get("proc_start", "")):
             return f"pid {job['pid']}"
     # another host's process (a shared folder) shows only through the lock's heartbeat
-    try:
-        from ampbench.runlock import DEFAULT_STALE_S, owner
-    except ImportError:
-        return None
     lock = owner(run_dir)
     if lock is not None and lock.stale_reason(DEFAULT_STALE_S) is None:
         return lock.describe()
@@ -168,7 +154,7 @@ class Scheduler:
             slot.proc = subprocess.Popen([sys.executable, "-m", "ampbench.study_job", str(self.plan.folder), run.id],
                                          stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
         slot.run = run
-        _write_job(d, host=socket.gethostname(), pid=slot.proc.pid, proc_start=_proc_start(slot.proc.pid),
+        _write_job(d, host=socket.gethostname(), pid=slot.proc.pid, proc_start=proc_start(slot.proc.pid),
                    started=time.time(), exit_code=None, gpu=slot.gpu)
         where = f" on GPU {slot.gpu}" if slot.gpu is not None else ""
         self.log(f"start {run.id}{where} (pid {slot.proc.pid})")

@@ -155,14 +155,15 @@ def test_sigkill_of_the_study_and_of_a_run_then_rerun_completes_each_run_once(cl
 
 
 def test_run_owner_sees_live_processes_only(tmp_path):
-    from ampbench.study_exec import PENDING, RUNNING, _proc_start, _write_job, run_owner, run_state
+    from ampbench.runlock import proc_start
+    from ampbench.study_exec import PENDING, RUNNING, _write_job, run_owner, run_state
 
     plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}"])
     run = plan.runs[0]
     d = plan.run_dir(run)
     d.mkdir(parents=True)
     assert run_owner(d) is None and run_state(plan, run) == PENDING
-    _write_job(d, host=os.uname().nodename, pid=os.getpid(), proc_start=_proc_start(os.getpid()), exit_code=None)
+    _write_job(d, host=os.uname().nodename, pid=os.getpid(), proc_start=proc_start(os.getpid()), exit_code=None)
     assert run_owner(d) == f"pid {os.getpid()}" and run_state(plan, run) == RUNNING
     _write_job(d, proc_start="1")   # the pid now belongs to another process (pid reuse)
     assert run_owner(d) is None
