@@ -118,7 +118,7 @@ def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | 
     """
     from ampbench.builders import build_run
     from ampbench.launchers import compose_job
-    from ampbench.runstore import RunStore, atomic_write_bytes, first_mismatch, load_learner_state, one_line
+    from ampbench.runstore import RunStore, atomic_write_bytes, load_checked, load_learner_state
 
     store = RunStore(Path(run_dir))
     meta = store.meta()
@@ -141,11 +141,7 @@ def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | 
     load_learner_state(objs.learner, ckpt, store.checkpoint_path, parts="actor")
     state = ckpt["learner"]
     if objs.amp is not None and "amp" in state:
-        try:
-            objs.amp.load_state_dict(state["amp"])
-        except (KeyError, RuntimeError, ValueError, TypeError) as e:
-            where = first_mismatch(objs.amp.state_dict(), state["amp"]) or one_line(e)
-            raise UserError(f"checkpoint {store.checkpoint_path} does not fit this run's discriminator: {where}") from None
+        load_checked(objs.amp, state["amp"], store.checkpoint_path, "discriminator")
     speeds = [float(v) for v in objs.motion_lib.clip_speeds] if objs.motion_lib is not None else []
     schedule = command_schedule(cfg, objs.env.command_range, speeds)
     cell = terrain_cell(cfg, objs.env.terrain)

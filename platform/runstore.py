@@ -252,14 +252,18 @@ def first_mismatch(expected: dict[str, Any], found: dict[str, Any], parts: str =
     return f"key {extra!r} of the checkpoint is unknown to this run's learner" if extra else None
 
 
-def load_learner_state(learner, state: dict[str, Any], path: Path, parts: str = "all") -> None:
-    """``learner.load_state_dict`` turning a structure mismatch into one line naming file and key."""
+def load_checked(module, state: dict[str, Any], path: Path, what: str, parts: str | None = None) -> None:
+    """``module.load_state_dict(state)`` turning a structure mismatch into one line naming file and key."""
     try:
-        learner.load_state_dict(state["learner"], parts=parts)
+        module.load_state_dict(state) if parts is None else module.load_state_dict(state, parts=parts)
     except (KeyError, RuntimeError, ValueError, TypeError, AttributeError, IndexError) as e:
-        where = first_mismatch(learner.state_dict(), state["learner"], parts) or one_line(e)
-        raise UserError(f"checkpoint {path} does not fit this run's learner (another algorithm or "
-                        f"network size?): {where}") from None
+        where = first_mismatch(module.state_dict(), state, parts or "all") or one_line(e)
+        raise UserError(f"checkpoint {path} does not fit this run's {what}: {where}") from None
+
+
+def load_learner_state(learner, state: dict[str, Any], path: Path, parts: str = "all") -> None:
+    """The learner's part of a checkpoint, loaded by :func:`load_checked`."""
+    load_checked(learner, state["learner"], path, "learner (another algorithm or network size?)", parts)
 
 
 # overrides that may differ between a run and its resume without changing what it trains
