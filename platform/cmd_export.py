@@ -30,9 +30,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_folders(source: Path) -> list[Path]:
     """Run folders (holding meta.json) at or under ``source``, failed ones moved aside excluded."""
-    if (source / "meta.json").is_file():
-        return [source]
-    return sorted(p.parent for p in source.rglob("meta.json") if ".failed" not in p.relative_to(source).parts)
+    from ampbench.cmd_ls import find_runs
+
+    return [p for p in find_runs(source) if ".failed" not in p.relative_to(source).parts]
 
 
 def slim_state(state: dict) -> dict:
