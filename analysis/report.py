@@ -183,7 +183,7 @@ def _curve_sections(metrics, cfg: AnalysisConfig, fig_dir: Path, out: Path,
                          "short runs need a finer --grid-step")
         runs = [r for g in groups for r in g.runs]
         seeds = sorted({str(r.seed) for r in runs})
-        title = (f"{TITLES.get(metric, metric)}: mean ± std over {len(seeds)} seeds ({', '.join(seeds)}) "
+        title = (f"{TITLES.get(metric, metric)}: mean ± std over {len(seeds)} seed{'s' if len(seeds) != 1 else ''} ({', '.join(seeds)}) "
                  f"per group; terrain {terrain_label(runs)}")
         path = figures.plot_curves(cs, fig_dir / f"curve_{slugify(metric)}_{cfg.x}.png", title)
         rows, thr, poi = stats_table(metric, groups, cfg)
