@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 from pathlib import Path
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -151,8 +152,13 @@ def _send_contacts(rec, rr, times: np.ndarray, ev: dict, stance: np.ndarray) -> 
         rec.log("world/contacts", rr.Points3D(feet, radii=0.025, colors=[(230, 40, 40)]))
 
 
-def record_view(run_dir: Path | str, out: Path | str | None = None, cfg: AnalysisConfig | None = None) -> Path:
-    """Write the run's rollout (eval.npz, recorded first when absent) as an .rrd; returns its path."""
+def record_view(run_dir: Path | str, out: Path | str | None = None, cfg: AnalysisConfig | None = None,
+                record_rollout: Optional[Callable[[Path], Path]] = None) -> Path:
+    """Write the run's rollout (eval.npz) as an .rrd; returns its path.
+
+    ``record_rollout(run_dir) -> eval.npz path`` records the rollout when the run has none; the
+    command passes the platform's checkpoint evaluation (analysis reads runs, it does not build them).
+    """
     cfg = cfg or AnalysisConfig()
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -160,8 +166,9 @@ def record_view(run_dir: Path | str, out: Path | str | None = None, cfg: Analysi
     name = "/".join(run_dir.resolve().parts[-2:])
     ev_path = run_dir / "eval.npz"
     if not ev_path.is_file():
-        from ampbench.evaluate import evaluate_run
-        ev_path = evaluate_run(run_dir)
+        if record_rollout is None:
+            raise UserError(f"{run_dir}: no eval.npz (record one with `ampbench eval {run_dir}`)")
+        ev_path = record_rollout(run_dir)
     ev = load_eval(ev_path, name)
     rr = import_rerun()
     out = Path(out) if out else run_dir / "view.rrd"

@@ -41,10 +41,17 @@ def _spawn(path: Path) -> None:
 def main(args: argparse.Namespace) -> int:
     from ampbench.analysis.config import AnalysisConfig
     from ampbench.analysis.view import record_view
-
     from ampbench.runstore import resolve_folder
 
-    path = record_view(resolve_folder(args.run, args.runs_dir), args.out, AnalysisConfig(contact_force_threshold=args.contact_force))
+    def record_rollout(run_dir: Path) -> Path:
+        # no eval.npz yet: recorded from the checkpoint first, as `ampbench eval` does (torch and
+        # the builders are imported only then)
+        from ampbench.evaluate import evaluate_run
+
+        return evaluate_run(run_dir)
+
+    cfg = AnalysisConfig(contact_force_threshold=args.contact_force)
+    path = record_view(resolve_folder(args.run, args.runs_dir), args.out, cfg, record_rollout=record_rollout)
     print(f"ampbench: wrote {path}")
     if args.spawn:
         _spawn(path)

@@ -18,6 +18,7 @@ import yaml
 
 from ampbench import schema
 from ampbench.compose import CONFIG_DIR
+from ampbench.sweeps.config import SweepConfig
 
 _FIELD = re.compile(r"^\s+(\w+)\s*:[^#]*?(#\s*(?P<c>.*))?$")
 
@@ -89,7 +90,9 @@ def render() -> str:
              "`sweeps/config.py`) and the yaml options in `platform/config/`. Do not edit by hand.", "",
              "## Top level (`ampbench run key=value`)", ""]
     lines += _table(schema_rows(schema.Config))
-    for group, schemas in schema._GROUP_SCHEMAS.items():
+    # the sweep group is registered by ampbench.sweeps.compose, not by the run schema
+    groups = {**schema._GROUP_SCHEMAS, "sweep": {"sweep_schema": SweepConfig}}
+    for group, schemas in groups.items():
         lines += ["", f"## Group `{group}`", "", "Options:", ""] + _options(group)
         for name, cls in schemas.items():
             lines += ["", f"Schema `{cls.__name__}` (`{group}.<key>`):", ""] + _table(schema_rows(cls))

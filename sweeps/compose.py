@@ -60,18 +60,14 @@ def available_sweeps() -> list[str]:
 
 
 def _register_schema() -> None:
-    """Make sure ``sweep/sweep_schema`` is in Hydra's ConfigStore (ampbench.schema registers it too)."""
+    """Put ``sweep/sweep_schema`` in Hydra's ConfigStore: the sweep's yaml options start from it.
+
+    Registered here rather than by ``ampbench.schema``: the sweep group is composed by this
+    module alone, and a run's schema does not depend on the sweeps that run it.
+    """
     from hydra.core.config_store import ConfigStore
 
-    try:
-        from ampbench import schema
-    except ImportError:
-        schema = None
-    if schema is not None:
-        schema.register()  # every group schema, sweep_schema included
-    repo = ConfigStore.instance().repo
-    if "sweep_schema.yaml" not in repo.get("sweep", {}):
-        ConfigStore.instance().store(group="sweep", name="sweep_schema", node=SweepConfig)
+    ConfigStore.instance().store(group="sweep", name="sweep_schema", node=SweepConfig)
 
 
 def compose_sweep(req: SweepRequest) -> SweepConfig:

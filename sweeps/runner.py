@@ -11,7 +11,6 @@ import threading
 import time
 from collections import Counter
 from pathlib import Path
-from typing import Callable, Optional
 
 from ampbench.errors import UserError
 from ampbench.sweeps.compose import compose_sweep, split_tokens
@@ -21,7 +20,7 @@ from ampbench.sweeps.sensitivity import check_importance, write_sensitivity
 from ampbench.sweeps.space import parse_space
 from ampbench.sweeps.storage import resolve_url
 from ampbench.sweeps.study import check_settings, create_study
-from ampbench.sweeps.trial import validate_space
+from ampbench.sweeps.trial import SweepPlatform, validate_space
 from ampbench.sweeps.worker import STORAGE_ENV, open_sweep_storage, quiet_optuna, run_worker, write_spec
 
 
@@ -55,7 +54,7 @@ def params_for_scale(cfg, overrides: list[str]) -> dict:
     return merge(dict(cfg.params), dict(cfg.cpu_params))
 
 
-def prepare(tokens: list[str], compose: Optional[Callable] = None):
+def prepare(tokens: list[str], platform: SweepPlatform):
     """Check every input, then create (or load) the study; nothing is written before the checks pass."""
     req = split_tokens(tokens)
     cfg = compose_sweep(req)
@@ -69,7 +68,7 @@ def prepare(tokens: list[str], compose: Optional[Callable] = None):
         raise UserError("sweep.heartbeat_interval and sweep.max_retry must be >= 0")
     if cfg.trial_timeout_s is not None and cfg.trial_timeout_s <= 0:
         raise UserError(f"sweep.trial_timeout_s={cfg.trial_timeout_s:g}: must be > 0 (or null: no limit)")
-    base = validate_space(space, overrides, compose)
+    base = validate_space(space, overrides, platform.compose)
     folder = sweep_folder(cfg, base.runs_dir)
     url = resolve_url(cfg.storage, folder)
     if cfg.storage in (None, ""):
@@ -84,31 +83,30 @@ def prepare(tokens: list[str], compose: Optional[Callable] = None):
     return cfg, folder, study
 
 
-def worker_env(index: int) -> dict:
+def worker_env(index: int, platform: SweepPlatform) -> dict:
     """Environment of worker ``index``: its own GPU (the launcher's round robin) when there are several."""
-    from ampbench.launchers import device_for_worker, visible_gpus
-
     env = dict(os.environ)
-    gpus = visible_gpus()
-    if len(gpus) > 1:
-        k = int(device_for_worker(index, gpus).split(":")[1])
+    k = platform.worker_gpu(index)
+    if k is not None:
         ids = [d.strip() for d in env.get("CUDA_VISIBLE_DEVICES", "").split(",") if d.strip()]
         # The worker sees only its GPU (as cuda:0), so trials' device=auto lands on it.
         env["CUDA_VISIBLE_DEVICES"] = ids[k] if k < len(ids) else str(k)
     return env
 
 
-def launch_workers(folder: Path, n: int, study=None) -> list[int]:
+def launch_workers(folder: Path, n: int, platform: SweepPlatform, study=None) -> list[int]:
     """Start n worker processes on this machine, wait for them, return their exit codes."""
+    if not platform.worker_command:
+        raise ValueError("launch_workers: the platform gave no worker command")
     logs = folder / "logs"
     logs.mkdir(exist_ok=True)
     procs = []
     for i in range(n):
         out = open(logs / f"worker_{i}.log", "ab")
-        cmd = [sys.executable, "-m", "ampbench.sweeps.worker", str(folder), "--index", str(i)]
+        cmd = [*platform.worker_command, str(folder), "--index", str(i)]
         # own session: a terminal's Ctrl-C reaches the parent only, which forwards it once
         # (a worker signalled twice would stop at once, without its checkpoint)
-        procs.append((subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=worker_env(i),
+        procs.append((subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=worker_env(i, platform),
                                        start_new_session=True), out))
     print(f"sweep: {n} workers started (logs in {logs})", file=sys.stderr)
     with _forward_signals([p for p, _ in procs]):
@@ -171,16 +169,16 @@ def summary(study) -> str:
     return f"study {study.study_name}: {line}"
 
 
-def run_sweep(tokens: list[str], compose: Optional[Callable] = None, train: Optional[Callable] = None) -> int:
+def run_sweep(tokens: list[str], platform: SweepPlatform) -> int:
     """The whole command; returns the exit status (1 when a worker process died)."""
     quiet_optuna()
-    cfg, folder, study = prepare(tokens, compose)
+    cfg, folder, study = prepare(tokens, platform)
     print(f"sweep: study {cfg.name!r} in {folder} ({study.user_attrs.get('objective')})", file=sys.stderr)
     status = 0
     if cfg.workers == 1:
-        run_worker(folder, 0, compose=compose, train=train)
+        run_worker(folder, 0, platform)
     else:
-        codes = launch_workers(folder, cfg.workers, study)
+        codes = launch_workers(folder, cfg.workers, platform, study)
         dead = [f"worker {i} (exit {c})" for i, c in enumerate(codes) if c != 0]
         if dead:
             print(f"sweep: {', '.join(dead)} stopped abnormally; re-run the command to continue the study",

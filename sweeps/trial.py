@@ -6,6 +6,7 @@ import json
 import math
 import os
 import socket
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Optional
 
@@ -19,22 +20,19 @@ from ampbench.sweeps.space import Param, to_overrides
 from ampbench.sweeps.storage import update_meta
 
 
-def platform_compose() -> Callable:
-    """The lead's Hydra composition of a run config (ampbench.compose.compose_run)."""
-    from ampbench.compose import compose_run
+@dataclass(frozen=True)
+class SweepPlatform:
+    """What a sweep takes from the platform above it, handed down by the command that starts it
+    (``ampbench.cmd_sweep.sweep_platform``): sweeps import only ampbench's core, so composing and
+    training a run, and the GPUs of the machine, come in as calls (tests pass stand-ins)."""
 
-    return compose_run
-
-
-def platform_train() -> Callable:
-    """The lead's trainer, through the one launch path (ampbench.launchers.train_job) with the
-    trial's already composed config and its overrides as given (no default scale added)."""
-    from ampbench.launchers import train_job
-
-    def train(cfg, run_dir, callbacks=(), quiet=False, overrides=None):
-        return train_job(list(overrides or []), run_dir=run_dir, callbacks=callbacks, quiet=quiet,
-                         cfg=cfg, default_scale=False)
-    return train
+    compose: Callable[[list[str]], Any]   # run overrides -> the composed run config
+    # train(cfg, run_dir, callbacks=(), quiet=False, overrides=None): one run into run_dir
+    train: Callable[..., Any]
+    # worker index -> the index of its GPU when the machine has several, else None
+    worker_gpu: Callable[[int], Optional[int]] = lambda index: None
+    # a worker process's command line before ``<sweep folder> --index i``
+    worker_command: tuple[str, ...] = ()
 
 
 _MISSING = "__ampbench_missing__"
@@ -53,9 +51,8 @@ def lookup(compose: Callable, overrides: list[str], key: str) -> Any:
     return select(compose(list(overrides)), key)
 
 
-def validate_space(space: list[Param], overrides: list[str], compose: Optional[Callable] = None):
+def validate_space(space: list[Param], overrides: list[str], compose: Callable):
     """Compose the trial config at both ends of every range (bad key or value -> UserError); returns the base config."""
-    compose = compose or platform_compose()
     base = _compose_checked(compose, overrides, "the trial overrides")
     for p in space:
         for key in filter(None, (p.key, p.times)):
@@ -93,10 +90,9 @@ class TrialRunner:
     """Optuna objective: draws the parameters, trains seeds_per_trial runs, returns the mean normalised score."""
 
     def __init__(self, cfg: SweepConfig, space: list[Param], overrides: list[str], folder: Path,
-                 compose: Optional[Callable] = None, train: Optional[Callable] = None):
+                 compose: Callable, train: Callable):
         self.cfg, self.space, self.overrides, self.folder = cfg, space, list(overrides), Path(folder)
-        self.compose = compose or platform_compose()
-        self.train = train or platform_train()
+        self.compose, self.train = compose, train
 
     def __call__(self, trial: optuna.Trial) -> float:
         """Run the trial; a crash is recorded on the trial before Optuna marks it FAIL."""

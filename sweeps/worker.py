@@ -1,7 +1,8 @@
 """A sweep worker: runs trials of an existing study until its budget is spent.
 
-Started by ``ampbench sweep`` as ``python -m ampbench.sweeps.worker <sweep folder> --index i``;
-it reads the sweep's ``sweep.yaml`` (written by the command after it created the study).
+Started by ``ampbench sweep`` as ``python -m ampbench.cmd_sweep <sweep folder> --index i`` (the
+command layer, which hands :func:`main` the platform's calls); it reads the sweep's
+``sweep.yaml`` (written by the command after it created the study).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from ampbench.sweeps.config import SweepConfig
 from ampbench.sweeps.space import Param, parse_space
 from ampbench.sweeps.storage import StaleTrialHandler, open_storage, supports_heartbeat
 from ampbench.sweeps.study import budget_state, grid_size, load_study
-from ampbench.sweeps.trial import TrialRunner
+from ampbench.sweeps.trial import SweepPlatform, TrialRunner
 
 SPEC_FILE = "sweep.yaml"
 log = logging.getLogger("ampbench.sweeps")
@@ -103,13 +104,13 @@ def next_action(study: optuna.Study, budget: int, can_wait: bool) -> str:
     return "wait" if running and can_wait else "stop"
 
 
-def run_worker(folder: Path, index: int = 0, compose=None, train=None) -> int:
+def run_worker(folder: Path, index: int, platform: SweepPlatform) -> int:
     """Run trials until the study's budget is spent; returns how many trials this worker ran."""
     cfg, url, overrides = read_spec(folder)
     space = parse_space(cfg.params)
     storage = open_sweep_storage(cfg, storage_with_secret(url))
     study = load_study(cfg, storage, space, index)
-    runner = TrialRunner(cfg, space, overrides, Path(folder), compose=compose, train=train)
+    runner = TrialRunner(cfg, space, overrides, Path(folder), compose=platform.compose, train=platform.train)
     budget, heartbeat = trial_budget(cfg, space), supports_heartbeat(storage)
     ran = 0
     while True:
@@ -200,15 +201,15 @@ def quiet_optuna() -> None:
     warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
 
 
-def main(argv=None) -> int:
-    """Entry point of a worker process."""
-    parser = argparse.ArgumentParser(prog="python -m ampbench.sweeps.worker")
+def main(argv, platform: SweepPlatform) -> int:
+    """Entry point of a worker process (``argv``: ``<sweep folder> [--index i]``)."""
+    parser = argparse.ArgumentParser(prog="python -m ampbench.cmd_sweep")
     parser.add_argument("folder", type=Path)
     parser.add_argument("--index", type=int, default=0)
     args = parser.parse_args(argv)
     quiet_optuna()
     try:
-        ran = run_worker(args.folder, args.index)
+        ran = run_worker(args.folder, args.index, platform)
     except UserError as exc:
         print(f"ampbench: error: {exc}", file=sys.stderr)
         return 2
@@ -217,7 +218,3 @@ def main(argv=None) -> int:
         return 130
     print(f"worker {args.index}: ran {ran} trial(s)", file=sys.stderr)
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

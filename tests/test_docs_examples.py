@@ -173,6 +173,7 @@ def test_new_sweep_space_runs_as_a_sweep_config(tmp_path, monkeypatch):
     import optuna
 
     from ampbench.sweeps import compose as sweep_compose
+    from ampbench.cmd_sweep import sweep_platform
     from ampbench.sweeps.runner import run_sweep
 
     config = tmp_path / "config"
@@ -183,7 +184,7 @@ def test_new_sweep_space_runs_as_a_sweep_config(tmp_path, monkeypatch):
     status = run_sweep(["sweep=pendulum_discount", "workers=1", "sweep.n_trials=2", "algo.num_envs=2",
                         "algo.batch_size=32", "algo.warmup_steps=10", "algo.actor.hidden=[32,32]",
                         "algo.critic.hidden=[32,32]", "total_env_steps=200", "log.interval=20",
-                        "log.progress=false"])
+                        "log.progress=false"], sweep_platform())
     assert status == 0
     folder = tmp_path / "runs" / "sweeps" / "pendulum_discount"
     study = optuna.load_study(study_name="pendulum_discount", storage=f"sqlite:///{folder / 'study.db'}")

@@ -353,6 +353,7 @@ def compose_hydra_launcher(job: list[str], hydra_overrides: list[str]) -> None:
 
 
 def compose_sweep_command(kind: str, rest: list[str]) -> None:
+    from ampbench.compose import compose_run
     from ampbench.sweeps.compose import compose_sweep, split_tokens
     from ampbench.sweeps.space import parse_space
     from ampbench.sweeps.trial import validate_space
@@ -365,7 +366,7 @@ def compose_sweep_command(kind: str, rest: list[str]) -> None:
     overrides = list(cfg.overrides) + req.trial_overrides
     if kind == "gpu" and not any(o.startswith("scale=") for o in overrides):
         overrides.append("scale=full")
-    validate_space(space, overrides, None)
+    validate_space(space, overrides, compose_run)
 
 
 def check_dashboard(args: list[str], cwd: Path) -> None:

@@ -6,6 +6,8 @@ from __future__ import annotations
 import pytest
 from optuna.trial import TrialState
 
+from ampbench.cmd_sweep import sweep_platform
+
 pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
 
 # 40 env steps of a tiny SAC on Pendulum: a couple of seconds per trial
@@ -17,14 +19,14 @@ TRIAL = ["total_env_steps=40", "algo.num_envs=1", "algo.updates_per_step=1", "lo
 def _prepare(folder, *extra):
     from ampbench.sweeps.runner import prepare
 
-    return prepare(["sweep=pendulum_smoke", f"sweep.folder={folder}", *TRIAL, *extra])
+    return prepare(["sweep=pendulum_smoke", f"sweep.folder={folder}", *TRIAL, *extra], sweep_platform())
 
 
 def test_each_finished_trial_prints_a_line(tmp_path, capsys):
     from ampbench.sweeps.worker import run_worker
 
     cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=1")
-    assert run_worker(folder) == 1
+    assert run_worker(folder, 0, sweep_platform()) == 1
     (t,) = study.get_trials()
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("trial 0:"))
     assert t.state == TrialState.COMPLETE
@@ -40,7 +42,7 @@ def test_a_trial_past_its_time_limit_is_pruned_and_says_why(tmp_path, capsys):
 
     # a limit every run passes at its first metrics row (step 20 of 40)
     cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=1", "sweep.trial_timeout_s=1e-6")
-    assert run_worker(folder) == 1
+    assert run_worker(folder, 0, sweep_platform()) == 1
     (t,) = study.get_trials()
     assert t.state == TrialState.PRUNED
     run = Path(t.user_attrs["run_dirs"][0])

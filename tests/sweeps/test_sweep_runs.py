@@ -15,6 +15,7 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
+from ampbench.cmd_sweep import sweep_platform
 from ampbench.runstore import read_metrics as read_run_metrics
 
 pytestmark = [pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning"), pytest.mark.slow]
@@ -162,7 +163,7 @@ def test_sigterm_of_a_sweep_leaves_its_trial_waiting_and_the_rerun_resumes_its_r
 def _prepare(folder: Path, *extra: str):
     from ampbench.sweeps.runner import prepare
 
-    return prepare(["sweep=pendulum_smoke", f"sweep.folder={folder}", "total_env_steps=60", *TRIAL, *extra])
+    return prepare(["sweep=pendulum_smoke", f"sweep.folder={folder}", "total_env_steps=60", *TRIAL, *extra], sweep_platform())
 
 
 def test_pruned_trial_run_folder_says_pruned(tmp_path):
@@ -176,7 +177,7 @@ def test_pruned_trial_run_folder_says_pruned(tmp_path):
     base = {"algo.actor_lr": 1e-3, "algo.critic_lr": 1e-3, "algo.tau": 0.01, "algo.batch_size": 64}
     study.enqueue_trial({**base, "algo.init_alpha": 1.0})
     study.enqueue_trial({**base, "algo.init_alpha": 1e-4})
-    assert run_worker(folder) == 2
+    assert run_worker(folder, 0, sweep_platform()) == 2
     first, second = study.get_trials()
     assert first.state == TrialState.COMPLETE and second.state == TrialState.PRUNED
     assert meta(second.user_attrs["run_dirs"][0])["status"] == "pruned"
@@ -188,7 +189,7 @@ def test_crashed_trials_fail_with_their_error_and_the_study_goes_on(tmp_path):
 
     # a registered id that composes and validates, but whose discrete actions the learner refuses
     cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=2", "+sweep.params.env.id=[CartPole-v1]")
-    assert run_worker(folder) == 2
+    assert run_worker(folder, 0, sweep_platform()) == 2
     for t in study.get_trials():
         assert t.state == TrialState.FAIL and "only Box observation and action spaces" in t.user_attrs["error"]
         assert meta(t.user_attrs["run_dirs"][0])["status"] == "failed"
@@ -199,7 +200,7 @@ def test_seeds_per_trial_runs_each_seed_and_averages(tmp_path):
     from ampbench.sweeps.worker import run_worker
 
     cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=1", "sweep.seeds_per_trial=2", "seed=5")
-    assert run_worker(folder) == 1
+    assert run_worker(folder, 0, sweep_platform()) == 1
     (t,) = study.get_trials()
     assert t.state == TrialState.COMPLETE
     dirs = [Path(d) for d in t.user_attrs["run_dirs"]]
