@@ -122,7 +122,7 @@ def _check_run_dir(cfg: DictConfig, run_dir: Path) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from ampbench.launchers import launch
+    from ampbench.hydra_job import launch
     from ampbench.runstore import RunStore
 
     overrides, flags = _take_flags(args)

@@ -1,6 +1,10 @@
-"""The task function Hydra's launchers run, once per job of an `ampbench run` sweep."""
+"""`ampbench run`'s jobs through Hydra's multirun: :func:`launch` starts Hydra's sweeper and
+launcher plugin, which run the task function :func:`main` once per job."""
 
 from __future__ import annotations
+
+import sys
+from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -8,8 +12,10 @@ from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
 from ampbench import schema
-from ampbench.plugins import load_plugins
 from ampbench.compose import CONFIG_DIR
+from ampbench.launchers import hydra_launcher_overrides, job_device, run_dir_of, run_name_for, train_job
+from ampbench.plugins import load_plugins
+from ampbench.runstore import RunStore
 
 load_plugins()  # joblib / submitit jobs run in fresh processes
 schema.register()
@@ -19,9 +25,6 @@ schema.register()
 @hydra.main(config_path=str(CONFIG_DIR), config_name="config", version_base=None)
 def main(cfg: DictConfig) -> str:
     """Train one job into its run folder (launchers.run_dir_of); returns its final status."""
-    from ampbench.launchers import job_device, run_dir_of, run_name_for, train_job
-    from ampbench.runstore import RunStore
-
     hc = HydraConfig.get()
     task = list(hc.overrides.task)
     extra = [f"run_name='{run_name_for(task, list(hc.job.config.override_dirname.exclude_keys))}'"]
@@ -44,3 +47,20 @@ def main(cfg: DictConfig) -> str:
     except Exception as e:  # recorded as `failed` in meta.json; the other jobs go on
         console.print(f"[red]ampbench: run {run_dir} failed: {type(e).__name__}: {e}", highlight=False)
     return RunStore(run_dir).meta().get("status", "failed")
+
+
+def launch(job_overrides: list[str], fixed_keys: list[str], cfg0: DictConfig, n_jobs: int) -> None:
+    """Run the sweep ``job_overrides`` (Hydra syntax, seed always swept) with Hydra's launcher."""
+    exp_dir = Path(cfg0.runs_dir) / cfg0.experiment
+    exclude = "[" + ",".join(sorted(set(fixed_keys))) + "]"
+    argv = ["ampbench", "--multirun", *job_overrides, *hydra_launcher_overrides(cfg0, n_jobs),
+            f"hydra.sweep.dir={exp_dir}", "hydra.sweep.subdir=${hydra.job.override_dirname}",
+            f"hydra.job.config.override_dirname.exclude_keys={exclude}",
+            "hydra.output_subdir=null", "hydra.job.chdir=false",
+            "hydra/job_logging=none", "hydra/hydra_logging=none"]
+    saved = sys.argv
+    sys.argv = argv
+    try:
+        main()
+    finally:
+        sys.argv = saved

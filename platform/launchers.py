@@ -1,17 +1,16 @@
-"""Launching the jobs of one `ampbench run` through Hydra's multirun and launcher plugins.
+"""The one launch path of a job, and which of Hydra's launcher plugins runs the jobs of a run.
 
-Every command goes through Hydra's sweeper (also for a single seed: ``seed`` is always a
-one-or-more element sweep), so run folders are named by Hydra's ``override_dirname`` of the
-swept keys (``seed=3``, ``algo=ppo_amp,seed=0``) and launchers are Hydra's plugins:
-``local`` = Hydra's basic launcher (in-process, one after the other), ``joblib`` =
-hydra-joblib-launcher (parallel processes; one GPU per job where there are several),
-``slurm`` = hydra-submitit-launcher (``launcher.local_executor=true`` uses submitit's local
-executor, the same code path without a cluster).
+Every ``ampbench run`` goes through Hydra's sweeper (``ampbench.hydra_job.launch``); the
+``launcher=`` group picks Hydra's plugin: ``local`` = Hydra's basic launcher (in-process, one
+after the other), ``joblib`` = hydra-joblib-launcher (parallel processes; one GPU per job where
+there are several), ``slurm`` = hydra-submitit-launcher (``launcher.local_executor=true`` uses
+submitit's local executor, the same code path without a cluster). Each job, a resume, a study's
+run process and a sweep trial then compose and train through :func:`compose_job` /
+:func:`train_job` here.
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import torch
@@ -137,22 +136,3 @@ def resume_job(run_dir: Path, quiet: bool = False) -> str:
     # exactly the recorded overrides: the run already ran at its scale (no default added here)
     return train_job(list(meta.get("overrides", [])), resume=True, run_dir=Path(run_dir), quiet=quiet,
                      default_scale=False)
-
-
-def launch(job_overrides: list[str], fixed_keys: list[str], cfg0: DictConfig, n_jobs: int) -> None:
-    """Run the sweep ``job_overrides`` (Hydra syntax, seed always swept) with Hydra's launcher."""
-    from ampbench import hydra_job
-
-    exp_dir = Path(cfg0.runs_dir) / cfg0.experiment
-    exclude = "[" + ",".join(sorted(set(fixed_keys))) + "]"
-    argv = ["ampbench", "--multirun", *job_overrides, *hydra_launcher_overrides(cfg0, n_jobs),
-            f"hydra.sweep.dir={exp_dir}", "hydra.sweep.subdir=${hydra.job.override_dirname}",
-            f"hydra.job.config.override_dirname.exclude_keys={exclude}",
-            "hydra.output_subdir=null", "hydra.job.chdir=false",
-            "hydra/job_logging=none", "hydra/hydra_logging=none"]
-    saved = sys.argv
-    sys.argv = argv
-    try:
-        hydra_job.main()
-    finally:
-        sys.argv = saved
