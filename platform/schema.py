@@ -44,9 +44,9 @@ class RunConfig:
     lock_stale_s: float = 600.0    # s without a heartbeat before run.lock is stale (docs/run-state.md)
     max_jobs: int = 1000           # most runs one `ampbench run` may expand to (seed=0..N, sweeps)
     allow_changes: bool = False    # resume=true with overrides differing from the stored run's
-    # torch's intra-op threads of a CPU run (0 = auto: OMP_NUM_THREADS when set, else backend.threads
-    # when set, as a packed study gives each run its cores, else all cores); builders.torch_threads
-    torch_threads: int = 0
+    # 0 = auto: OMP_NUM_THREADS when set, else backend.threads when set (a packed study's runs), else
+    # every core (builders.torch_threads says why)
+    torch_threads: int = 0         # torch intra-op threads of a CPU run (0 = auto)
 
 
 @dataclass
