@@ -24,7 +24,7 @@ class SweepConfig:
     params: dict[str, Any] = field(default_factory=dict)   # search space: name -> spec
     cpu_params: dict[str, Any] = field(default_factory=dict)   # trials at scale=cpu: these specs replace params' (CPU-sized batches)
     trial_timeout_s: Optional[float] = None   # s of training per run of a trial; past it the trial is PRUNED (checked per metrics row)
-    # Added by the sweeps package (issue 5):
+    # Where the study runs and with how many workers, then the sampler's, pruner's and outputs' settings:
     folder: Optional[str] = None           # None -> runs/sweeps/<name>
     overrides: list[str] = field(default_factory=list)     # fixed Hydra overrides of every trial
     workers: int = 1                       # local worker processes
