@@ -11,15 +11,16 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import step_mdp
 
-from ampbench.envs import rotations as rot
-from ampbench.envs import options as O
-from ampbench.envs import terms as T
+from ampbench.envs import options, rotations
+from ampbench.envs.terms import (CONTACT_THRESHOLD, TERMS, TaskState, TermParams, compute_terms, soft_limits,
+                                 tracking_lin_vel_x, update_air_time)
 from ampbench.envs.backends.base import make_backend
 from ampbench.envs.backends.graph import TorchGraph
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.errors import NonFiniteActionError
 from ampbench.envs.features import AMP_LAYOUT
-from ampbench.envs.go2 import model as M
+from ampbench.envs.go2.model import (GROUND_FRICTION, SENSOR_BASE, SENSOR_CALF, SENSOR_FOOT, SENSOR_THIGH,
+                                     SENSOR_TORQUE, LegKinematics, TorchKinematics)
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2_setup import (OBS_EXTRA, action_scale_per_joint, build_scene, check_config,
                                      std_floor_ranges, warn_if_clips_unreachable)
@@ -32,7 +33,7 @@ class Go2Env(ResetDraws, EnvBase):
     def __init__(self, cfg: EnvConfig, terrain: TerrainConfig, backend: BackendConfig, num_envs: int,
                  device="cpu", motion_lib=None, seed: int = 0):
         check_config(cfg, num_envs)
-        O.check_options(cfg)
+        options.check_options(cfg)
         device = torch.device(device)
         if device.type == "cuda" and device.index is None:
             device = torch.device("cuda", torch.cuda.current_device())
@@ -45,8 +46,8 @@ class Go2Env(ResetDraws, EnvBase):
         self.n = num_envs
         self.control_dt = float(self.model.opt.timestep) * robot.DECIMATION
         if cfg.episode_length_s is not None:   # legged_gym: episode length in seconds
-            cfg = self.cfg = dataclasses.replace(cfg, max_episode_steps=O.episode_steps(cfg, self.control_dt))
-        self.kin, self.legs = M.TorchKinematics(self.model, device), M.LegKinematics(self.model, device)
+            cfg = self.cfg = dataclasses.replace(cfg, max_episode_steps=options.episode_steps(cfg, self.control_dt))
+        self.kin, self.legs = TorchKinematics(self.model, device), LegKinematics(self.model, device)
         self.body_names = self.kin.body_names
         f32 = dict(dtype=torch.float32, device=device)
         self.default_pose = torch.tensor(robot.DEFAULT_POSE, **f32)
@@ -59,13 +60,13 @@ class Go2Env(ResetDraws, EnvBase):
         self.command_range = self._command_range()
         if self.terrain is not None:   # the fastest command for a whole episode stays on its strip
             self.terrain.check_reach(self.command_range[1], cfg.max_episode_steps * self.control_dt)
-        self.term_params = T.TermParams(cfg.tracking_sigma, self._height_target(), cfg.contact_force_limit,
-                                        *T.soft_limits(lower, upper, cfg.soft_dof_pos_limit))
+        self.term_params = TermParams(cfg.tracking_sigma, self._height_target(), cfg.contact_force_limit,
+                                      *soft_limits(lower, upper, cfg.soft_dof_pos_limit))
         self.scales = dict(vars(cfg.rewards))
         if terrain.dof_pos_limits_scale is not None:
             self.scales["dof_pos_limits"] = terrain.dof_pos_limits_scale
         self.rng = torch.Generator(device=device)    # one object for good: CUDA graphs register it
-        self.opts = O.LeggedGymOptions(cfg, num_envs, self.control_dt, device, self._terrain_obs)
+        self.opts = options.LeggedGymOptions(cfg, num_envs, self.control_dt, device, self._terrain_obs)
         self._alloc_buffers(f32)
         self.rand.update(self.opts.extra_rand_buffers(f32))
         # amplitude as a share of the top level's (max_height / 2: the surface spans 0 to 2 A)
@@ -122,7 +123,7 @@ class Go2Env(ResetDraws, EnvBase):
         self.last_foot_contact = torch.zeros(n, 4, dtype=torch.bool, device=self.device)
         self._bad_worlds = torch.zeros((), dtype=torch.long, device=self.device)
         self.rand = {"added_base_mass": torch.zeros(n, **f32), "pd_gain_factor": torch.ones(n, **f32),
-                     "friction": torch.full((n,), M.GROUND_FRICTION, **f32)}
+                     "friction": torch.full((n,), GROUND_FRICTION, **f32)}
         self.levels = torch.zeros(n, dtype=torch.long, device=self.device)
         self.columns = torch.zeros(n, dtype=torch.long, device=self.device)
         self._action = torch.zeros(n, j, **f32)
@@ -146,7 +147,7 @@ class Go2Env(ResetDraws, EnvBase):
 
     def _make_specs(self) -> None:
         n, dev = self.n, self.device
-        terms = Composite({k: Unbounded((n,), device=dev) for k in T.TERMS if self.scales[k] != 0}, shape=(n,))
+        terms = Composite({k: Unbounded((n,), device=dev) for k in TERMS if self.scales[k] != 0}, shape=(n,))
         self.observation_spec = Composite(
             observation=Unbounded((n, self._obs_dim()), device=dev),
             amp_obs=Unbounded((n, AMP_LAYOUT.dim), device=dev),
@@ -188,10 +189,10 @@ class Go2Env(ResetDraws, EnvBase):
         """Current state of every world (see the env contract)."""
         st = self._read_state()
         body_pos, body_quat = self.kin.bodies(st["qpos"])
-        foot = rot.quat_rotate(st["base_quat"][:, None].expand(-1, 4, 4), st["foot_base"]) + st["base_pos"][:, None]
+        foot = rotations.quat_rotate(st["base_quat"][:, None].expand(-1, 4, 4), st["foot_base"]) + st["base_pos"][:, None]
         return {"base_pos": st["base_pos"], "base_quat": st["base_quat"], "base_lin_vel": st["base_lin_vel"],
                 "base_ang_vel": st["base_ang_vel"], "joint_pos": st["joint_pos"], "joint_vel": st["joint_vel"],
-                "foot_pos": foot, "foot_contact_force": st["sensor"][:, M.SENSOR_FOOT],
+                "foot_pos": foot, "foot_contact_force": st["sensor"][:, SENSOR_FOOT],
                 "body_pos": body_pos, "body_quat": body_quat, "command": self.command.clone()}
 
     # ----- state readout -----
@@ -202,12 +203,12 @@ class Go2Env(ResetDraws, EnvBase):
         sensor = self.physics.sensordata.to(self.device, torch.float32)
         if bad is not None:
             qpos, qvel, sensor = (torch.where(bad[:, None], torch.zeros_like(x), x) for x in (qpos, qvel, sensor))
-        quat = rot.quat_normalize(qpos[:, 3:7])
+        quat = rotations.quat_normalize(qpos[:, 3:7])
         st = {"qpos": qpos, "qvel": qvel, "base_pos": qpos[:, :3], "base_quat": quat,
-              "base_lin_vel": rot.quat_rotate_inverse(quat, qvel[:, :3]),
+              "base_lin_vel": rotations.quat_rotate_inverse(quat, qvel[:, :3]),
               "base_ang_vel": qvel[:, 3:6],   # free-joint angular velocity is already in the body frame
               "joint_pos": qpos[:, 7:], "joint_vel": qvel[:, 6:], "sensor": sensor,
-              "gravity": rot.projected_gravity(quat)}
+              "gravity": rotations.projected_gravity(quat)}
         st["foot_base"] = self.legs.feet(st["joint_pos"])          # [N, 4, 3] base frame
         ground = self.terrain.height_at(qpos[:, :2]) if self.terrain is not None else 0.0
         st["base_height"] = qpos[:, 2] - ground
@@ -230,7 +231,7 @@ class Go2Env(ResetDraws, EnvBase):
                                base_ang_vel=st["base_ang_vel"], joint_pos=st["joint_pos"],
                                joint_vel=st["joint_vel"], foot_pos=foot_base)
         obs = torch.cat(parts, dim=-1)
-        return (obs if self.opts.noise is None else O.uniform_noise(obs, self.opts.noise, self.rng)), amp
+        return (obs if self.opts.noise is None else options.uniform_noise(obs, self.opts.noise, self.rng)), amp
 
     # ----- step -----
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
@@ -303,23 +304,23 @@ class Go2Env(ResetDraws, EnvBase):
         self._bad_worlds += bad.sum()
         st = self._read_state(bad)
         sensor = st["sensor"]
-        task = T.TaskState(command=self.command, base_lin_vel=st["base_lin_vel"], base_ang_vel=st["base_ang_vel"],
-                           base_height=st["base_height"], joint_pos=st["joint_pos"],
-                           joint_acc=(st["joint_vel"] - self.last_joint_vel) / self.control_dt,
-                           torques=sensor[:, M.SENSOR_TORQUE], foot_force=sensor[:, M.SENSOR_FOOT],
-                           collision_force=torch.cat((sensor[:, M.SENSOR_THIGH], sensor[:, M.SENSOR_CALF]), -1))
+        task = TaskState(command=self.command, base_lin_vel=st["base_lin_vel"], base_ang_vel=st["base_ang_vel"],
+                         base_height=st["base_height"], joint_pos=st["joint_pos"],
+                         joint_acc=(st["joint_vel"] - self.last_joint_vel) / self.control_dt,
+                         torques=sensor[:, SENSOR_TORQUE], foot_force=sensor[:, SENSOR_FOOT],
+                         collision_force=torch.cat((sensor[:, SENSOR_THIGH], sensor[:, SENSOR_CALF]), -1))
         if self.opts.resample_steps:
             self.opts.resample_commands(self)
         if self.scales["feet_air_time"] != 0:
-            task.foot_air_time, task.foot_first_contact, air, contact = T.update_air_time(
+            task.foot_air_time, task.foot_first_contact, air, contact = update_air_time(
                 self.feet_air, self.last_foot_contact, task.foot_force, self.control_dt)
             self.feet_air.copy_(air)
             self.last_foot_contact.copy_(contact)
-        terms = T.compute_terms(task, self.term_params, self.scales, self.control_dt)
+        terms = compute_terms(task, self.term_params, self.scales, self.control_dt)
         reward = torch.stack(list(terms.values()), 0).sum(0) if terms else torch.zeros(self.n, device=self.device)
         if self.cfg.only_positive_rewards:
-            reward = O.only_positive(reward)
-        tracking = T.tracking_lin_vel_x(task, self.term_params)
+            reward = options.only_positive(reward)
+        tracking = tracking_lin_vel_x(task, self.term_params)
         self.last_action.copy_(self._action)
         self.last_joint_vel.copy_(st["joint_vel"])
         self.episode_steps += 1
@@ -338,10 +339,10 @@ class Go2Env(ResetDraws, EnvBase):
     def _terminated(self, st: dict, sensor: torch.Tensor) -> torch.Tensor:
         """Base or thigh contact, base too low, or body too tilted."""
         if self.opts.contact_index is None:
-            contact = (sensor[:, M.SENSOR_BASE].squeeze(-1) > T.CONTACT_THRESHOLD) \
-                | (sensor[:, M.SENSOR_THIGH] > T.CONTACT_THRESHOLD).any(-1)
+            contact = (sensor[:, SENSOR_BASE].squeeze(-1) > CONTACT_THRESHOLD) \
+                | (sensor[:, SENSOR_THIGH] > CONTACT_THRESHOLD).any(-1)
         else:   # env.termination_contacts / termination_contact_force
-            contact = O.contact_terminated(sensor, self.opts.contact_index, self.cfg.termination_contact_force)
+            contact = options.contact_terminated(sensor, self.opts.contact_index, self.cfg.termination_contact_force)
         low = st["base_height"] < self.cfg.termination_height
         tilted = st["gravity"][:, :2].norm(dim=-1) > self.cfg.termination_tilt
         return contact | low | tilted

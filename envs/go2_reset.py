@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import torch
 
-from ampbench.envs import rotations as rot
+from ampbench.envs import rotations
 from ampbench.envs.go2 import robot
 from ampbench.envs.terrain import update_levels
 
@@ -89,10 +89,10 @@ class ResetDraws:
         qpos = torch.zeros(k, self.model.nq, device=self.device)
         qvel = torch.zeros(k, self.model.nv, device=self.device)
         s = self.motion_lib.sample_reset_states(k)
-        quat = rot.quat_normalize(s.root_quat.to(self.device, torch.float32))
+        quat = rotations.quat_normalize(s.root_quat.to(self.device, torch.float32))
         qpos[:, 2], qpos[:, 3:7] = s.root_pos[:, 2].to(self.device), quat
         qpos[:, 7:], qvel[:, 6:] = s.joint_pos.to(self.device), s.joint_vel.to(self.device)
-        qvel[:, :3] = rot.quat_rotate(quat, s.base_lin_vel.to(self.device, torch.float32))
+        qvel[:, :3] = rotations.quat_rotate(quat, s.base_lin_vel.to(self.device, torch.float32))
         qvel[:, 3:6] = s.base_ang_vel.to(self.device)
         return qpos, qvel
 

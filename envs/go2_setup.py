@@ -7,7 +7,7 @@ import warnings
 import torch
 
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
-from ampbench.envs.go2 import model as M
+from ampbench.envs.go2 import model as go2_model
 from ampbench.envs.go2 import robot
 from ampbench.envs.terrain import WaveTerrain, validate
 
@@ -70,14 +70,14 @@ def warn_if_clips_unreachable(motion_lib, default_pose: torch.Tensor, scale: tor
 def build_scene(terrain: TerrainConfig, backend: BackendConfig, device: torch.device):
     """(compiled MjModel, WaveTerrain or None) for a terrain config."""
     validate(terrain)
-    solver = M.SolverOptions(backend.iterations, backend.ls_iterations, backend.cone, backend.integrator)
+    solver = go2_model.SolverOptions(backend.iterations, backend.ls_iterations, backend.cone, backend.integrator)
     if terrain.name == "flat":
-        return M.compile_model(M.build_spec(), solver), None
+        return go2_model.compile_model(go2_model.build_spec(), solver), None
     if terrain.name == "author":   # the paper author's tile grid (envs/terrain_author.py)
         from ampbench.envs.terrain_author import AuthorTerrain
 
         grid = AuthorTerrain(terrain, device)
-        return M.compile_model(M.build_spec(*grid.heightfield()), solver), grid
+        return go2_model.compile_model(go2_model.build_spec(*grid.heightfield()), solver), grid
     wave = WaveTerrain(terrain, device)
     heights, size = wave.heightfield()
-    return M.compile_model(M.build_spec(heights, size), solver), wave
+    return go2_model.compile_model(go2_model.build_spec(heights, size), solver), wave

@@ -12,12 +12,13 @@ import math
 
 import torch
 
-from ampbench.envs import rotations as rot
+from ampbench.envs import rotations
 from ampbench.envs.config import EnvConfig
-from ampbench.envs.go2 import model as M
+from ampbench.envs.go2 import model as go2_model
 from ampbench.envs.go2 import robot
 
-SENSOR_GROUPS = {"foot": M.SENSOR_FOOT, "thigh": M.SENSOR_THIGH, "calf": M.SENSOR_CALF, "base": M.SENSOR_BASE}
+SENSOR_GROUPS = {"foot": go2_model.SENSOR_FOOT, "thigh": go2_model.SENSOR_THIGH, "calf": go2_model.SENSOR_CALF,
+                 "base": go2_model.SENSOR_BASE}
 DRAWN = ("added_base_mass", "pd_gain_factor", "friction", "robot_friction", "kp_factor", "kd_factor")
 COMBINE = ("average", "max", "multiply")
 

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import torch
 
-from ampbench.envs import rotations as rot
+from ampbench.envs import rotations
 from ampbench.envs.go2 import robot
 
 GO2_XML = Path(__file__).with_name("go2.xml")
@@ -103,21 +103,22 @@ class TorchKinematics:
         """World positions [N, B, 3] and orientations [N, B, 4] (wxyz) of every body except the world."""
         n = qpos.shape[0]
         pos = [torch.zeros(n, 3, device=qpos.device), qpos[:, 0:3]]
-        quat = [torch.zeros(n, 4, device=qpos.device), rot.quat_normalize(qpos[:, 3:7])]
+        quat = [torch.zeros(n, 4, device=qpos.device), rotations.quat_normalize(qpos[:, 3:7])]
         for b in range(2, len(self.parent)):
             p = self.parent[b]
-            q = rot.quat_mul(quat[p], self.body_quat[b].expand(n, 4))
+            q = rotations.quat_mul(quat[p], self.body_quat[b].expand(n, 4))
             if self.jnt[b] >= 0:
-                q = rot.quat_mul(q, rot.quat_from_axis_angle(self.axis[self.jnt[b]].expand(n, 3),
-                                                             qpos[:, self.qadr[b]]))
-            pos.append(pos[p] + rot.quat_rotate(quat[p], self.body_pos[b].expand(n, 3)))
+                hinge = rotations.quat_from_axis_angle(self.axis[self.jnt[b]].expand(n, 3), qpos[:, self.qadr[b]])
+                q = rotations.quat_mul(q, hinge)
+            pos.append(pos[p] + rotations.quat_rotate(quat[p], self.body_pos[b].expand(n, 3)))
             quat.append(q)
         return torch.stack(pos[1:], dim=1), torch.stack(quat[1:], dim=1)
 
     def feet(self, body_pos: torch.Tensor, body_quat: torch.Tensor) -> torch.Tensor:
         """World positions [N, 4, 3] of the foot sphere centres."""
         idx = self.foot_index
-        return body_pos[:, idx] + rot.quat_rotate(body_quat[:, idx], self.foot_offset.expand_as(body_pos[:, idx]))
+        offset = self.foot_offset.expand_as(body_pos[:, idx])
+        return body_pos[:, idx] + rotations.quat_rotate(body_quat[:, idx], offset)
 
 
 def _rot(axis: int, angle: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
