@@ -148,15 +148,36 @@ class RunObjects:
     amp: Any
 
 
+def torch_threads(cfg: DictConfig) -> int | None:
+    """torch's intra-op threads for a CPU run (``run.torch_threads``); None leaves torch's own setting.
+
+    Auto (0): a run alone gets every core. Its collection (MuJoCo's threads) and its update (torch's)
+    take turns, so both may use all cores; the update, most of a CPU iteration, is ~1.6 x faster on
+    two threads than on one (docs/results.md, CPU). A run packed beside others (study=cpu_flat sets
+    backend.threads=1 for its 2 runs on 2 cores) keeps torch to the same number of threads: more
+    OpenMP threads than free cores wait on each other (a shared machine once measured 127 against
+    12 ms per update).
+    OMP_NUM_THREADS, when set, decides as torch itself would.
+    """
+    n = int(cfg.run.torch_threads)
+    if n < 0:
+        raise UserError(f"run.torch_threads must be >= 0 (0 = auto), got {n}")
+    if n > 0:
+        return n
+    if "OMP_NUM_THREADS" in os.environ:
+        return None
+    if cfg.backend.threads > 0:
+        return int(cfg.backend.threads)
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
 def build_run(cfg: DictConfig) -> RunObjects:
     """Everything a training run needs, from the composed config."""
     torch.manual_seed(cfg.seed)
     device = resolve_device(cfg)
-    if device.type == "cpu" and "OMP_NUM_THREADS" not in os.environ:
-        # the networks of a CPU run are small: one intra-op thread is several times faster than
-        # two once MuJoCo's stepping threads compete for the same cores (measured 12 vs 127 ms
-        # per update on 2 cores); OMP_NUM_THREADS still decides when it is set
-        torch.set_num_threads(1)
+    threads = torch_threads(cfg) if device.type == "cpu" else None
+    if threads is not None:
+        torch.set_num_threads(threads)
     motion_lib = build_motion_library(cfg, device) if cfg.env.name == "go2" else None
     env = build_env(cfg, device, motion_lib)
     amp = build_amp(cfg, env, motion_lib, device)
