@@ -15,6 +15,7 @@ from ampbench.analysis.report_gait import gait_section
 from ampbench.analysis.report_render import write_html, write_markdown
 from ampbench.analysis.report_toc import nest_headings
 from ampbench.analysis.runs import ABSENT, Group, Run, group_runs, load_runs
+from ampbench.analysis.stats_controls import controls_markdown
 from ampbench.analysis.stats_summary import fmt_ci, mann_whitney_p, summary_markdown
 from ampbench.analysis.stats import final_score, iqm_ci, probability_of_improvement, time_to_threshold
 from ampbench.errors import UserError
@@ -213,7 +214,7 @@ def build_report(folders: list[Path | str], out: Path | str, metrics: list[str] 
     if runs:
         groups, keys = group_runs(runs, cfg.ignore_keys)
         ctx["runs"], ctx["config"] = runs_table(groups), config_table(groups, keys)
-        ctx["summary"] = summary_markdown(groups, cfg, terrain_label(runs))
+        ctx["summary"] = summary_markdown(groups, cfg, terrain_label(runs)) + controls_markdown(groups)
         ctx["metrics"], csv_path = _curve_sections(choose_metrics(groups, metrics, notes), cfg, fig_dir,
                                                     out, notes)
         ctx["csv"] = csv_path.name

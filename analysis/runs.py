@@ -185,7 +185,8 @@ def label_keys(runs: list[Run], keys: list[str]) -> list[str]:
     SAC and PPO configs differ in dozens of algo.* values; `algo.name` says it all, so any key
     whose value is a function of the `*.name` values is left out of the label (not the table).
     """
-    names = [k for k in keys if k.endswith(".name")]
+    # a study names its arms (tags.arm): the arm's name implies its learner and overrides
+    names = ["tags.arm"] if "tags.arm" in keys else [k for k in keys if k.endswith(".name")]
     if not names:
         return keys
     out = list(names)
@@ -202,8 +203,8 @@ def label_keys(runs: list[Run], keys: list[str]) -> list[str]:
 
 
 def _label(values: dict[str, Any], keys: list[str]) -> str:
-    """A readable group name: values of `*.name` keys alone, others as key=value."""
-    parts = [str(values[k]) if k.endswith(".name") else f"{k}={values[k]}" for k in keys]
+    """A readable group name: values of `*.name` keys (and a study's arm) alone, others as key=value."""
+    parts = [str(values[k]) if k.endswith(".name") or k == "tags.arm" else f"{k}={values[k]}" for k in keys]
     return " · ".join(parts) if parts else "all runs"
 
 
