@@ -19,6 +19,7 @@ runs/studies/<name>/<stage>/<arm>/seed=<k>/, evaluate them, and build its report
   ampbench study study=paper_short study.runs_per_gpu=5
   ampbench study study=smoke backend=mujoco         other overrides go to every run (part of the plan)
   ampbench study study=paper_short --only 'flat/sac_amp/*'   a part of the plan (one device call)
+  ampbench study study=paper launcher=slurm launcher.partition=gpu   runs as SLURM jobs (submitit)
   ampbench study status runs/studies/smoke         table of the study's runs
 
 Running it again continues: completed runs are skipped, interrupted or killed ones resumed, runs

@@ -45,6 +45,7 @@ class StudyPlan:
     cfg: StudyConfig
     extra: list[str]                     # run overrides given on the command line
     runs: list[RunSpec] = field(default_factory=list)
+    launcher: list[str] = field(default_factory=list)  # launcher=slurm ...: execution only, not hashed
 
     @property
     def folder(self) -> Path:
@@ -100,11 +101,11 @@ def build_plan(overrides: list[str]) -> StudyPlan:
     study_ov, extra = split_overrides(overrides)
     cfg = compose_study(study_ov)
     _check(cfg)
-    launcher = [o for o in [*cfg.overrides, *extra] if o.startswith("launcher=") and o != "launcher=local"]
-    if launcher:
-        raise UserError(f"{launcher[0]}: a study starts its runs itself (one process each, study.max_parallel "
-                        "/ study.runs_per_gpu); submitting them through SLURM is not implemented yet")
-    plan = StudyPlan(cfg, extra)
+    from ampbench.study_submit import split_launcher
+
+    cfg.overrides, launcher_in_yaml = split_launcher(list(cfg.overrides))
+    extra, launcher = split_launcher(extra)
+    plan = StudyPlan(cfg, extra, launcher=[*launcher_in_yaml, *launcher])
     for stage in cfg.stages:
         for arm in cfg.arms:
             if arm.stages and stage.name not in arm.stages:
@@ -182,13 +183,20 @@ def validate(plan: StudyPlan) -> None:
             compose_job(run.overrides)
         except UserError as e:
             raise UserError(f"study {plan.cfg.name}, run {run.id}: {e}") from None
+    if plan.launcher and plan.runs:  # a bad launcher key fails here too, not at the first submission
+        from ampbench.study_submit import launcher_config
+
+        try:
+            launcher_config(plan.runs[0].overrides, plan.launcher)
+        except UserError as e:
+            raise UserError(f"study {plan.cfg.name}, {' '.join(plan.launcher)}: {e}") from None
 
 
 def write_plan(plan: StudyPlan) -> Path:
     from ampbench.runstore import atomic_write_text
 
     doc = {"hash": plan.hash(), **plan.document(),
-           "execution": {k: getattr(plan.cfg, k) for k in EXEC_KEYS}}
+           "execution": {**{k: getattr(plan.cfg, k) for k in EXEC_KEYS}, "launcher": list(plan.launcher)}}
     path = plan.folder / PLAN_FILE
     atomic_write_text(path, yaml.safe_dump(doc, sort_keys=False, width=200))
     return path

@@ -177,17 +177,81 @@ def test_run_owner_sees_live_processes_only(tmp_path):
     assert run_state(plan, run) == "failed"
 
 
-def test_packing_refused_when_the_recorded_peak_does_not_fit(tmp_path, monkeypatch):
-    import torch
+GiB = 2**30
 
+
+def test_packing_check_against_the_free_memory_of_each_card():
     from ampbench.study_exec import check_memory
 
-    plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=3"])
-    check_memory(plan, [0])          # no finished run yet: nothing to go by
-    d = plan.run_dir(plan.runs[0])
+    free = {0: 40 * GiB, 1: 25 * GiB}.__getitem__
+    check_memory(2, [0, 1], lambda: (12 * GiB, "a probe"), free, "study.runs_per_gpu")       # 24 GiB fits both
+    with pytest.raises(UserError, match=r"study.runs_per_gpu=3 runs of 10.0 GiB each \(a probe\) need 30.0 GiB, "
+                                        r"GPU 1 has 25.0 GiB free: lower study.runs_per_gpu"):
+        check_memory(3, [0, 1], lambda: (10 * GiB, "a probe"), free, "study.runs_per_gpu")
+    check_memory(9, [0], lambda: None, free, "k")                     # nothing to go by: no check
+
+    def never():
+        raise AssertionError("no card: neither a recorded peak nor a probe is asked for")
+    check_memory(9, [], never, free, "k")                             # the CPU path
+
+
+def _finished(plan, run, peak):
+    d = plan.run_dir(run)
     d.mkdir(parents=True)
-    (d / "meta.json").write_text(json.dumps({"status": "completed", "peak_gpu_memory_bytes": 10 * 2**30}))
-    monkeypatch.setattr(torch.cuda, "mem_get_info", lambda g: (25 * 2**30, 80 * 2**30))
-    with pytest.raises(UserError, match=r"runs_per_gpu=3 runs of up to 10.0 GiB .* need 30.0 GiB, GPU 0 has 25.0 GiB"):
-        check_memory(plan, [0])
-    check_memory(build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=2"]), [0])
+    (d / "meta.json").write_text(json.dumps({"status": "completed", "peak_gpu_memory_bytes": peak}))
+
+
+def test_a_finished_run_s_peak_is_used_else_one_probe_per_arm(tmp_path):
+    from ampbench.study_exec import study_peak
+
+    probed = []
+
+    def probe(overrides):
+        probed.append(next(o for o in overrides if o.startswith("algo=")))
+        return {"algo=sac_amp": 9 * GiB, "algo=ppo_amp": 3 * GiB}[probed[-1]]
+
+    plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=3"])
+    peak, source = study_peak(plan, plan.runs, probe)
+    assert (peak, sorted(probed)) == (9 * GiB, ["algo=ppo_amp", "algo=sac_amp"]) and "probe of arm sac_amp" in source
+    probed.clear()
+    assert study_peak(plan, [r for r in plan.runs if r.arm == "ppo_amp"], probe)[0] == 3 * GiB   # --only one arm
+    _finished(plan, plan.runs[0], 10 * GiB)
+    assert study_peak(plan, plan.runs, probe) == (10 * GiB, "the study's largest recorded peak")
+    assert probed == ["algo=ppo_amp"]                                 # no probe once a run recorded its peak
+    one = build_plan(["study=smoke", f"study.runs_dir={tmp_path / 'b'}", "study.runs_per_gpu=1"])
+    assert study_peak(one, one.runs, probe) is None and probed == ["algo=ppo_amp"]   # no packing: no probe
+
+
+def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
+    from ampbench.study_exec import visible_device
+
+    monkeypatch.delenv("CUDA_VISIBLE_DEVICES", raising=False)
+    assert visible_device(1) == "1"
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "4,6")   # the parent's cuda:1 is card 6
+    assert (visible_device(0), visible_device(1)) == ("4", "6")
+
+
+def test_cpu_slots_skip_the_memory_check(tmp_path, monkeypatch):
+    import torch
+
+    import ampbench.study_exec as X
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(X, "probe_peak", lambda *a: pytest.fail("no probe on the CPU"))
+    plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=4"])
+    assert [s.gpu for s in X.make_slots(plan)] == [None, None]        # study=smoke's max_parallel: 2
+
+
+def test_cuda_slots_k_per_card_after_the_check(tmp_path, monkeypatch):
+    import torch
+
+    import ampbench.study_exec as X
+
+    plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=2", "study.gpus=[1,3]"])
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(X, "probe_peak", lambda overrides, gpu: 5 * GiB if gpu == 1 else pytest.fail("first card"))
+    monkeypatch.setattr(X, "gpu_free_bytes", lambda g: 11 * GiB)
+    assert [s.gpu for s in X.make_slots(plan)] == [1, 1, 3, 3]
+    monkeypatch.setattr(X, "gpu_free_bytes", lambda g: 9 * GiB)
+    with pytest.raises(UserError, match="GPU 1 has 9.0 GiB free"):
+        X.make_slots(plan)
