@@ -79,6 +79,8 @@ def plan(overrides: list[str]) -> Plan:
         # the folder name Hydra's job gets too (hydra_job: run_name_for over the same exclusions)
         cfg = compose_run(job + [f"run_name='{run_name_for(job, fixed_keys + ['experiment'])}'"])
         run_dir = run_dir_of(cfg)
+        if run_dir in dirs:  # e.g. key=a and key=a,b both given: the fixed one names no folder
+            raise UserError(f"two runs of this command would share {run_dir}: give each swept key once")
         _check_run_dir(cfg, run_dir)
         if cfg.resume:  # differing overrides: refused (exit 2) with the diff, unless run.allow_changes
             from ampbench.runstore import RunStore, check_resume_overrides
@@ -133,12 +135,112 @@ def main(args: argparse.Namespace) -> int:
     if args.cfg == "job" or "--cfg=job" in flags or args.dry_run or "--dry-run" in flags:
         return _show_plan(p, show_config=args.cfg == "job" or "--cfg=job" in flags)
     print(f"ampbench: {len(p.jobs)} run(s) in {p.experiment_dir}")
-    launch(p.sweep, p.fixed_keys, p.configs[0], n_jobs=len(p.jobs))
+    slots = packing_slots(p)
+    if slots:
+        run_packed(p, slots)
+    else:
+        launch(p.sweep, p.fixed_keys, p.configs[0], n_jobs=len(p.jobs))
     statuses = {d.name: RunStore(d).meta().get("status", "failed") for d in p.run_dirs}
     for name, status in statuses.items():
         print(f"  {name}: {status}")
     _print_next_steps(p)
     return 0 if all(s == "completed" for s in statuses.values()) else 1
+
+
+def packing_slots(p: Plan) -> list:
+    """run.max_parallel (CPU) / run.runs_per_gpu (CUDA) above 1: the study's slots (study_exec.slots_for),
+    after its memory check; [] = Hydra's launcher as usual."""
+    import torch
+
+    from ampbench.study_exec import check_memory, gpu_free_bytes, slots_for
+
+    rc, cuda = p.configs[0].run, torch.cuda.is_available()
+    for key in ("max_parallel", "runs_per_gpu"):
+        if rc[key] < 1:
+            raise UserError(f"run.{key}={rc[key]}: must be >= 1")
+    knob = "run.runs_per_gpu" if cuda else "run.max_parallel"
+    if (rc.runs_per_gpu if cuda else rc.max_parallel) <= 1 or len(p.jobs) <= 1:
+        return []
+    if p.configs[0].launcher.name != "local":
+        raise UserError(f"{knob} runs the runs on this machine; launcher={p.configs[0].launcher.name} "
+                        "launches them itself: choose one")
+    slots = slots_for(rc.max_parallel, rc.runs_per_gpu, None)
+    check_memory(rc.runs_per_gpu, sorted({s.gpu for s in slots if s.gpu is not None}), lambda: _run_peak(p),
+                 gpu_free_bytes, knob)
+    return slots
+
+
+def _run_peak(p: Plan):
+    """The largest peak of this multirun's finished runs (resume=true), else a probe of each
+    distinct config (the jobs' overrides without the seed)."""
+    from ampbench.study_exec import PROBE_SECONDS, probe_peak, recorded_peak
+
+    found = recorded_peak(p.run_dirs)
+    if found is not None:
+        return found, "the largest peak its finished runs recorded"
+    firsts = {tuple(o for o in job if not o.startswith("seed=")): job for job in reversed(p.jobs)}
+    return max(probe_peak(job) for job in firsts.values()), f"a {PROBE_SECONDS:.0f}-s probe of the config"
+
+
+def run_packed(p: Plan, slots: list) -> None:
+    """Every job in its own `python -m ampbench.cmd_run` process (its output in <run>/console.log),
+    as many at once as slots, each pinned to its slot's card; Ctrl-C stops them gracefully (each
+    checkpoints and ends interrupted)."""
+    import sys
+
+    from ampbench.study_exec import start_process
+
+    queue = list(range(len(p.jobs)))
+    try:
+        while queue or any(s.proc is not None for s in slots):
+            for s in slots:
+                if s.proc is not None and s.proc.poll() is not None:
+                    print(f"ampbench: {p.run_dirs[s.run]} ended (exit {s.proc.returncode})", flush=True)
+                    s.proc = s.run = None
+                if s.proc is None and queue:
+                    s.run = queue.pop(0)
+                    argv = [sys.executable, "-m", "ampbench.cmd_run", p.run_dirs[s.run].name, *p.jobs[s.run]]
+                    p.run_dirs[s.run].mkdir(parents=True, exist_ok=True)  # k runs' lines would interleave
+                    s.proc = start_process(s, argv, p.run_dirs[s.run] / "console.log")
+                    where = f" on GPU {s.gpu}" if s.gpu is not None else ""
+                    print(f"ampbench: start {p.run_dirs[s.run]}{where} (pid {s.proc.pid})", flush=True)
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        live = [s for s in slots if s.proc is not None]
+        for s in live:
+            s.proc.terminate()
+        for s in live:
+            s.proc.wait()
+        raise
+
+
+def train_one(run_name: str, overrides: list[str]) -> int:
+    """One job of a packed multirun (or the memory probe), in its own process: 0 when completed."""
+    from ampbench.compose import compose_run
+    from ampbench.launchers import train_job
+    from ampbench.plugins import load_plugins
+
+    load_plugins()
+    job = [*overrides, f"run_name='{run_name}'"]
+    return 0 if train_job(job, cfg=compose_run(job)) == "completed" else 1
+
+
+def _job_main(argv: list[str]) -> int:
+    import sys
+
+    if len(argv) < 1:
+        print("usage: python -m ampbench.cmd_run <run name> <overrides>", file=sys.stderr)
+        return 2
+    try:
+        return train_one(argv[0], argv[1:])
+    except UserError as e:
+        print(f"ampbench: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except Exception as e:  # the run's meta.json holds the details where the run got that far
+        print(f"ampbench: {argv[0]} failed: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
 
 
 _FLAGS = ("--quiet", "--dry-run", "-m", "--multirun", "--cfg=job", "--allow-changes")
@@ -167,11 +269,14 @@ def _show_plan(p: Plan, show_config: bool) -> int:
     """--cfg job / --dry-run: what `run` would do; nothing trains, nothing is written."""
     from omegaconf import OmegaConf
 
+    from ampbench.compose import override_files
+
     print(f"ampbench: {len(p.jobs)} run(s) planned in {p.experiment_dir} (dry run: nothing written)")
-    for cfg, run_dir in zip(p.configs, p.run_dirs):
+    for cfg, run_dir, job in zip(p.configs, p.run_dirs, p.jobs):
         print(f"  {run_dir}")
         if show_config:
-            print(f"# config of {run_dir}\n{OmegaConf.to_yaml(cfg)}")
+            files = ", ".join(override_files(job)) or "none"
+            print(f"# config of {run_dir}\n# override files applied: {files}\n{OmegaConf.to_yaml(cfg)}")
     return 0
 
 
@@ -183,3 +288,9 @@ def _print_next_steps(p: Plan) -> None:
     if p.configs[0].env.name == "go2":
         print(f"  ampbench eval {first}        # deterministic rollout into eval.npz")
         print(f"  ampbench view {first}        # rerun recording (view.rrd)")
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(_job_main(sys.argv[1:]))

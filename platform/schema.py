@@ -44,6 +44,10 @@ class RunConfig:
     lock_stale_s: float = 600.0    # s without a heartbeat before run.lock is stale (docs/run-state.md)
     max_jobs: int = 1000           # most runs one `ampbench run` may expand to (seed=0..N, sweeps)
     allow_changes: bool = False    # resume=true with overrides differing from the stored run's
+    # packing a multirun on this machine, one process per run (as a study's study.max_parallel /
+    # study.runs_per_gpu); 1 and 1 = Hydra's launcher= as usual
+    max_parallel: int = 1          # CPU: runs of one `ampbench run` at once
+    runs_per_gpu: int = 1          # CUDA: runs at once per visible card, each pinned to it
     # 0 = auto: OMP_NUM_THREADS when set, else backend.threads when set (a packed study's runs), else
     # every core (builders.torch_threads says why)
     torch_threads: int = 0         # torch intra-op threads of a CPU run (0 = auto)
