@@ -80,8 +80,6 @@ class SACConfig:
     collect_steps: int = 1                 # vectorised env steps collected per iteration before its updates
     updates_per_collect: Optional[int] = None  # updates after each collection (null: updates_per_step x collect_steps)
     warmup_steps: int = 100                # vectorised env steps before the first update
-    num_envs: int = 1                      # vectorised envs (when the env config leaves it)
-    replay_capacity: int = 1_000_000       # the replay yamls' default capacity (sac_amp: paper 1e7)
     min_std: list[float] = field(default_factory=lambda: [0.0])  # per joint type, units of joint range
     max_std: float = 1.0
     obs_norm: bool = True
@@ -99,7 +97,6 @@ class PPOConfig:
     name: str = "ppo"
     actor: MLPConfig = field(default_factory=lambda: MLPConfig(hidden=[512, 256, 128], activation="elu"))
     critic: MLPConfig = field(default_factory=lambda: MLPConfig(hidden=[512, 256, 128], activation="elu"))
-    num_envs: int = 8
     num_steps: int = 24                    # steps per env per iteration
     epochs: int = 5
     minibatches: int = 4
@@ -127,8 +124,17 @@ class PPOConfig:
 
 @dataclass
 class ReplayConfig:
+    """The ``replay`` group: the one node SAC's replay is configured from, but for the batch size.
+
+    The batch size stays the learner's (``algo.batch_size``): the learner draws it for every
+    update and takes the AMP coupling's pairs from that batch, and sweeps and presets set it
+    there; SACLearner builds its Replay from this node and that size. A learner's default
+    capacity is set in ``algo_overrides/<algo>.yaml`` (sac_amp: the paper's table, 1e7; its text
+    says 1e6).
+    """
+
     kind: str = "uniform"                  # uniform | prioritized | recent
-    capacity: int = 1_000_000              # transitions (paper 1e7; its text says 1e6)
+    capacity: int = 1_000_000              # transitions; a learner's default: algo_overrides/<algo>.yaml
     alpha: float = 0.6                     # prioritized: priority exponent
     beta: float = 0.4                      # prioritized: initial IS exponent, annealed to 1
     beta_steps: int = 100_000              # vectorised steps over which beta goes to 1

@@ -59,7 +59,7 @@ class EnvConfig:
 
     name: str = "go2"
     id: str = ""                           # gym: gymnasium id, e.g. Pendulum-v1
-    num_envs: Optional[int] = None         # None -> the algo's default
+    num_envs: int = 1                      # worlds stepped at once; each learner's default: algo_overrides/<algo>.yaml
     max_episode_steps: int = 1000          # go2: time limit in control steps (truncation)
     # --- go2 task ---
     tracking_sigma: float = 0.25

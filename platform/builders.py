@@ -49,9 +49,11 @@ def resolve_backend(cfg: DictConfig) -> str:
 
 
 def num_envs(cfg: DictConfig) -> int:
-    n = cfg.env.num_envs if cfg.env.num_envs is not None else cfg.algo.num_envs
+    """``env.num_envs``, the one home of the world count (a learner's default comes from
+    algo_overrides/<algo>.yaml)."""
+    n = cfg.env.num_envs
     if n <= 0:
-        raise UserError(f"num_envs={n}: must be positive")
+        raise UserError(f"env.num_envs={n}: must be positive")
     return int(n)
 
 

@@ -119,6 +119,37 @@ def compose_run(overrides: list[str]) -> DictConfig:
     return cfg
 
 
+def override_files(overrides: list[str]) -> list[str]:
+    """The per-combination override files a job's config applied, in Hydra's merge order.
+
+    Those are the options of the groups named ``*_overrides`` (``algo_overrides/sac_amp.yaml``,
+    ``scale_overrides/cpu_sac_amp.yaml``, ...): chosen by other groups' options, not by name on
+    the command line, so ``--cfg job`` and meta.json say which ones a run got.
+    """
+    gh = GlobalHydra.instance()
+    if gh.is_initialized():  # inside Hydra's job (hydra_job): its loader has the job's search path
+        return _override_files(gh.config_loader(), overrides)
+    from ampbench.plugins import load_plugins
+
+    load_plugins()
+    schema.register()
+    try:
+        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
+            return _override_files(GlobalHydra.instance().config_loader(), overrides)
+    except HydraException as e:
+        raise UserError(f"bad config: {_one_line(e)}") from None
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def _override_files(loader, overrides: list[str]) -> list[str]:
+    from hydra.types import RunMode
+
+    defaults = loader.compute_defaults_list("config", list(overrides), RunMode.RUN).defaults
+    return [f"{d.config_path}.yaml" for d in defaults
+            if d.config_path and not d.is_self and d.config_path.split("/", 1)[0].endswith("_overrides")]
+
+
 def _refuse_interpolated_names(cfg: DictConfig) -> None:
     """``experiment=${oc.env:HOME}`` would become a path outside runs_dir once resolved."""
     for key in ("experiment", "run_name"):
@@ -129,6 +160,8 @@ def _refuse_interpolated_names(cfg: DictConfig) -> None:
 
 _MISSING_OPTION = re.compile(r"Could not find '(?P<group>[\w/]+)/(?P<name>[^']+)'")
 _MISSING_KEY = re.compile(r"Could not override '(?P<key>[\w.]+)'")
+# keys that moved to their one home: the old spelling fails, naming the new key
+MOVED_KEYS = {"algo.num_envs": "env.num_envs", "algo.replay_capacity": "replay.capacity"}
 
 
 def _explain(e: BaseException, overrides: list[str]) -> str | None:
@@ -146,6 +179,10 @@ def _explain(e: BaseException, overrides: list[str]) -> str | None:
         hint = f" (did you mean {group}={close[0]}?)" if close else ""
         return f"{group}={name}: there is no option {group}/{name}; choose one of {', '.join(options)}{hint}"
     m = _MISSING_KEY.search(text)
+    if m and m["key"] in MOVED_KEYS:
+        old, new = m["key"], MOVED_KEYS[m["key"]]
+        value = next((o.split("=", 1)[1] for o in overrides if o.lstrip("+~").startswith(old + "=")), "N")
+        return f"{old}: no such config key (it is {new} now: {new}={value})"
     if m:
         key = m["key"]
         parent, _, leaf = key.rpartition(".")

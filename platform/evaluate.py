@@ -127,9 +127,12 @@ def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | 
     bad = [o for o in overrides if not o.startswith("eval.")]
     if bad:
         raise UserError(f"ampbench eval takes eval.* overrides only, got {bad[0]!r}")
-    stored = [o for o in meta.get("overrides", []) if not o.startswith(("env.num_envs=", "backend."))]
+    # algo.num_envs and algo.replay_capacity: recorded by runs made before env.num_envs and
+    # replay.capacity were those values' only keys; a rollout steps one world and fills no replay
+    stored = [o for o in meta.get("overrides", [])
+              if not o.startswith(("env.num_envs=", "backend.", "algo.num_envs=", "algo.replay_capacity="))]
     # the one composition path (launchers), with the run's recorded overrides as they are
-    cfg = compose_job(stored + ["env.num_envs=1", "algo.num_envs=1", "env.randomization.enabled=false",
+    cfg = compose_job(stored + ["env.num_envs=1", "env.randomization.enabled=false",
                                 *overrides], default_scale=False)
     if cfg.env.name != "go2":
         raise UserError(f"ampbench eval records Go2 rollouts; run {run_dir} trained env={cfg.env.name}")

@@ -21,7 +21,7 @@ from ampbench.errors import UserError
 _AT_LEAST = {
     "total_env_steps": 1, "log.interval": 1, "log.checkpoint_interval": 0, "eval.interval": 0,
     "eval.episodes": 1, "eval.max_steps": 1, "seed": 0, "env.max_episode_steps": 1,
-    "algo.num_envs": 1, "algo.batch_size": 1, "algo.warmup_steps": 0, "algo.n_step": 1,
+    "env.num_envs": 1, "algo.batch_size": 1, "algo.warmup_steps": 0, "algo.n_step": 1,
     "algo.collect_steps": 1, "algo.num_steps": 1, "algo.epochs": 1, "algo.minibatches": 1,
     "algo.amp.batch_size": 0,  # 0: the PPO minibatch size
     "algo.amp.expert_transitions": 1, "replay.capacity": 1,
@@ -52,8 +52,6 @@ def check_run_config(cfg: DictConfig) -> None:
         v = _get(cfg, key)
         if v is not None and v not in choices:
             raise UserError(f"{key}={v}: choose one of {', '.join(choices)}")
-    if cfg.env.num_envs is not None and cfg.env.num_envs < 1:
-        raise UserError(f"env.num_envs={cfg.env.num_envs}: must be >= 1")
     _check_known_keys(cfg, "")
     _check_networks(cfg.algo, "algo")
     _check_names(cfg)

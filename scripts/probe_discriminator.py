@@ -94,7 +94,7 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, default=64)
     args = ap.parse_args()
     run = build_run(compose_run(["algo=sac_amp", "scale=cpu", "backend=mujoco", "seed=0",
-                                 f"env.num_envs={args.num_envs}", f"algo.num_envs={args.num_envs}",
+                                 f"env.num_envs={args.num_envs}",
                                  f"algo.amp.discriminator.hidden=[{','.join(map(str, args.hidden))}]"]))
     env, amp = run.learner.env, run.learner.amp
     torch.manual_seed(0)

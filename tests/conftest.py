@@ -78,7 +78,7 @@ def cli():
 
 
 # Tiny but real settings for CLI runs of SAC on Pendulum (seconds on one CPU core).
-PENDULUM_SAC = ["env=gym", "env.id=Pendulum-v1", "algo=sac", "algo.num_envs=2", "algo.batch_size=32",
+PENDULUM_SAC = ["env=gym", "env.id=Pendulum-v1", "algo=sac", "env.num_envs=2", "algo.batch_size=32",
                 "algo.warmup_steps=10", "algo.updates_per_step=1", "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]",
                 "log.interval=20", "log.checkpoint_interval=40", "total_env_steps=400", "--quiet"]
 

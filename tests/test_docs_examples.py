@@ -18,7 +18,7 @@ from tests.conftest import REPO
 EXAMPLES = REPO / "docs" / "examples"
 TD3_DIR = EXAMPLES / "td3_amp"
 TD3_SEARCHPATH = f"hydra.searchpath=[file://{TD3_DIR}]"
-GO2_TINY = ["algo.num_envs=2", "env.num_envs=2", "algo.amp.batch_size=32", "algo.amp.expert_transitions=1000",
+GO2_TINY = ["env.num_envs=2", "algo.amp.batch_size=32", "algo.amp.expert_transitions=1000",
             "algo.amp.discriminator.hidden=[32,32]", "log.progress=false"]
 
 
@@ -48,7 +48,7 @@ def td3_wired(monkeypatch):
 
 def _pendulum(extra=()):
     return compose_run([TD3_SEARCHPATH, "algo=td3_amp", "algo.amp.enabled=false", "env=gym", "env.id=Pendulum-v1",
-                        "algo.num_envs=2", "algo.batch_size=128", "algo.warmup_steps=100",
+                        "env.num_envs=2", "algo.batch_size=128", "algo.warmup_steps=100",
                         "algo.actor.hidden=[64,64]", "algo.critic.hidden=[64,64]", "log.progress=false",
                         "experiment=td3", *extra])
 
@@ -97,7 +97,7 @@ def test_the_script_trains_one_run(tmp_path, monkeypatch):
     wire = script.wire
     monkeypatch.setattr(script, "wire", lambda: wire(monkeypatch.setattr))  # undone after the test
     monkeypatch.chdir(tmp_path)
-    assert script.main(["env=gym", "env.id=Pendulum-v1", "algo.amp.enabled=false", "algo.num_envs=2",
+    assert script.main(["env=gym", "env.id=Pendulum-v1", "algo.amp.enabled=false", "env.num_envs=2",
                         "algo.batch_size=32", "algo.warmup_steps=10", "total_env_steps=100", "log.interval=10",
                         "experiment=td3s", "log.progress=false"]) == 0
     meta = RunStore(tmp_path / "runs/td3s/seed=0").meta()
@@ -137,7 +137,7 @@ def test_td3_runs_from_the_cli_through_the_registration_hook(cli, tmp_path, monk
     """`ampbench run` with a learner registered from a plugin module (the hook the docs ask for)."""
     monkeypatch.setenv("AMPBENCH_PLUGINS", str(TD3_DIR / "td3_amp.py"))
     cli("run", TD3_SEARCHPATH, "algo=td3_amp", "algo.amp.enabled=false", "env=gym", "env.id=Pendulum-v1",
-        "algo.num_envs=2", "algo.batch_size=32", "algo.warmup_steps=10", "total_env_steps=200",
+        "env.num_envs=2", "algo.batch_size=32", "algo.warmup_steps=10", "total_env_steps=200",
         "log.interval=20", "experiment=td3cli", "--quiet", cwd=tmp_path)
     assert RunStore(tmp_path / "runs/td3cli/seed=0").meta()["status"] == "completed"
 
@@ -145,7 +145,7 @@ def test_td3_runs_from_the_cli_through_the_registration_hook(cli, tmp_path, monk
 # --- a new robot: a gymnasium task on our own MJCF ------------------------------------------
 def test_sprawl_robot_is_a_batched_env_for_the_learners(monkeypatch):
     monkeypatch.syspath_prepend(str(EXAMPLES / "robot"))
-    cfg = compose_run(["env=gym", "env.id=sprawl:Sprawl-v0", "algo=sac", "algo.num_envs=2"])
+    cfg = compose_run(["env=gym", "env.id=sprawl:Sprawl-v0", "algo=sac", "env.num_envs=2"])
     env = builders.build_env(cfg, torch.device("cpu"))
     td = env.reset()
     assert td["observation"].shape == (2, 27) and td["observation"].dtype == torch.float32
@@ -157,7 +157,7 @@ def test_sprawl_robot_is_a_batched_env_for_the_learners(monkeypatch):
 def test_sprawl_robot_trains_from_the_cli(cli, tmp_path, monkeypatch):
     monkeypatch.setenv("PYTHONPATH", str(EXAMPLES / "robot"))
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
-    cli("run", "env=gym", "env.id=sprawl:Sprawl-v0", "algo=ppo", "algo.num_envs=2", "algo.num_steps=16",
+    cli("run", "env=gym", "env.id=sprawl:Sprawl-v0", "algo=ppo", "env.num_envs=2", "algo.num_steps=16",
         "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]", "total_env_steps=128", "log.interval=16",
         "experiment=sprawl", "--quiet", cwd=tmp_path)
     store = RunStore(tmp_path / "runs/sprawl/seed=0")
@@ -181,7 +181,7 @@ def test_new_sweep_space_runs_as_a_sweep_config(tmp_path, monkeypatch):
     shutil.copy(EXAMPLES / "sweeps" / "pendulum_discount.yaml", config / "sweep")
     monkeypatch.setattr(sweep_compose, "config_dir", lambda: config)
     monkeypatch.chdir(tmp_path)
-    status = run_sweep(["sweep=pendulum_discount", "workers=1", "sweep.n_trials=2", "algo.num_envs=2",
+    status = run_sweep(["sweep=pendulum_discount", "workers=1", "sweep.n_trials=2", "env.num_envs=2",
                         "algo.batch_size=32", "algo.warmup_steps=10", "algo.actor.hidden=[32,32]",
                         "algo.critic.hidden=[32,32]", "total_env_steps=200", "log.interval=20",
                         "log.progress=false"], sweep_platform())
@@ -202,7 +202,7 @@ def test_episode_length_section_is_added_to_the_report(cli, tmp_path, monkeypatc
     spec = importlib.util.spec_from_file_location("episode_length", EXAMPLES / "report_section" / "episode_length.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    cli("run", "env=gym", "env.id=Pendulum-v1", "algo=sac", "algo.num_envs=2", "algo.batch_size=32,64",
+    cli("run", "env=gym", "env.id=Pendulum-v1", "algo=sac", "env.num_envs=2", "algo.batch_size=32,64",
         "algo.warmup_steps=10", "algo.updates_per_step=1", "algo.actor.hidden=[32,32]",
         "algo.critic.hidden=[32,32]", "seed=0..1", "total_env_steps=1000", "log.interval=50", "experiment=e",
         "--quiet", cwd=tmp_path)
@@ -240,7 +240,7 @@ def test_td3_actor_warm_start_into_wider_inputs(td3_wired):
 # --- a new terrain option --------------------------------------------------------------------
 def test_wave_5cm_terrain_builds_a_go2_env_with_its_levels():
     cfg = compose_run([f"hydra.searchpath=[file://{EXAMPLES / 'terrain'}]", "terrain=wave_5cm", "scale=cpu",
-                       "env.num_envs=2", "algo.num_envs=2"])
+                       "env.num_envs=2"])
     assert cfg.terrain.name == "wave" and cfg.terrain.levels == 8 and cfg.terrain.max_height == 0.05
     assert cfg.terrain.curriculum and cfg.terrain.in_observation  # inherited from terrain=wave
     device = torch.device("cpu")

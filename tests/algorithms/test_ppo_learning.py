@@ -50,7 +50,7 @@ def test_ppo_inverted_pendulum_reaches_900(one_thread):
     torch.manual_seed(0)
     # Escontrela et al.'s PPO settings (24 steps, 5 epochs, 4 minibatches, clip 0.2, adaptive lr
     # 1e-3 / KL 0.01, gamma 0.99, lambda 0.95, entropy 0.01); smaller nets for 2 CPU cores
-    cfg = PPOConfig(actor=MLPConfig([64, 64], "elu"), critic=MLPConfig([64, 64], "elu"), num_envs=8)
+    cfg = PPOConfig(actor=MLPConfig([64, 64], "elu"), critic=MLPConfig([64, 64], "elu"))
     learner = PPOLearner(_env(8, seed=0), cfg, None, seed=0)
     eval_env = _env(4, seed=123)
     start, best, history = time.monotonic(), -1.0, []

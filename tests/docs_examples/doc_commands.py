@@ -39,9 +39,9 @@ TINY_COMMON = ["total_env_steps=48", "log.interval=8", "log.checkpoint_interval=
                "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]",
                "algo.amp.batch_size=32", "algo.amp.discriminator.hidden=[32,32]",
                "algo.amp.expert_transitions=1000", "eval.interval=0"]
-TINY_SAC = ["algo.num_envs=2", "env.num_envs=2", "algo.batch_size=32", "algo.warmup_steps=4",
+TINY_SAC = ["env.num_envs=2", "algo.batch_size=32", "algo.warmup_steps=4",
             "algo.updates_per_step=1", "replay.capacity=1000"]
-TINY_PPO = ["algo.num_envs=2", "env.num_envs=2", "algo.num_steps=8", "algo.amp.policy_buffer_size=1000"]
+TINY_PPO = ["env.num_envs=2", "algo.num_steps=8", "algo.amp.policy_buffer_size=1000"]
 MAX_SEEDS, MAX_TRIALS, MAX_WORKERS = 2, 2, 2
 
 

@@ -55,7 +55,7 @@ def test_a_finished_run_prints_the_next_steps(tmp_path, monkeypatch, capsys):
 
 
 # A tiny but real AMP+SAC flat experiment of two seeds on the CPU (about 15 s), shared below.
-GO2_TINY = ["algo=sac_amp", "scale=cpu", "backend=mujoco", "total_env_steps=16", "env.num_envs=2", "algo.num_envs=2",
+GO2_TINY = ["algo=sac_amp", "scale=cpu", "backend=mujoco", "total_env_steps=16", "env.num_envs=2",
             "algo.batch_size=16", "algo.warmup_steps=2", "algo.updates_per_step=1", "replay.capacity=1000",
             "algo.actor.hidden=[16,16]", "algo.critic.hidden=[16,16]", "algo.amp.batch_size=16",
             "algo.amp.discriminator.hidden=[16,16]", "algo.amp.expert_transitions=500", "eval.interval=0",

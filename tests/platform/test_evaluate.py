@@ -8,7 +8,7 @@ from ampbench.errors import UserError
 from ampbench.evaluate import evaluate_run, terrain_cell
 
 # A tiny but real AMP+SAC wave run on the CPU (seconds), and a short eval schedule (0.6 s).
-TINY_WAVE = ["algo=sac_amp", "terrain=wave", "scale=cpu", "total_env_steps=16", "env.num_envs=2", "algo.num_envs=2",
+TINY_WAVE = ["algo=sac_amp", "terrain=wave", "scale=cpu", "total_env_steps=16", "env.num_envs=2",
              "algo.batch_size=16", "algo.warmup_steps=2", "algo.updates_per_step=1", "replay.capacity=1000",
              "algo.actor.hidden=[16,16]", "algo.critic.hidden=[16,16]", "algo.amp.batch_size=16",
              "algo.amp.discriminator.hidden=[16,16]", "algo.amp.expert_transitions=500", "eval.interval=0",

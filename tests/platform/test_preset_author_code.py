@@ -61,7 +61,7 @@ def test_author_code_keeps_the_scale_groups_sizes():
 
 
 def test_tiny_cpu_run_trains(cli, tmp_path):
-    args = ["run", "preset=author_code", "scale=cpu", "env.num_envs=4", "algo.num_envs=4", "algo.warmup_steps=24",
+    args = ["run", "preset=author_code", "scale=cpu", "env.num_envs=4", "algo.warmup_steps=24",
             "algo.batch_size=64", "algo.amp.batch_size=64", "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]",
             "algo.amp.discriminator.hidden=[32,32]", "algo.amp.expert_transitions=2000", "replay.capacity=5000",
             "total_env_steps=384", "log.interval=24", "log.checkpoint_interval=48", "experiment=ac", "--quiet"]

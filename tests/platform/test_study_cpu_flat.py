@@ -21,8 +21,8 @@ SEEDS = [0, 1, 2, 3, 4]
 CUT = ["study.stages.0.total_env_steps=768", "log.interval=1", "study.stages.0.eval.seconds_per_command=0.2",
        "study.stages.0.eval.episodes=1", "env.max_episode_steps=20"]
 # a few cheap iterations of a learner built in-process
-SHORT = {"sac_amp": ["algo.warmup_steps=2", "env.num_envs=4", "algo.num_envs=4"],
-         "ppo_amp": ["algo.num_steps=4", "env.num_envs=4", "algo.num_envs=4"]}
+SHORT = {"sac_amp": ["algo.warmup_steps=2", "env.num_envs=4"],
+         "ppo_amp": ["algo.num_steps=4", "env.num_envs=4"]}
 LIVE = {"sac_amp": "algo.freeze_actor=false", "ppo_amp": "algo.freeze_actor=false"}
 
 
@@ -59,7 +59,7 @@ def test_cpu_flat_run_config_is_the_cpu_scale_go2_on_flat_ground(learner):
     cfg = compose_job(run.overrides)
     assert cfg.env.name == "go2" and cfg.terrain.name == "flat" and list(cfg.motion.clips) == ["walk", "trot"]
     assert cfg.backend.name == "mujoco" and cfg.backend.threads == 1
-    assert cfg.env.num_envs == 16 and cfg.algo.num_envs == 16
+    assert cfg.env.num_envs == 16
     assert cfg.total_env_steps == BUDGET[learner] and cfg.budget.seconds == 300.0
     assert cfg.seed == 3 and cfg.tags.control_of == learner
     if learner == "sac_amp":

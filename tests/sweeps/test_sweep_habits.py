@@ -11,7 +11,7 @@ from ampbench.cmd_sweep import sweep_platform
 pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
 
 # 40 env steps of a tiny SAC on Pendulum: a couple of seconds per trial
-TRIAL = ["total_env_steps=40", "algo.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20",
+TRIAL = ["total_env_steps=40", "env.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20",
          "algo.actor.hidden=[16,16]", "algo.critic.hidden=[16,16]", "replay.capacity=1000",
          "sweep.params.algo.batch_size.choices=[16]", "sweep.pruner=none"]
 

@@ -25,7 +25,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalW
 USER = "ampbench"
 # The cheap real objective of test_sweep_runs.py (small SAC on Pendulum), a bit longer so that
 # the killed worker is surely mid-training.
-TRIAL = ["algo.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20",
+TRIAL = ["env.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20",
          "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]", "replay.capacity=10000",
          "sweep.params.algo.batch_size.choices=[32,64]", "total_env_steps=120"]
 

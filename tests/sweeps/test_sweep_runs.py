@@ -22,7 +22,7 @@ pytestmark = [pytest.mark.filterwarnings("ignore::optuna.exceptions.Experimental
 
 # The cheap real objective: 60 steps of a small SAC on Pendulum (40 updates; seconds per trial
 # on an idle CPU core).
-TRIAL = ["algo.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20", "algo.actor.hidden=[32,32]",
+TRIAL = ["env.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20", "algo.actor.hidden=[32,32]",
          "algo.critic.hidden=[32,32]", "replay.capacity=10000", "sweep.params.algo.batch_size.choices=[32,64]"]
 
 

@@ -43,7 +43,6 @@ class TD3Config:
     policy_noise: float = 0.2          # target policy smoothing noise (same units)
     noise_clip: float = 0.5
     capacity: int = 100_000            # replay transitions
-    num_envs: int = 1                  # vectorised envs when the env config leaves it unset
     amp: AMPConfig = field(default_factory=AMPConfig)
 
 

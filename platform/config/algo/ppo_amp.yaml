@@ -1,10 +1,10 @@
-# AMP+PPO baseline with the settings of Escontrela et al. 2022 (AMP for hardware).
+# AMP+PPO baseline with the settings of Escontrela et al. 2022 (AMP for hardware); its 4096 worlds
+# are env.num_envs (algo_overrides/ppo_amp.yaml).
 defaults:
   - ppo_schema
   - _self_
 
 name: ppo_amp
-num_envs: 4096
 actor: {hidden: [512, 256, 128], activation: elu}
 critic: {hidden: [512, 256, 128], activation: elu}
 num_steps: 24

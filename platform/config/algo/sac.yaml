@@ -5,8 +5,6 @@ defaults:
   - _self_
 
 name: sac
-num_envs: 4
-replay_capacity: 100000
 actor: {hidden: [64, 64], activation: gelu}
 critic: {hidden: [64, 64], activation: gelu}
 actor_lr: 1.0e-3
@@ -16,6 +14,6 @@ gamma: 0.99
 n_step: 3
 tau: 0.01
 batch_size: 256
-updates_per_step: 4               # one update per collected transition at 4 envs
+updates_per_step: 4               # one update per collected transition at 4 envs (algo_overrides/sac.yaml)
 warmup_steps: 250
 min_std: [0.0]

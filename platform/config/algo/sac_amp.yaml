@@ -1,12 +1,11 @@
-# AMP+SAC with the paper's settings (Lessa et al., Tables I and II). num_envs 4096 is the GPU
-# scale; scale=cpu (scale_overrides/cpu_sac_amp.yaml) shrinks it for machines without a GPU.
+# AMP+SAC with the paper's settings (Lessa et al., Tables I and II). Its 4096 worlds and replay
+# size are the env's and the replay's keys (algo_overrides/sac_amp.yaml); scale=cpu
+# (scale_overrides/cpu_sac_amp.yaml) shrinks them for machines without a GPU.
 defaults:
   - sac_schema
   - _self_
 
 name: sac_amp
-num_envs: 4096
-replay_capacity: 10000000         # paper table 1e7 (its text says 1e6); replay.capacity reads it
 actor: {hidden: [1024, 512], activation: gelu}
 critic: {hidden: [1024, 512], activation: gelu}
 actor_lr: 1.0e-3

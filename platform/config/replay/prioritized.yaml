@@ -1,10 +1,9 @@
-# Replay: prioritized. Capacity defaults to the algo's replay_capacity (sac_amp: the paper's 1e7 transitions).
+# Replay: prioritized. Its capacity is set per learner in algo_overrides/<algo>.yaml (sac_amp: the paper's 1e7 transitions).
 defaults:
   - replay_schema
   - _self_
 
 kind: prioritized
-capacity: ${oc.select:algo.replay_capacity,1000000}
 alpha: 0.6                 # priority exponent
 beta: 0.4                  # initial importance-sampling exponent, annealed to 1
 beta_steps: 100000         # vectorised steps over which beta reaches 1

@@ -1,7 +1,6 @@
-# Replay: uniform. Capacity defaults to the algo's replay_capacity (sac_amp: the paper's 1e7 transitions).
+# Replay: uniform. Its capacity is set per learner in algo_overrides/<algo>.yaml (sac_amp: the paper's 1e7 transitions).
 defaults:
   - replay_schema
   - _self_
 
 kind: uniform
-capacity: ${oc.select:algo.replay_capacity,1000000}

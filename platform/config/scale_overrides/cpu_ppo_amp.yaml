@@ -5,7 +5,6 @@ total_env_steps: 24000
 env:
   num_envs: 16
 algo:
-  num_envs: 16
   actor:
     hidden: [128, 128]
   critic:

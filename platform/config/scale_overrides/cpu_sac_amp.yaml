@@ -6,7 +6,6 @@ total_env_steps: 48000
 env:
   num_envs: 16
 algo:
-  num_envs: 16
   batch_size: 512
   updates_per_step: 1
   warmup_steps: 20

@@ -10,7 +10,6 @@ overrides:
   - scale=cpu
   - backend=mujoco
   - env.num_envs=2
-  - algo.num_envs=2
   - log.interval=8
   - log.checkpoint_interval=16
   - algo.actor.hidden=[32,32]
