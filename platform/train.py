@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ampbench import provenance
 from ampbench.builders import build_env, build_run, resolve_device
+from ampbench.compose import override_files
 from ampbench.envs.errors import NonFiniteActionError
 from ampbench.errors import RunFailed, RunInterrupted, RunPruned, TrainingDiverged, UserError
 from ampbench.progress import TrainProgress
@@ -41,7 +42,8 @@ def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = ()
     """Train one run into ``run_dir`` (resuming it when ``cfg.resume``); returns the last row.
 
     ``overrides`` (the job's Hydra overrides) are kept in meta.json, so that `ampbench resume`
-    and `ampbench eval` compose exactly the same typed config again. Raises RunLocked (another
+    and `ampbench eval` compose exactly the same typed config again, with the per-combination
+    override files they applied (``override_files``). Raises RunLocked (another
     live writer), UserError (bad input, recorded as `failed` once the folder exists), RunFailed
     (any other failure, recorded), RunInterrupted, RunPruned or TrainingDiverged (recorded).
     """
@@ -82,7 +84,9 @@ def _open_store(cfg: DictConfig, run_dir: Path, device, overrides) -> tuple[RunS
     store = RunStore(run_dir)
     if not cfg.resume:
         meta = provenance.collect(str(device))
-        store = RunStore.create(run_dir, cfg, {**meta, "overrides": list(overrides or []),
+        # the per-combination files its overrides applied (without overrides: not known here)
+        files = {"override_files": override_files(list(overrides))} if overrides is not None else {}
+        store = RunStore.create(run_dir, cfg, {**meta, **files, "overrides": list(overrides or []),
                                                "experiment": cfg.experiment, "seed": cfg.seed,
                                                "tags": dict(cfg.tags), "backend": _backend_used(cfg)})
         return store, None
@@ -104,6 +108,7 @@ def _open_store(cfg: DictConfig, run_dir: Path, device, overrides) -> tuple[RunS
         meta["override_history"] = meta.get("override_history", []) + [
             {"time": now, "time_iso": iso_time(now), "previous": meta.get("overrides", []), "changes": changes}]
         meta["overrides"] = list(overrides or [])
+        meta["override_files"] = override_files(list(overrides or []))   # those the new overrides apply
         atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
         print(f"ampbench: {run_dir}: resuming with changed overrides: {'; '.join(changes)}", flush=True)
     store.write_meta({**meta, "resumed_at": now, "resumed_at_iso": iso_time(now),

@@ -1,8 +1,10 @@
 """Seed ranges, sweep expansion and config validation (typed schemas)."""
 
+import json
+
 import pytest
 
-from ampbench.compose import compose_run, expand_ranges, split_sweeps
+from ampbench.compose import compose_run, expand_ranges, override_files, split_sweeps
 from ampbench.errors import UserError
 
 
@@ -53,3 +55,76 @@ def test_config_errors_name_the_bad_value(bad, needle):
     with pytest.raises(UserError, match=needle) as e:
         compose_run(bad)
     assert "\n" not in str(e.value)
+
+
+# env.num_envs and replay.capacity of every learner x scale before they had one home each
+# (algo.num_envs / algo.replay_capacity, read through builders.num_envs and the replay yamls'
+# ${oc.select:algo.replay_capacity,1000000}): (worlds, replay capacity)
+OLD_SIZES = {
+    ("sac_amp", "full"): (4096, 10_000_000), ("sac_amp", "cpu"): (16, 100_000),
+    ("ppo_amp", "full"): (4096, 1_000_000), ("ppo_amp", "cpu"): (16, 1_000_000),
+    ("sac", "full"): (4, 100_000), ("sac", "cpu"): (4, 100_000),
+    ("ppo", "full"): (8, 1_000_000), ("ppo", "cpu"): (8, 1_000_000),
+}
+
+
+@pytest.mark.parametrize("algo, scale", sorted(OLD_SIZES))
+@pytest.mark.parametrize("replay", ["uniform", "prioritized", "recent"])
+def test_sizes_of_every_learner_and_scale_are_the_old_ones(algo, scale, replay):
+    cfg = compose_run([f"algo={algo}", f"scale={scale}", f"replay={replay}"])
+    assert (cfg.env.num_envs, cfg.replay.capacity) == OLD_SIZES[algo, scale]
+    assert "num_envs" not in cfg.algo and "replay_capacity" not in cfg.algo
+
+
+@pytest.mark.parametrize("algo", ["sac_amp", "ppo_amp"])
+def test_moved_keys_fail_naming_their_new_key(algo):
+    for old, new in [("algo.num_envs=8", "env.num_envs=8"),
+                     ("algo.replay_capacity=500", "replay.capacity=500")]:
+        with pytest.raises(UserError, match=f"^{old.split('=')[0]}: no such config key .*{new}") as e:
+            compose_run([f"algo={algo}", old])
+        assert "\n" not in str(e.value)
+
+
+def test_run_with_an_old_key_exits_2_in_one_line_and_writes_nothing(cli, tmp_path):
+    proc = cli("run", "algo.num_envs=4", cwd=tmp_path, check=False)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "ampbench: error: algo.num_envs: no such config key (it is env.num_envs now: env.num_envs=4)"]
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("overrides, files", [
+    (["scale=full"], ["algo_overrides/sac_amp.yaml"]),
+    (["scale=cpu"], ["algo_overrides/sac_amp.yaml", "scale_overrides/cpu_sac_amp.yaml"]),
+    (["scale=cpu", "algo=sac", "env=gym"], ["algo_overrides/sac.yaml"]),
+    (["scale=full", "terrain=wave"], ["algo_overrides/sac_amp.yaml", "terrain_overrides/wave_sac_amp.yaml"]),
+    (["scale=full", "terrain=wave_curriculum"],              # its file extends wave's: the values' file
+     ["algo_overrides/sac_amp.yaml", "terrain_overrides/wave_sac_amp.yaml"]),
+    (["scale=full", "terrain=wave", "algo=ppo_amp"], ["algo_overrides/ppo_amp.yaml"]),
+    (["scale=cpu", "preset=author_code", "terrain=author"],
+     ["algo_overrides/sac_amp.yaml", "scale_overrides/cpu_sac_amp.yaml",
+      "preset_overrides/author_code_sac_amp.yaml", "preset_terrain_overrides/author_code_author.yaml"]),
+])
+def test_override_files_names_the_files_a_job_applied(overrides, files):
+    assert override_files(overrides) == files
+
+
+@pytest.mark.parametrize("algo", ["sac_amp", "ppo_amp", "sac", "ppo"])
+@pytest.mark.parametrize("preset", ["default", "paper", "author_code"])
+def test_wave_curriculum_composes_as_wave(algo, preset):
+    """terrain_overrides/wave_sac_amp.yaml serves both names (wave_curriculum's file extends it)."""
+    from omegaconf import OmegaConf
+
+    wave, curriculum = (compose_run(["scale=full", f"algo={algo}", f"preset={preset}", f"terrain={t}"])
+                        for t in ("wave", "wave_curriculum"))
+    assert OmegaConf.to_container(wave) == OmegaConf.to_container(curriculum)
+    assert wave.algo.amp.updates_per_iteration == {"sac_amp": 4, "ppo_amp": 20}.get(algo, 1)
+
+
+def test_cfg_job_and_meta_json_list_the_override_files(cli, tmp_path, pendulum_sac):
+    shown = cli("run", "--cfg", "job", "scale=cpu", "terrain=wave", cwd=tmp_path).stdout
+    assert ("# override files applied: algo_overrides/sac_amp.yaml, scale_overrides/cpu_sac_amp.yaml, "
+            "terrain_overrides/wave_sac_amp.yaml\n") in shown
+    cli("run", *pendulum_sac, "experiment=files", cwd=tmp_path)
+    meta = json.loads((tmp_path / "runs/files/seed=0/meta.json").read_text())
+    assert meta["override_files"] == ["algo_overrides/sac.yaml"]

@@ -1,6 +1,7 @@
 # @package _global_
-# The paper's terrain runs: "we increased the number of discriminator update steps per
-# iteration to four" (AMP+SAC; the AMP+PPO baseline keeps Escontrela's per-minibatch updates).
-algo:
-  amp:
-    updates_per_iteration: 4
+# terrain=wave_curriculum is terrain=wave (terrain/wave_curriculum.yaml extends wave.yaml), so
+# its AMP+SAC settings are wave's: extended here, kept in wave_sac_amp.yaml only. (This file is
+# looked up by the option's name, which an option's own defaults list cannot change: Hydra allows
+# one terrain_overrides choice per config.)
+defaults:
+  - wave_sac_amp
