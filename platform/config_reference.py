@@ -61,14 +61,18 @@ def _table(rows: list[tuple[str, str, str]]) -> list[str]:
     return lines
 
 
-def _options(group: str) -> list[str]:
+def _options(group: str, as_files: bool = False) -> list[str]:
+    """One line per yaml option of a group: ``group=option`` (or its file) and the values it sets."""
     folder = CONFIG_DIR / group
     lines = []
     for f in sorted(folder.glob("*.yaml")):
         data = yaml.safe_load(f.read_text()) or {}
-        data.pop("defaults", None)
+        defaults = data.pop("defaults", None) or []
         values = ", ".join(f"`{k}={v}`" for k, v in _flatten(data)) or "the schema's defaults"
-        lines.append(f"- `{group}={f.stem}`: {values}")
+        if as_files:   # an override file extending another (`defaults: [wave_sac_amp]`) says which
+            extends = [f"`{group}/{d}.yaml`" for d in defaults if isinstance(d, str) and d != "_self_"]
+            values = f"extends {', '.join(extends)}" if extends and not _flatten(data) else values
+        lines.append(f"- `{group}/{f.name}`: {values}" if as_files else f"- `{group}={f.stem}`: {values}")
     return lines
 
 
@@ -96,6 +100,13 @@ def render() -> str:
         lines += ["", f"## Group `{group}`", "", "Options:", ""] + _options(group)
         for name, cls in schemas.items():
             lines += ["", f"Schema `{cls.__name__}` (`{group}.<key>`):", ""] + _table(schema_rows(cls))
+    lines += ["", "## Per-combination override files", "",
+              "Applied by `platform/config/config.yaml` for the options chosen",
+              "(`algo_overrides/<algo>.yaml`, `scale_overrides/<scale>_<algo>.yaml`, ...; keys from the top",
+              "level), before the command line's overrides; `ampbench run --cfg job` lists those a job",
+              "applied, meta.json keeps them as `override_files`.", ""]
+    for folder in sorted(p for p in CONFIG_DIR.iterdir() if p.is_dir() and p.name.endswith("_overrides")):
+        lines += _options(folder.name, as_files=True)
     return "\n".join(lines) + "\n"
 
 
