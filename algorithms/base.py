@@ -15,11 +15,14 @@ from __future__ import annotations
 
 import abc
 import contextlib
-from typing import Any
+from typing import Any, Callable, Iterable, Mapping
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.envs import EnvBase
+
+from ampbench.algorithms.graphed import GraphedUpdate, captured_of
 
 
 def apply_matmul_precision(precision: str, allowed: tuple[str, ...] = ("highest", "high", "bf16")) -> None:
@@ -73,6 +76,14 @@ class MetricAccumulator:
         for k, v in values.items():
             self.add(k, v)
 
+    def add_outputs(self, out: Mapping[str, torch.Tensor], names: Iterable[str]) -> None:
+        """``add(k, out[k])`` for each of ``names``, through one stacked copy: a graphed update's
+        outputs are overwritten by its next replay, and one stack is one kernel, not one per name."""
+        names = tuple(names)
+        values = torch.stack([out[k].detach().float().reshape(()) for k in names])
+        for i, k in enumerate(names):
+            self.add(k, values[i])
+
     def pop(self) -> dict[str, float]:
         """Means since the last pop; a weighted metric with zero count is omitted."""
         if not self._sums:
@@ -89,12 +100,90 @@ class MetricAccumulator:
         return {n: s / c for n, s, c in zip(names, packed[0], packed[1]) if c > 0}
 
 
+def action_bounds(env: EnvBase, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-dimension float32 low and high of the env's action spec on ``device`` (infinite when the
+    spec has no box)."""
+    act_dim = env.action_spec.shape[-1]
+    space = getattr(env.action_spec, "space", None)
+    if space is None or not hasattr(space, "low"):
+        inf = torch.full((act_dim,), float("inf"), device=device)
+        return -inf, inf
+    low = torch.as_tensor(space.low, dtype=torch.float32).reshape(-1, act_dim)[0]
+    high = torch.as_tensor(space.high, dtype=torch.float32).reshape(-1, act_dim)[0]
+    return low.to(device), high.to(device)
+
+
+def record_env_signals(metrics: MetricAccumulator, nxt: TensorDictBase) -> None:
+    """The env's signals in ``nxt`` (the ``"next"`` of a step or of a rollout), where it emits them:
+    mean return and length of the episodes that ended, each reward term's mean (``rew_<term>``) and
+    the tracking ratio. The learner records ``task_reward`` and ``reward`` itself."""
+    done = nxt.get("done").reshape(-1).float()
+    n_done = done.sum()
+    keys = nxt.keys()
+    if "episode_reward" in keys:
+        metrics.add_weighted("episode_return", (nxt.get("episode_reward").reshape(-1) * done).sum(), n_done)
+    if "step_count" in keys:
+        length = nxt.get("step_count").reshape(-1).float()
+        metrics.add_weighted("episode_length", (length * done).sum(), n_done)
+    if "reward_terms" in keys:
+        for name, value in nxt.get("reward_terms").items():
+            metrics.add(f"rew_{name}", value.mean())
+    if "tracking_ratio" in keys:
+        metrics.add("tracking_ratio", nxt.get("tracking_ratio").mean())
+
+
+def check_parts(parts: str) -> None:
+    """Refuse a ``parts`` that :meth:`Learner.load_state_dict` does not know."""
+    if parts not in ("all", "actor"):
+        raise ValueError(f"parts must be 'all' or 'actor', got {parts!r}")
+
+
+def compiled_losses(fn: Callable, cfg: Any, amp: Any = None) -> Callable:
+    """``fn`` under ``torch.compile`` (``cfg.compile_backend``, ``cfg.compile_mode``) when
+    ``cfg.compile``, and the discriminator's loss with it; ``fn`` itself otherwise. Only the losses:
+    backward, clipping and the optimiser steps run as they are (inside the update's CUDA graph)."""
+    if not cfg.compile:
+        return fn
+    compiled = torch.compile(fn, backend=cfg.compile_backend, mode=cfg.compile_mode)
+    if amp is not None:
+        amp.compile_loss(cfg.compile_backend, cfg.compile_mode)
+    return compiled
+
+
+class UpdateGraphs(dict):
+    """``{False: update, True: update with the discriminator}``, each a :class:`GraphedUpdate` of
+    ``fn(inputs, with_discriminator)``: one graph per kind, since the discriminator's loss and
+    penalty are extra kernels. ``names`` are the two names :meth:`Learner.cuda_graphs` reports."""
+
+    def __init__(self, fn: Callable[[TensorDictBase, bool], dict], enabled: bool,
+                 names: tuple[str, str]) -> None:
+        super().__init__((flag, GraphedUpdate(lambda b, f=flag: fn(b, f), enabled)) for flag in (False, True))
+        self.enabled, self.names = enabled, dict(zip((False, True), names))
+
+    def report(self) -> dict[str, bool]:
+        """``{name: captured}`` for the graphs used; ``{}`` when updates are not graphed."""
+        if not self.enabled:
+            return {}
+        return captured_of({self.names[flag]: g for flag, g in self.items()})
+
+
 class Learner(abc.ABC):
     """One algorithm's whole training state, driven by ``ampbench``'s trainer."""
 
     env: EnvBase
     step: int = 0                 # vectorised env steps done so far
     metrics: MetricAccumulator
+    _graphs: UpdateGraphs | None = None   # set by a learner whose updates replay as CUDA graphs
+
+    def _init_state(self, env: EnvBase, cfg: Any, amp: Any, seed: int) -> None:
+        """What every built-in learner starts from: the seed, its env, config and AMP component,
+        the device, an empty accumulator, zero counters, and whether updates replay as CUDA graphs
+        (``cfg.cuda_graph`` on a CUDA device)."""
+        torch.manual_seed(int(seed))
+        self.env, self.cfg, self.amp = env, cfg, amp
+        self.device = env.device if env.device is not None else torch.device("cpu")
+        self.metrics, self.step, self.updates = MetricAccumulator(), 0, 0
+        self._use_graph = bool(cfg.cuda_graph) and self.device.type == "cuda"
 
     @property
     def num_envs(self) -> int:
@@ -102,7 +191,7 @@ class Learner(abc.ABC):
 
     def cuda_graphs(self) -> dict[str, bool]:
         """Name -> captured, for each update replayed as a CUDA graph (empty when none is used)."""
-        return {}
+        return {} if self._graphs is None else self._graphs.report()
 
     @property
     @abc.abstractmethod

@@ -25,12 +25,14 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ampbench.algorithms.amp import AMPComponent
-from ampbench.algorithms.base import Learner, MetricAccumulator, apply_matmul_precision
+from ampbench.algorithms.base import (
+    Learner, UpdateGraphs, action_bounds, apply_matmul_precision, check_parts, compiled_losses,
+    record_env_signals)
 from ampbench.algorithms.config import PPOConfig, ReplayConfig
-from ampbench.algorithms.graphed import GraphedUpdate, captured_of
 from ampbench.algorithms.networks import (NORM_OBS_KEY, GaussianActorNet, action_std_floor, build_mlp,
                                           load_widened, make_obs_norm, norm_module)
 from ampbench.algorithms.replay import Replay
+from ampbench.plugins import register_learner
 
 RAW_ACTION = "raw_action"    # the Gaussian sample the log-prob belongs to; "action" is it clamped to the spec
 LOG_PROB = "raw_action_log_prob"
@@ -83,42 +85,21 @@ class _Clamp(nn.Module):
         return torch.maximum(torch.minimum(a, self.high), self.low)
 
 
-def _action_bounds(env: EnvBase, act_dim: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Per-dimension low/high of the action spec (infinite when it is unbounded)."""
-    space = getattr(env.action_spec, "space", None)
-    if space is None or not hasattr(space, "low"):
-        inf = torch.full((act_dim,), float("inf"), device=env.device)
-        return -inf, inf
-    low = torch.as_tensor(space.low, dtype=torch.float32).reshape(-1, act_dim)[0]
-    high = torch.as_tensor(space.high, dtype=torch.float32).reshape(-1, act_dim)[0]
-    return low.to(env.device), high.to(env.device)
-
-
 class PPOLearner(Learner):
     """Clipped PPO with GAE, KL-adaptive learning rate and optional AMP style reward."""
 
     def __init__(self, env: EnvBase, cfg: PPOConfig, amp: AMPComponent | None = None, seed: int = 0) -> None:
         apply_matmul_precision(cfg.matmul_precision, allowed=("highest", "high"))
-        torch.manual_seed(int(seed))
-        self.env, self.cfg, self.amp, self.seed = env, cfg, amp, int(seed)
-        self.device = torch.device(env.device)
-        self._use_graph = cfg.cuda_graph and self.device.type == "cuda"
-        self.metrics = MetricAccumulator()
-        self.step, self.iteration, self.updates = 0, 0, 0   # updates: minibatch gradient steps
+        self._init_state(env, cfg, amp, seed)
+        self.iteration = 0   # iterate() calls; self.updates counts minibatch gradient steps
         obs_dim = int(env.observation_spec["observation"].shape[-1])
         act_dim = int(env.action_spec.shape[-1])
         self._build_networks(obs_dim, act_dim)
         self._build_optimiser()
         self.gae = make_gae(cfg, self.critic)
         self._amp_buffer = self._make_amp_buffer() if amp is not None else None
-        self._ppo_terms_fn = self._ppo_terms
-        if cfg.compile:   # the losses only: backward, clipping and Adam run as they are (inside the graph)
-            self._ppo_terms_fn = torch.compile(self._ppo_terms, backend=cfg.compile_backend, mode=cfg.compile_mode)
-            if amp is not None:
-                amp.compile_loss(cfg.compile_backend, cfg.compile_mode)
-        # one graph per kind of minibatch step: with the discriminator and its gradient penalty, and without
-        self._graphs = {a: GraphedUpdate(lambda b, a=a: self._gradient_step(b, a), self._use_graph)
-                        for a in (False, True)}
+        self._ppo_terms_fn = compiled_losses(self._ppo_terms, cfg, amp)
+        self._graphs = UpdateGraphs(self._gradient_step, self._use_graph, ("minibatch", "minibatch_with_amp"))
         self._rollout: TensorDictBase | None = None
         self._td: TensorDictBase | None = None
 
@@ -139,7 +120,7 @@ class PPOLearner(Learner):
         self.critic_net = build_mlp(obs_dim, 1, cfg.critic).to(self.device)
         self.critic = TensorDictSequential(norm_module(self.obs_norm),
                                            ValueOperator(self.critic_net, in_keys=[NORM_OBS_KEY]))
-        low, high = _action_bounds(self.env, act_dim)
+        low, high = action_bounds(self.env, self.device)
         self.clamp = TensorDictModule(_Clamp(low, high), in_keys=[RAW_ACTION], out_keys=["action"])
         self._policy = TensorDictSequential(self.actor, self.clamp)
         self.loss_module = ClipPPOLoss(
@@ -176,23 +157,18 @@ class PPOLearner(Learner):
     def _make_amp_buffer(self) -> Replay:
         """Policy (s, s') pairs for the discriminator: a uniform device ring buffer (the SAC replay's
         class, so an iteration's batches are drawn in one call and sliced)."""
-        return Replay(ReplayConfig(capacity=int(self.cfg.amp.policy_buffer_size)),
+        return Replay(ReplayConfig(capacity=int(self.amp.cfg.policy_buffer_size)),
                       self._amp_batch_size(), self.device)
 
     def _amp_batch_size(self) -> int:
         """``amp.batch_size``; 0 means the PPO minibatch size (Escontrela et al.)."""
-        bs = int(self.cfg.amp.batch_size)
+        bs = int(self.amp.cfg.batch_size)
         return bs if bs > 0 else max(1, self.num_envs * self.cfg.num_steps // self.cfg.minibatches)
 
     # --- Learner contract ------------------------------------------------------------------------
     @property
     def steps_per_iteration(self) -> int:
         return int(self.cfg.num_steps)
-
-    def cuda_graphs(self) -> dict[str, bool]:
-        if not self._use_graph:
-            return {}
-        return captured_of({"minibatch": self._graphs[False], "minibatch_with_amp": self._graphs[True]})
 
     def policy(self) -> TensorDictModule:
         return self._policy
@@ -255,19 +231,9 @@ class PPOLearner(Learner):
         """Per-iteration means of the rollout's env signals (tensors, reduced at log time)."""
         nxt = ro.get("next")
         self.metrics.add("task_reward", nxt.get("reward").mean())
-        if self.amp is None:
+        if self.amp is None:   # with AMP, "reward" is the mixed reward (_apply_style_reward)
             self.metrics.add("reward", nxt.get("reward").mean())
-        done = nxt.get("done").float()
-        n_done = done.sum()
-        if "episode_reward" in nxt.keys():
-            self.metrics.add_weighted("episode_return", (nxt.get("episode_reward") * done).sum(), n_done)
-        if "step_count" in nxt.keys():
-            self.metrics.add_weighted("episode_length", (nxt.get("step_count").float() * done).sum(), n_done)
-        if "reward_terms" in nxt.keys():
-            for name, value in nxt.get("reward_terms").items():
-                self.metrics.add(f"rew_{name}", value.mean())
-        if "tracking_ratio" in nxt.keys():
-            self.metrics.add("tracking_ratio", nxt.get("tracking_ratio").mean())
+        record_env_signals(self.metrics, nxt)
 
     # --- AMP -----------------------------------------------------------------------------------
     def _apply_style_reward(self, ro: TensorDictBase) -> None:
@@ -289,7 +255,7 @@ class PPOLearner(Learner):
         cfg = self.cfg
         n = flat.shape[0]
         mb = n // cfg.minibatches
-        amp_updates = 0 if self.amp is None else min(int(cfg.amp.updates_per_iteration),
+        amp_updates = 0 if self.amp is None else min(int(self.amp.cfg.updates_per_iteration),
                                                      cfg.epochs * cfg.minibatches)
         amp_batches = self._amp_batches(amp_updates)
         u = 0
@@ -324,10 +290,7 @@ class PPOLearner(Learner):
         if with_amp:
             inputs["amp"] = amp_batch
         out = self._graphs[with_amp](inputs)
-        names = _PPO_METRICS + (self.amp.metric_names if with_amp else ())
-        values = torch.stack([out[k].detach().float().reshape(()) for k in names])   # a copy of graph outputs
-        for i, k in enumerate(names):
-            self.metrics.add(k, values[i])
+        self.metrics.add_outputs(out, _PPO_METRICS + (self.amp.metric_names if with_amp else ()))
 
     def _ppo_terms(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         """Clipped surrogate, value loss, entropy bonus and KL to the rollout's policy (the compiled part)."""
@@ -374,8 +337,7 @@ class PPOLearner(Learner):
         return state
 
     def load_state_dict(self, state: dict[str, Any], parts: str = "all") -> None:
-        if parts not in ("all", "actor"):
-            raise ValueError(f"parts must be 'all' or 'actor', got {parts!r}")
+        check_parts(parts)
         load_widened(self.actor, state["actor"])
         if parts == "actor":
             return
@@ -389,3 +351,7 @@ class PPOLearner(Learner):
         self.step, self.iteration = int(state["step"]), int(state["iteration"])
         self.updates = int(state.get("updates", 0))
         self._td = None
+
+
+# registered on import, as a plugin's learner is (docs/extending.md): the factory is the class itself
+register_learner(PPOConfig, PPOLearner)

@@ -1,5 +1,5 @@
 """SAC on batched TorchRL envs: TorchRL's SACLoss (twin Q, tanh-Gaussian actor, automatic alpha),
-n-step returns from a rolling device window, device replay, optional AMP coupling (issue 10)."""
+n-step returns from a rolling device window, device replay, optional AMP coupling."""
 
 from __future__ import annotations
 
@@ -12,22 +12,19 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import SACLoss, SoftUpdate
 
-from ampbench.algorithms.base import Learner, MetricAccumulator, apply_matmul_precision, bf16_autocast
+from ampbench.algorithms.base import (
+    Learner, UpdateGraphs, action_bounds, apply_matmul_precision, bf16_autocast, check_parts, compiled_losses,
+    record_env_signals)
 from ampbench.algorithms.config import ReplayConfig, SACConfig
-from ampbench.algorithms.graphed import GraphedUpdate, captured_of
+from ampbench.algorithms.graphed import GraphedUpdate
 from ampbench.algorithms.networks import (
     NORM_OBS_KEY, action_std_floor, load_widened, make_obs_norm, make_qvalue, make_sac_actor,
     policy_with_norm)
 from ampbench.algorithms.nstep import NStepWindow, nstep_return
 from ampbench.algorithms.replay import WEIGHT_KEY, Replay
+from ampbench.plugins import register_learner
 
 _LOSS_METRICS = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
-
-
-def _action_bounds(env: EnvBase) -> tuple[torch.Tensor, torch.Tensor]:
-    spec = env.action_spec
-    act_dim = spec.shape[-1]
-    return spec.space.low.reshape(-1, act_dim)[0], spec.space.high.reshape(-1, act_dim)[0]
 
 
 class SACLearner(Learner):
@@ -35,10 +32,8 @@ class SACLearner(Learner):
 
     def __init__(self, env: EnvBase, cfg: SACConfig, replay: ReplayConfig, amp: Any = None,
                  seed: int = 0) -> None:
-        torch.manual_seed(seed)
-        self.env, self.cfg, self.amp = env, cfg, amp
-        self.device = env.device if env.device is not None else torch.device("cpu")
-        self.metrics, self.step, self.updates, self._credit = MetricAccumulator(), 0, 0, 0.0
+        self._init_state(env, cfg, amp, seed)
+        self._credit = 0.0
         self.obs_dim = env.observation_spec["observation"].shape[-1]
         self.act_dim = env.action_spec.shape[-1]
         self.amp_cfg = cfg.amp
@@ -50,7 +45,6 @@ class SACLearner(Learner):
             raise ValueError(f"algo.collect_steps must be >= 1 and algo.updates_per_collect >= 0 or null, "
                              f"got {cfg.collect_steps} and {cfg.updates_per_collect}")
         self.sample_timing = amp is not None and self.amp_cfg.reward_timing == "sample"
-        self._use_graph = cfg.cuda_graph and self.device.type == "cuda"
         if self._use_graph and cfg.compile and cfg.compile_mode == "reduce-overhead":
             raise ValueError("algo.compile_mode=reduce-overhead makes CUDA graphs of the losses itself; "
                              "use it with algo.cuda_graph=false (cuda_graph graphs the whole update)")
@@ -59,15 +53,9 @@ class SACLearner(Learner):
         self.replay = Replay(replay, cfg.batch_size, self.device)
         self.window = NStepWindow(cfg.n_step, cfg.gamma, self.num_envs, self.device,
                                   keep_sequence=("task_reward", "amp_obs", "amp_next") if self.sample_timing else ())
-        self._sac_losses_fn = self._sac_losses
-        if cfg.compile:
-            self._sac_losses_fn = torch.compile(self._sac_losses, backend=cfg.compile_backend, mode=cfg.compile_mode)
-            if amp is not None:
-                amp.compile_loss(cfg.compile_backend, cfg.compile_mode)
+        self._sac_losses_fn = compiled_losses(self._sac_losses, cfg, amp)
         apply_matmul_precision(cfg.matmul_precision)   # TF32 / bf16: numerics tested on CUDA
-        # one graph per kind of update: discriminator updates run extra kernels (its loss and penalty)
-        self._graphs = {disc: GraphedUpdate(lambda b, d=disc: self._update(b, d), self._use_graph)
-                        for disc in (False, True)}
+        self._graphs = UpdateGraphs(self._update, self._use_graph, ("update", "update_with_discriminator"))
         # the exploration policy as a graph too: TorchRL's TanhNormal checks its bounds on the host
         # each time it is built (TorchRL 0.13-0.14 skip the check only while a graph is captured)
         self._act_graph = GraphedUpdate(self._explore, self._use_graph)
@@ -76,11 +64,11 @@ class SACLearner(Learner):
     # --- construction --------------------------------------------------------------------------
     def _build_networks(self) -> None:
         cfg, dev = self.cfg, self.device
-        low, high = _action_bounds(self.env)
+        low, high = action_bounds(self.env, dev)
         self.norm = make_obs_norm(self.obs_dim, cfg.obs_norm).to(dev)
         floor = action_std_floor(self.env, cfg.min_std, self.act_dim)
         self.actor = make_sac_actor(self.obs_dim, self.act_dim, cfg.actor, floor, cfg.max_std,
-                                    low.to(dev), high.to(dev)).to(dev)
+                                    low, high).to(dev)
         qvalue = make_qvalue(self.obs_dim, self.act_dim, cfg.critic).to(dev)
         target_entropy = float(-self.act_dim if cfg.target_entropy is None else cfg.target_entropy)
         # reduction="none": we reduce ourselves, so importance weights apply to the critic loss
@@ -127,11 +115,6 @@ class SACLearner(Learner):
     @property
     def steps_per_iteration(self) -> int:
         return self.cfg.collect_steps
-
-    def cuda_graphs(self) -> dict[str, bool]:
-        if not self._use_graph:
-            return {}
-        return captured_of({"update": self._graphs[False], "update_with_discriminator": self._graphs[True]})
 
     def policy(self) -> TensorDictModule:
         return self._policy
@@ -197,21 +180,10 @@ class SACLearner(Learner):
         return task if self.sample_timing else self.amp.mix(task, style)
 
     def _record_env(self, nxt: TensorDictBase, task: torch.Tensor, reward: torch.Tensor) -> None:
-        m = self.metrics
-        m.add("task_reward", task.mean())
+        self.metrics.add("task_reward", task.mean())
         if not self.sample_timing:      # with sample timing the optimised reward exists only at sampling
-            m.add("reward", reward.mean())
-        done = nxt["done"].reshape(-1).float()
-        keys = nxt.keys()
-        if "episode_reward" in keys:
-            m.add_weighted("episode_return", (nxt["episode_reward"].reshape(-1) * done).sum(), done.sum())
-        if "step_count" in keys:
-            m.add_weighted("episode_length", (nxt["step_count"].reshape(-1).float() * done).sum(), done.sum())
-        if "reward_terms" in keys:
-            for name, value in nxt["reward_terms"].items():
-                m.add(f"rew_{name}", value.mean())
-        if "tracking_ratio" in keys:
-            m.add("tracking_ratio", nxt["tracking_ratio"].mean())
+            self.metrics.add("reward", reward.mean())
+        record_env_signals(self.metrics, nxt)
 
     # --- update --------------------------------------------------------------------------------
     def prepare(self, batch: TensorDictBase) -> TensorDictBase:
@@ -290,10 +262,7 @@ class SACLearner(Learner):
             self.replay.update_priority(batch["index"], out["td_error"])
         self.updates += 1
         names = _LOSS_METRICS + (self.amp.metric_names if disc else ()) + (("reward",) if "reward" in out else ())
-        # one stacked copy: graph outputs are overwritten by the next replay
-        values = torch.stack([out[k].detach().float().reshape(()) for k in names])
-        for i, k in enumerate(names):
-            self.metrics.add(k, values[i])
+        self.metrics.add_outputs(out, names)
         return out
 
     # --- checkpoints ---------------------------------------------------------------------------
@@ -313,8 +282,7 @@ class SACLearner(Learner):
         return state
 
     def load_state_dict(self, state: dict[str, Any], parts: str = "all") -> None:
-        if parts not in ("all", "actor"):
-            raise ValueError(f"parts must be 'all' or 'actor', got {parts!r}")
+        check_parts(parts)
         if parts == "actor":
             # the actor's parameters are the loss module's actor params: in-place copies reach both
             load_widened(self.actor, state["actor"])
@@ -337,3 +305,12 @@ class SACLearner(Learner):
         torch.set_rng_state(state["rng"])
         if "cuda_rng" in state and self.device.type == "cuda":
             torch.cuda.set_rng_state(state["cuda_rng"], self.device)
+
+
+def build(env: EnvBase, cfg: SACConfig, amp: Any, seed: int, replay: ReplayConfig) -> SACLearner:
+    """The registered factory: an ``algo`` config of class SACConfig (+ the ``replay`` group) -> SACLearner."""
+    return SACLearner(env, cfg, replay, amp=amp, seed=seed)
+
+
+# registered on import, as a plugin's learner is (docs/extending.md)
+register_learner(SACConfig, build, groups=("replay",))

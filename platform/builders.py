@@ -6,6 +6,7 @@ Shapes are read from env specs by the learners, never from config.
 
 from __future__ import annotations
 
+import importlib
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -14,6 +15,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ampbench.errors import UserError
+# register_learner also by the name plugins import it under here (ampbench.builders)
+from ampbench.plugins import register_learner, registered_learner  # noqa: F401
 
 
 def typed(node: Any) -> Any:
@@ -115,30 +118,21 @@ def build_amp(cfg: DictConfig, env, motion_lib, device: torch.device):
     return AMPComponent(feature_dim, amp_cfg, expert.sample, device, blocks=blocks)
 
 
-# schema class -> factory(env, algo_cfg, amp, seed): learners added by plugins (docs/extending.md)
-_LEARNERS: dict[type, Any] = {}
-
-
-def register_learner(schema_cls: type, factory) -> None:
-    """Make ``build_learner`` build ``factory(env, algo_cfg, amp, seed)`` for ``schema_cls`` configs."""
-    _LEARNERS[schema_cls] = factory
+# the built-in learners' modules: importing one registers its learner (register_learner), as a
+# plugin module does; imported here, when a learner is built, so composing never pays for them
+BUILTIN_LEARNERS = ("ampbench.algorithms.sac", "ampbench.algorithms.ppo")
 
 
 def build_learner(cfg: DictConfig, env, amp):
-    """``algo`` (+ ``replay``) group -> Learner."""
+    """``algo`` (+ the groups its learner reads, e.g. SAC's ``replay``) -> the registered learner."""
+    for module in BUILTIN_LEARNERS:
+        importlib.import_module(module)
     algo = typed(cfg.algo)
-    if type(algo) in _LEARNERS:
-        return _LEARNERS[type(algo)](env, algo, amp, cfg.seed)
-    kind = type(algo).__name__
-    if kind == "SACConfig":
-        from ampbench.algorithms.sac import SACLearner
-
-        return SACLearner(env, algo, typed(cfg.replay), amp=amp, seed=cfg.seed)
-    if kind == "PPOConfig":
-        from ampbench.algorithms.ppo import PPOLearner
-
-        return PPOLearner(env, algo, amp=amp, seed=cfg.seed)
-    raise UserError(f"algo={cfg.algo.name}: no learner for schema {kind}")
+    entry = registered_learner(type(algo))
+    if entry is None:
+        raise UserError(f"algo={cfg.algo.name}: no learner for schema {type(algo).__name__} "
+                        f"(a plugin registers one with ampbench.plugins.register_learner)")
+    return entry.factory(env, algo, amp, cfg.seed, **{g: typed(cfg[g]) for g in entry.groups})
 
 
 @dataclass

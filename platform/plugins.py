@@ -1,10 +1,12 @@
-"""Third-party extensions: modules named in ``AMPBENCH_PLUGINS`` are imported before composing.
+"""Third-party extensions: modules named in ``AMPBENCH_PLUGINS`` are imported before composing,
+and the learner registry that they and the built-in learners register into.
 
 ``AMPBENCH_PLUGINS`` holds module names or ``.py`` file paths separated by ``:`` or ``,``. A
 plugin registers what it adds (a config schema in Hydra's ConfigStore, a learner factory with
-:func:`ampbench.builders.register_learner`); its yaml options come through ``hydra.searchpath``.
-Every process that composes a config (the CLI, Hydra's joblib/submitit jobs, sweep workers)
-calls :func:`load_plugins` through ``ampbench.compose``.
+:func:`register_learner`); its yaml options come through ``hydra.searchpath``. Every process
+that composes a config (the CLI, Hydra's joblib/submitit jobs, sweep workers) calls
+:func:`load_plugins` through ``ampbench.compose``. SAC and PPO register themselves the same way
+when their modules are imported (``ampbench.builders.build_learner`` imports them).
 """
 
 from __future__ import annotations
@@ -14,11 +16,34 @@ import importlib.util
 import os
 import re
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from ampbench.errors import UserError
 
 _loaded: set[str] = set()
+
+
+@dataclass(frozen=True)
+class LearnerEntry:
+    factory: Callable                 # factory(env, algo_cfg, amp, seed, **groups) -> Learner
+    groups: tuple[str, ...] = ()      # config groups beside ``algo`` that the learner reads
+
+
+_LEARNERS: dict[type, LearnerEntry] = {}   # algo schema class -> its learner
+
+
+def register_learner(schema_cls: type, factory: Callable, groups: tuple[str, ...] = ()) -> None:
+    """Make ``build_learner`` call ``factory(env, algo_cfg, amp, seed)`` for ``algo`` configs of class
+    ``schema_cls``; each config group named in ``groups`` (SAC: ``replay``) is passed too, by name,
+    as its dataclass. A later registration of the same class replaces the earlier one."""
+    _LEARNERS[schema_cls] = LearnerEntry(factory, tuple(groups))
+
+
+def registered_learner(schema_cls: type) -> LearnerEntry | None:
+    """The learner registered for ``schema_cls``, or None."""
+    return _LEARNERS.get(schema_cls)
 
 
 def load_plugins() -> None:
