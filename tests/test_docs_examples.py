@@ -40,10 +40,10 @@ pytestmark = pytest.mark.usefixtures("one_thread")  # conftest: tiny nets, one t
 
 
 @pytest.fixture
-def td3_wired(monkeypatch):
-    """TD3 reachable from ampbench's builders, wired as train_td3.py does (the registration hook
-    when the platform has one, else a wrapped build_learner, undone after the test)."""
-    return _script().wire(monkeypatch.setattr)
+def td3_wired():
+    """TD3 reachable from ampbench's builders as train_td3.py makes it: importing the module
+    registers its schema and its learner (ampbench.plugins.register_learner)."""
+    return _script().load_module()
 
 
 def _pendulum(extra=()):
@@ -94,8 +94,6 @@ def test_td3_learns_pendulum_through_the_builders_and_trainer(td3_wired, tmp_pat
 def test_the_script_trains_one_run(tmp_path, monkeypatch):
     """train_td3.py's own entry point, as the docs show it (Pendulum, tiny)."""
     script = _script()
-    wire = script.wire
-    monkeypatch.setattr(script, "wire", lambda: wire(monkeypatch.setattr))  # undone after the test
     monkeypatch.chdir(tmp_path)
     assert script.main(["env=gym", "env.id=Pendulum-v1", "algo.amp.enabled=false", "env.num_envs=2",
                         "algo.batch_size=32", "algo.warmup_steps=10", "total_env_steps=100", "log.interval=10",

@@ -1,5 +1,7 @@
 """TD3 with optional AMP as a third-party ampbench learner: one module (this file) + one config
-(``algo/td3_amp.yaml`` next to it). docs/extending.md walks through it; tests/test_docs_examples.py
+(``algo/td3_amp.yaml`` next to it). Importing it registers its config schema and its learner, as
+SAC and PPO register theirs: ``AMPBENCH_PLUGINS=docs/examples/td3_amp/td3_amp.py ampbench run ...``
+or ``train_td3.py`` beside it. docs/extending.md walks through it; tests/test_docs_examples.py
 trains it on Pendulum-v1 and on the Go2 through ampbench's own builders and trainer.
 
 TD3 (Fujimoto et al. 2018): twin Q critics, clipped double-Q targets, target policy smoothing,
@@ -21,9 +23,11 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
-from ampbench.algorithms.base import Learner, MetricAccumulator
+from ampbench.algorithms.base import (
+    Learner, MetricAccumulator, action_bounds, check_parts, record_env_signals)
 from ampbench.algorithms.config import AMPConfig, MLPConfig
 from ampbench.algorithms.networks import build_mlp, load_widened
+from ampbench.plugins import register_learner
 
 
 @dataclass
@@ -47,13 +51,10 @@ class TD3Config:
 
 
 def register() -> None:
-    """Make ``td3_amp_schema`` available to ``algo/td3_amp.yaml`` and, where the platform has the
-    hook (docs/extending.md), the learner to ampbench's builders. Called when the module is imported."""
+    """``td3_amp_schema`` for ``algo/td3_amp.yaml``, and :func:`build` as the learner of its
+    configs. Called when the module is imported."""
     ConfigStore.instance().store(group="algo", name="td3_amp_schema", node=TD3Config)
-    from ampbench import builders
-
-    if hasattr(builders, "register_learner"):
-        builders.register_learner(TD3Config, build)
+    register_learner(TD3Config, build)
 
 
 class _Scaled(nn.Module):
@@ -78,8 +79,7 @@ class TD3Learner(Learner):
         self.gen = torch.Generator(device=self.device).manual_seed(seed)
         obs_dim = env.observation_spec["observation"].shape[-1]
         act_dim = env.action_spec.shape[-1]
-        low = env.action_spec.space.low.to(self.device, torch.float32).reshape(-1, act_dim)[0]
-        high = env.action_spec.space.high.to(self.device, torch.float32).reshape(-1, act_dim)[0]
+        low, high = action_bounds(env, self.device)
         self.scale, self.bias = (high - low) / 2, (high + low) / 2
         self.actor = nn.Sequential(build_mlp(obs_dim, act_dim, cfg.actor), nn.Tanh()).to(self.device)
         self.critics = nn.ModuleList(build_mlp(obs_dim + act_dim, 1, cfg.critic) for _ in range(2)).to(self.device)
@@ -132,9 +132,7 @@ class TD3Learner(Learner):
         self.buffer.extend(TensorDict(data, batch_size=[n]))
         self.metrics.add("task_reward", task.mean())
         self.metrics.add("reward", reward.mean())
-        done = nxt["done"].reshape(n)
-        self.metrics.add_weighted("episode_return", (nxt["episode_reward"].reshape(n) * done).sum(), done.sum())
-        self.metrics.add_weighted("episode_length", (nxt["step_count"].reshape(n).float() * done).sum(), done.sum())
+        record_env_signals(self.metrics, nxt)   # episode_return, episode_length, the env's reward terms
         self.step += 1
         if self.step > cfg.warmup_steps:
             for _ in range(cfg.updates_per_step):
@@ -184,8 +182,7 @@ class TD3Learner(Learner):
         return state
 
     def load_state_dict(self, state: dict[str, Any], parts: str = "all") -> None:
-        if parts not in ("all", "actor"):
-            raise ValueError(f"parts must be 'all' or 'actor', got {parts!r}")
+        check_parts(parts)
         if parts == "actor":  # warm start: wider inputs (terrain observations) start at zero weight
             load_widened(self.actor, state["actor"])
             load_widened(self.actor_target, state["actor"])
@@ -203,7 +200,7 @@ class TD3Learner(Learner):
 
 
 def build(env, cfg: TD3Config, amp, seed: int) -> TD3Learner:
-    """The factory a learner registration hook calls (see docs/extending.md)."""
+    """The registered factory: ``build_learner`` calls it for an ``algo`` config of class TD3Config."""
     return TD3Learner(env, cfg, amp=amp, seed=seed)
 
 

@@ -1,7 +1,8 @@
-"""Train the TD3(+AMP) example with ampbench's composition, builders, trainer and run store.
+"""Train the TD3(+AMP) example in-process with ampbench's composition, builders, trainer and run store.
 
-Until the platform has a learner registration hook (docs/extending.md), ``ampbench run`` cannot
-reach a learner defined outside the repository; this script does the wiring in-process:
+``AMPBENCH_PLUGINS=docs/examples/td3_amp/td3_amp.py ampbench run hydra.searchpath=[...] algo=td3_amp``
+does the same from the CLI (docs/extending.md); this script imports the module itself (which
+registers its schema and learner) and adds the example's config folder to the overrides:
 
     python docs/examples/td3_amp/train_td3.py env=gym env.id=Pendulum-v1 algo.amp.enabled=false experiment=td3
     python docs/examples/td3_amp/train_td3.py scale=cpu experiment=td3_go2      # TD3+AMP on the Go2
@@ -21,32 +22,13 @@ HERE = Path(__file__).resolve().parent
 
 
 def load_module():
-    """Import td3_amp.py (which registers its config schema) as module ``td3_amp``."""
+    """Import td3_amp.py (which registers its config schema and learner) as module ``td3_amp``."""
     if "td3_amp" not in sys.modules:
         spec = importlib.util.spec_from_file_location("td3_amp", HERE / "td3_amp.py")
         mod = importlib.util.module_from_spec(spec)
         sys.modules["td3_amp"] = mod
         spec.loader.exec_module(mod)
     return sys.modules["td3_amp"]
-
-
-def wire(setattr_fn=setattr):
-    """Make ampbench's builders build a TD3Learner for ``algo=td3_amp``; returns the module."""
-    from ampbench import builders
-
-    mod = load_module()
-    mod.register()
-    if hasattr(builders, "register_learner"):
-        return mod  # register() has used the platform's hook
-    original = builders.build_learner
-
-    def build_learner(cfg, env, amp):
-        algo = builders.typed(cfg.algo)
-        if isinstance(algo, mod.TD3Config):
-            return mod.build(env, algo, amp, cfg.seed)
-        return original(cfg, env, amp)
-    setattr_fn(builders, "build_learner", build_learner)
-    return mod
 
 
 def overrides_for(args: list[str]) -> list[str]:
@@ -61,7 +43,7 @@ def main(args: list[str]) -> int:
     from ampbench.compose import compose_run
     from ampbench.train import train_run
 
-    wire()
+    load_module()
     cfg = compose_run(overrides_for(args))
     run_dir = Path(cfg.runs_dir) / cfg.experiment / f"seed={cfg.seed}"
     row = train_run(cfg, run_dir, overrides=overrides_for(args))
