@@ -202,7 +202,11 @@ class Go2Env(ResetDraws, EnvBase):
         qvel = self.physics.qvel.to(self.device, torch.float32)
         sensor = self.physics.sensordata.to(self.device, torch.float32)
         if bad is not None:
-            qpos, qvel, sensor = (torch.where(bad[:, None], torch.zeros_like(x), x) for x in (qpos, qvel, sensor))
+            if self.physics.qpos.dtype == torch.float32:   # .to() returned the backend's own tensors
+                qpos, qvel, sensor = (torch.where(bad[:, None], torch.zeros_like(x), x) for x in (qpos, qvel, sensor))
+            else:   # float64 MuJoCo C: .to() made float32 copies, zeroed in place
+                for x in (qpos, qvel, sensor):
+                    x.masked_fill_(bad[:, None], 0.0)
         quat = rotations.quat_normalize(qpos[:, 3:7])
         st = {"qpos": qpos, "qvel": qvel, "base_pos": qpos[:, :3], "base_quat": quat,
               "base_lin_vel": rotations.quat_rotate_inverse(quat, qvel[:, :3]),
@@ -316,11 +320,12 @@ class Go2Env(ResetDraws, EnvBase):
                 self.feet_air, self.last_foot_contact, task.foot_force, self.control_dt)
             self.feet_air.copy_(air)
             self.last_foot_contact.copy_(contact)
-        terms = compute_terms(task, self.term_params, self.scales, self.control_dt)
+        tracking = tracking_lin_vel_x(task, self.term_params)
+        terms = compute_terms(task, self.term_params, self.scales, self.control_dt,
+                              known={"tracking_lin_vel_x": tracking})
         reward = torch.stack(list(terms.values()), 0).sum(0) if terms else torch.zeros(self.n, device=self.device)
         if self.cfg.only_positive_rewards:
             reward = options.only_positive(reward)
-        tracking = tracking_lin_vel_x(task, self.term_params)
         self.last_action.copy_(self._action)
         self.last_joint_vel.copy_(st["joint_vel"])
         self.episode_steps += 1
@@ -385,13 +390,10 @@ class Go2Env(ResetDraws, EnvBase):
         self._randomize(where, draws)
         cmd = torch.where(self._cmd_fixed, self._cmd_value, draws["command"])
         self.command.copy_(where(cmd, self.command))
-        self.last_action.copy_(where(torch.zeros_like(self.last_action), self.last_action))
         self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
-        self.episode_steps.copy_(where(torch.zeros_like(self.episode_steps), self.episode_steps))
-        self.tracking_sum.copy_(where(torch.zeros_like(self.tracking_sum), self.tracking_sum))
-        self.episode_return.copy_(where(torch.zeros_like(self.episode_return), self.episode_return))
-        self.feet_air.copy_(where(torch.zeros_like(self.feet_air), self.feet_air))
-        self.last_foot_contact.copy_(where(torch.zeros_like(self.last_foot_contact), self.last_foot_contact))
+        for buf in (self.last_action, self.episode_steps, self.tracking_sum, self.episode_return, self.feet_air,
+                    self.last_foot_contact):   # in place, one op each (capture-safe: fixed shapes, no sync)
+            buf.masked_fill_(m.view(-1, *[1] * (buf.dim() - 1)), 0)
         obs, amp = self._observe(self._read_state())
         return {"observation": obs, "amp_obs": amp, **self._episode_stats()}
 

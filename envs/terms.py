@@ -123,6 +123,13 @@ TERMS = {f.__name__: f for f in (tracking_lin_vel_x, lin_vel_z, ang_vel_xy, ang_
                                  feet_contact_forces, dof_acc, dof_pos_limits, torques, feet_air_time)}
 
 
-def compute_terms(s: TaskState, p: TermParams, scales: dict[str, float], dt: float) -> dict[str, torch.Tensor]:
-    """Every term multiplied by its scale and dt (terms with scale 0 are skipped)."""
-    return {name: fn(s, p) * (scales[name] * dt) for name, fn in TERMS.items() if scales[name] != 0}
+def compute_terms(s: TaskState, p: TermParams, scales: dict[str, float], dt: float,
+                  known: dict[str, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
+    """Every term multiplied by its scale and dt (terms with scale 0 are skipped).
+
+    ``known``: unscaled terms the caller has already computed with these functions (the env's
+    tracking ratio is the tracking term), used instead of computing them again.
+    """
+    known = known or {}
+    return {name: known[name] * (scales[name] * dt) if name in known else fn(s, p) * (scales[name] * dt)
+            for name, fn in TERMS.items() if scales[name] != 0}

@@ -159,7 +159,9 @@ class MotionLibrary:
         out = {name: torch.lerp(fr[name][a], fr[name][b], alpha) for name in _LERP_FIELDS}
         root_pos = torch.lerp(fr["root_pos"][a], fr["root_pos"][b], alpha)
         root_quat = slerp(fr["root_quat"][a], fr["root_quat"][b], alpha)
-        root_pos, root_quat = self._apply_cycles(clip, cycles, root_pos, root_quat)
+        # on the CPU a host check is free: times inside their first cycle (every reset state) need no turning
+        if self.device.type != "cpu" or bool(cycles.any()):
+            root_pos, root_quat = self._apply_cycles(clip, cycles, root_pos, root_quat)
         return MotionState(root_pos=root_pos, root_quat=root_quat, clip=clip, phase=t / dur, **out)
 
     def _apply_cycles(self, clip, cycles, root_pos, root_quat):
