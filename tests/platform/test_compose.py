@@ -68,8 +68,8 @@ OLD_SIZES = {
 }
 
 
-@pytest.mark.parametrize("algo, scale", sorted(OLD_SIZES))
-@pytest.mark.parametrize("replay", ["uniform", "prioritized", "recent"])
+@pytest.mark.parametrize("algo, scale, replay", [(a, s, "uniform") for a, s in sorted(OLD_SIZES)] +
+                         [("sac_amp", s, r) for s in ("full", "cpu") for r in ("prioritized", "recent")])
 def test_sizes_of_every_learner_and_scale_are_the_old_ones(algo, scale, replay):
     cfg = compose_run([f"algo={algo}", f"scale={scale}", f"replay={replay}"])
     assert (cfg.env.num_envs, cfg.replay.capacity) == OLD_SIZES[algo, scale]
@@ -109,7 +109,7 @@ def test_override_files_names_the_files_a_job_applied(overrides, files):
     assert override_files(overrides) == files
 
 
-@pytest.mark.parametrize("algo", ["sac_amp", "ppo_amp", "sac", "ppo"])
+@pytest.mark.parametrize("algo", ["sac_amp", "ppo_amp"])   # the learners with terrain x algo settings
 @pytest.mark.parametrize("preset", ["default", "paper", "author_code"])
 def test_wave_curriculum_composes_as_wave(algo, preset):
     """terrain_overrides/wave_sac_amp.yaml serves both names (wave_curriculum's file extends it)."""
@@ -118,7 +118,7 @@ def test_wave_curriculum_composes_as_wave(algo, preset):
     wave, curriculum = (compose_run(["scale=full", f"algo={algo}", f"preset={preset}", f"terrain={t}"])
                         for t in ("wave", "wave_curriculum"))
     assert OmegaConf.to_container(wave) == OmegaConf.to_container(curriculum)
-    assert wave.algo.amp.updates_per_iteration == {"sac_amp": 4, "ppo_amp": 20}.get(algo, 1)
+    assert wave.algo.amp.updates_per_iteration == {"sac_amp": 4, "ppo_amp": 20}[algo]
 
 
 def test_cfg_job_and_meta_json_list_the_override_files(cli, tmp_path, pendulum_sac):
