@@ -22,8 +22,8 @@ def test_the_docs_have_commands_of_every_kind():
     assert {"run", "ls", "resume", "eval", "sweep", "dashboard", "report"} <= subs, subs
 
 
-def test_every_block_of_my_docs_is_tagged():
-    """docs written for this issue tag each shell block, so the reader sees where it runs."""
+def test_every_shell_block_of_these_pages_is_tagged():
+    """These pages tag each shell block (cpu, gpu, ...), so the reader sees where it runs."""
     own = ["index", "quickstart", "extending", "reproducing", "scale", "results"]
     for name in own:
         doc = REPO / "docs" / f"{name}.md"

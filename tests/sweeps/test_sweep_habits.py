@@ -1,4 +1,4 @@
-"""Sweep habits users bring from other tools: a console line per finished trial, a per-trial time limit, and
+"""What a sweep user sees: a console line per finished trial, a per-trial time limit, and
 scale=cpu's narrower search space."""
 
 from __future__ import annotations
