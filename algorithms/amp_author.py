@@ -1,4 +1,4 @@
-"""The AMP options of the paper author's public learner (issue 26, part 3), usable with any preset.
+"""The AMP options of the paper author's public learner, usable with any preset.
 
 ``amp.loss=bce|lsgan`` (discriminator losses), ``amp.penalty_on=both`` (gradient penalty on expert
 and policy pairs, averaged), ``amp.head_reg`` (squared head weights), the BCE style reward

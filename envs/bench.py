@@ -1,6 +1,6 @@
 """Throughput of the raw physics (backend.step only) against Go2Env.step under the same action sequences.
 
-Run on the GPU machine with ``python -m ampbench.envs.bench --num-envs 1024 4096`` (the lead wires it to
+Run on the GPU machine with ``python -m ampbench.envs.bench --num-envs 1024 4096`` (or through
 ``ampbench bench env``). Rates are control steps x worlds per second (one control step = 6 physics steps).
 """
 

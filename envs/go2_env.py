@@ -15,7 +15,7 @@ from ampbench.envs import options, rotations
 from ampbench.envs.terms import (CONTACT_THRESHOLD, TERMS, TaskState, TermParams, compute_terms, soft_limits,
                                  tracking_lin_vel_x, update_air_time)
 from ampbench.envs.backends.base import make_backend
-from ampbench.envs.backends.graph import TorchGraph
+from ampbench.cuda_graph import TorchGraph
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.errors import NonFiniteActionError
 from ampbench.envs.features import AMP_LAYOUT

@@ -1,4 +1,4 @@
-"""legged_gym's environment options (issue 26, part 2) as small pure functions, and their per-env setup.
+"""legged_gym's environment options as small pure functions, and their per-env setup.
 
 Each function is (state, params) -> tensor with one row per world; :class:`LeggedGymOptions` holds
 the preallocated parameters Go2Env's hooks pass them, built once so the step and reset stay free of

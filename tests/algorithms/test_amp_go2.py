@@ -1,4 +1,4 @@
-"""AMP imitation check (issue 10) on the Go2 CPU backend: AMP+PPO's policy holds its style score
+"""AMP imitation check on the Go2 CPU backend: AMP+PPO's policy holds its style score
 well above a frozen copy of itself against the same discriminator training.
 
 Two runs side by side (one core each), same seed: the learning policy and a control whose actor
@@ -15,7 +15,7 @@ below 0.3 (the discriminator does separate what does not imitate).
 Why not "the score climbs 0.2 back from its trough": on the Go2 within 5 CPU minutes that rise
 depends on float rounding. The same seed rose 0.203 with the gradient penalty taken by autograd's
 double backward and 0.095 with the written-out input gradient (equal to 1e-5 per update; the
-runs diverge after a few hundred updates). The issue's rise criterion (>= 0.2 within 5 minutes,
+runs diverge after a few hundred updates). The rise criterion (>= 0.2 within 5 minutes,
 seeded) is asserted on a cheap env instead: ``test_ppo.py::test_amp_ppo_imitates_expert_speed``
 (point mass, ~10 s).
 

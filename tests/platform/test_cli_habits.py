@@ -1,4 +1,4 @@
-"""CLI habits users bring from Hydra and rl-zoo (issue 25): --cfg job, --dry-run, -m, next steps,
+"""CLI habits users bring from Hydra and rl-zoo: --cfg job, --dry-run, -m, next steps,
 experiment names for report / eval / view / init_from, ls columns."""
 
 import pytest

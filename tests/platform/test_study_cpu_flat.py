@@ -1,4 +1,4 @@
-"""study=cpu_flat (issue 29): the plan (2 learners x 5 seeds + their frozen-policy controls, one
+"""study=cpu_flat: the plan (2 learners x 5 seeds + their frozen-policy controls, one
 budget, an evaluation of every run), the controls' actor stays as initialised, and one learner's
 run with its control, cut to a few iterations, trains and is evaluated through `ampbench study`.
 

@@ -38,6 +38,6 @@ amp:
   expert_transitions: 20000000
   # Not in the paper: instance noise (std 2 running stds) on the discriminator's inputs in its loss.
   # The shipped clips are synthetic and narrower than any physical gait, so without it D separates
-  # the policy within the first million steps and the style score stays ~0.01 (docs/results.md,
-  # fifth measurement); algo.amp.input_noise=0 is the paper's discriminator.
+  # the policy within the first million steps and the style score stays ~0.01 (the style-score
+  # runs of 2026-12-16 in docs/results-log.md); algo.amp.input_noise=0 is the paper's discriminator.
   input_noise: 2.0

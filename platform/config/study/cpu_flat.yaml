@@ -1,4 +1,4 @@
-# The flat study at laptop scale (issue 29): AMP+SAC and AMP+PPO on the Go2, flat ground, walk +
+# The flat study at laptop scale: AMP+SAC and AMP+PPO on the Go2, flat ground, walk +
 # trot clips, 5 seeds each, beside a frozen-policy control of each learner (same seeds, same
 # budget), an evaluation rollout of every run and the report; all of it in <= 60 minutes on a
 # quiet 2-core CPU. Sizing and the pilot that chose it: docs/studies.md, "study=cpu_flat".

@@ -18,7 +18,7 @@ arms:
 stages:
   - name: flat
     overrides: [terrain=flat]
-    # 6 minutes of training per run, 5 runs on one card: in docs/results.md (fifth measurement)
+    # 6 minutes of training per run, 5 runs on one card: in docs/results-log.md (2026-12-16)
     # two runs sharing an H100 reached tracking >= 0.8 by 35 s (SAC) / 165 s (PPO) and style >= 0.5
     # by 48 s / 17 s; 5 sharing a card run slower each, so the budget leaves ~2x margin on PPO.
     seconds: 360
