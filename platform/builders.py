@@ -147,24 +147,18 @@ class RunObjects:
 def torch_threads(cfg: DictConfig) -> int | None:
     """torch's intra-op threads for a CPU run (``run.torch_threads``); None leaves torch's own setting.
 
-    Auto (0): a run alone gets every core. Its collection (MuJoCo's threads) and its update (torch's)
-    take turns, so both may use all cores; the update, most of a CPU iteration, is ~1.6 x faster on
-    two threads than on one (docs/results.md, CPU). A run packed beside others (study=cpu_flat sets
-    backend.threads=1 for its 2 runs on 2 cores) keeps torch to the same number of threads: more
-    OpenMP threads than free cores wait on each other (a shared machine once measured 127 against
-    12 ms per update).
-    OMP_NUM_THREADS, when set, decides as torch itself would.
+    Auto (0) is one thread, or OMP_NUM_THREADS when set. On a quiet 2-core machine two threads made
+    the default job's update 1.6 x faster (29 against 48 ms), but beside other busy processes the
+    OpenMP threads wait on each other: 6.3 s against 0.32 s per update on the same machine under
+    load (docs/results.md, CPU). One thread also gives the same float results whatever the load,
+    and a study packing one run per core needs no setting. ``run.torch_threads=2`` opts in.
     """
     n = int(cfg.run.torch_threads)
     if n < 0:
         raise UserError(f"run.torch_threads must be >= 0 (0 = auto), got {n}")
     if n > 0:
         return n
-    if "OMP_NUM_THREADS" in os.environ:
-        return None
-    if cfg.backend.threads > 0:
-        return int(cfg.backend.threads)
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return None if "OMP_NUM_THREADS" in os.environ else 1
 
 
 def build_run(cfg: DictConfig) -> RunObjects:
