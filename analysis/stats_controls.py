@@ -68,7 +68,7 @@ def controls_markdown(groups: list[Group]) -> str:
                if pairs and all(m in r.metrics.columns for pair in pairs for g in pair for r in g.runs)]
     if not pairs or not metrics:
         return ""
-    lines = ["## Learner against its control", "",
+    lines = ["", "## Learner against its control", "",
              f"Mean over the last {TAIL:.0%} of each run's env steps, learner vs its control arm "
              "(same seed, same budget); learning is visible on a metric where the learner is above "
              "its control for every seed.", ""]
