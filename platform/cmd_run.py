@@ -200,7 +200,8 @@ def run_packed(p: Plan, slots: list) -> None:
                 if s.proc is None and queue:
                     s.run = queue.pop(0)
                     argv = [sys.executable, "-m", "ampbench.cmd_run", p.run_dirs[s.run].name, *p.jobs[s.run]]
-                    p.run_dirs[s.run].mkdir(parents=True, exist_ok=True)  # k runs' lines would interleave
+                    p.run_dirs[s.run].mkdir(parents=True, exist_ok=True)
+                    # a log of its own: k runs' lines on one terminal would interleave, unnamed
                     s.proc = start_process(s, argv, p.run_dirs[s.run] / "console.log")
                     where = f" on GPU {s.gpu}" if s.gpu is not None else ""
                     print(f"ampbench: start {p.run_dirs[s.run]}{where} (pid {s.proc.pid})", flush=True)
