@@ -24,8 +24,14 @@ ExpertSampler = Callable[[int], tuple[torch.Tensor, torch.Tensor]]
 class AMPComponent(nn.Module):
     """Discriminator D(s, s') with its own feature normaliser, least-squares loss and style reward."""
 
-    def __init__(self, feature_dim: int, cfg: AMPConfig, expert_sampler: ExpertSampler,
-                 device: torch.device | str, blocks: dict[str, slice] | None = None) -> None:
+    def __init__(
+        self,
+        feature_dim: int,
+        cfg: AMPConfig,
+        expert_sampler: ExpertSampler,
+        device: torch.device | str,
+        blocks: dict[str, slice] | None = None,
+    ) -> None:
         super().__init__()
         if not cfg.discriminator.hidden:
             raise ValueError("amp.discriminator.hidden needs at least one layer (trunk and head)")
@@ -34,9 +40,13 @@ class AMPComponent(nn.Module):
         if cfg.loss not in AA.LOSSES:
             raise ValueError(f"amp.loss must be lessa | escontrela | bce | lsgan, got {cfg.loss!r}")
         if cfg.penalty_on not in AA.PENALTY_ON or (cfg.penalty_on == "both" and cfg.loss == "escontrela"):
-            raise ValueError(f"amp.penalty_on must be expert | both (both not with escontrela), got {cfg.penalty_on!r}")
+            raise ValueError(
+                f"amp.penalty_on must be expert | both (both not with escontrela), got {cfg.penalty_on!r}"
+            )
         if cfg.task_reward_transform not in AA.TASK_TRANSFORMS:
-            raise ValueError(f"amp.task_reward_transform must be none | zscore_sigmoid, got {cfg.task_reward_transform!r}")
+            raise ValueError(
+                f"amp.task_reward_transform must be none | zscore_sigmoid, got {cfg.task_reward_transform!r}"
+            )
         if not cfg.input_noise >= 0.0:
             raise ValueError(f"amp.input_noise must be >= 0 (a std in running stds), got {cfg.input_noise}")
         self.cfg, self.feature_dim = cfg, int(feature_dim)
@@ -80,7 +90,7 @@ class AMPComponent(nn.Module):
     def style_score(self, s: torch.Tensor, s_next: torch.Tensor) -> torch.Tensor:
         """``max(0, 1 - 0.25 (D - 1)^2)`` in [0, 1]: 1 where D calls the pair expert (D = 1)."""
         d = self.discriminate(s, s_next)
-        if self.cfg.loss == "bce":   # D is a logit: the author's -log(max(1 - sigmoid(D), 1e-4))
+        if self.cfg.loss == "bce":  # D is a logit: the author's -log(max(1 - sigmoid(D), 1e-4))
             return AA.bce_style_reward(d)
         return (1.0 - 0.25 * (d - 1.0).square()).clamp_min(0.0)
 
@@ -91,7 +101,7 @@ class AMPComponent(nn.Module):
 
     def mix(self, task: torch.Tensor, style: torch.Tensor) -> torch.Tensor:
         """The reward the learner optimises: ``style_weight * style + task_weight * task``."""
-        if self.task_transform is not None:   # the task reward z-scored and squashed (amp_author.py)
+        if self.task_transform is not None:  # the task reward z-scored and squashed (amp_author.py)
             task = self.task_transform(task)
         return self.cfg.style_weight * style + self.cfg.task_weight * task
 
@@ -101,8 +111,12 @@ class AMPComponent(nn.Module):
         s, s_next = self.expert_sampler(int(n))
         return s.to(self.device, torch.float32), s_next.to(self.device, torch.float32)
 
-    def loss(self, s_policy: torch.Tensor, s_next_policy: torch.Tensor,
-             expert: tuple[torch.Tensor, torch.Tensor] | None = None) -> TensorDict:
+    def loss(
+        self,
+        s_policy: torch.Tensor,
+        s_next_policy: torch.Tensor,
+        expert: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> TensorDict:
         """Least-squares loss (expert -> +1, policy -> -1) and the gradient penalty on expert pairs.
 
         As in the paper's discriminator objective: ``E_e[(D - 1)^2] + E_p[(D + 1)^2]`` and
@@ -122,18 +136,25 @@ class AMPComponent(nn.Module):
         x_gp = torch.cat((s_e, s_next_e), -1).detach() if self.cfg.loss == "escontrela" else None
         with bf16_autocast(self.device, self.cfg.precision == "bf16"):
             loss_amp, grad_penalty, d_e, d_p, grad_norm = self._loss_terms_fn(
-                self._add_input_noise(z_e), self._add_input_noise(z_p), x_gp)
+                self._add_input_noise(z_e), self._add_input_noise(z_p), x_gp
+            )
         out = TensorDict(
-            loss_amp=loss_amp.float(), loss_grad=self.cfg.grad_penalty * grad_penalty.float(),
-            grad_penalty=grad_penalty.float(), d_expert=d_e.float(), d_policy=d_p.float(),
-            grad_norm_expert=grad_norm.float(), batch_size=[])
+            loss_amp=loss_amp.float(),
+            loss_grad=self.cfg.grad_penalty * grad_penalty.float(),
+            grad_penalty=grad_penalty.float(),
+            d_expert=d_e.float(),
+            d_policy=d_p.float(),
+            grad_norm_expert=grad_norm.float(),
+            batch_size=[],
+        )
         out.update(self.feature_gaps(z_p[:, : self.feature_dim], z_e[:, : self.feature_dim]))
-        if self.cfg.head_reg > 0:   # the author's logit regularisation, added to the total as is
+        if self.cfg.head_reg > 0:  # the author's logit regularisation, added to the total as is
             out["loss_head"] = self.cfg.head_reg * AA.head_weight_sq(self.head)
         return out
 
-    def _loss_terms(self, x_e: torch.Tensor, x_p: torch.Tensor,
-                    x_gp: torch.Tensor | None = None) -> tuple[torch.Tensor, ...]:
+    def _loss_terms(
+        self, x_e: torch.Tensor, x_p: torch.Tensor, x_gp: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, ...]:
         """LSQ loss, gradient penalty before its coefficient and the logged means.
 
         x_e, x_p: (noisy) normalised inputs; x_gp: the penalty's inputs when they differ from x_e
@@ -149,21 +170,31 @@ class AMPComponent(nn.Module):
             lsq_w, gp_w = 0.5, 1.0
         d_p = self._d(x_p)
         loss_amp = lsq_w * ((d_e.float() - 1.0).square().mean() + (d_p.float() + 1.0).square().mean())
-        grad_penalty = gp_w * grad.float().square().sum(-1).mean()   # L_grad, before its coefficient
-        return (loss_amp, grad_penalty, d_e.detach().float().mean(), d_p.detach().float().mean(),
-                grad.detach().float().norm(dim=-1).mean())
+        grad_penalty = gp_w * grad.float().square().sum(-1).mean()  # L_grad, before its coefficient
+        return (
+            loss_amp,
+            grad_penalty,
+            d_e.detach().float().mean(),
+            d_p.detach().float().mean(),
+            grad.detach().float().norm(dim=-1).mean(),
+        )
 
     def _author_loss_terms(self, x_e: torch.Tensor, x_p: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """:meth:`_loss_terms` for amp.loss=bce|lsgan or amp.penalty_on=both (algorithms/amp_author.py)."""
         d_e, grad_e = self._d_and_input_grad(x_e)
         d_p, grad_p = self._d_and_input_grad(x_p) if self.cfg.penalty_on == "both" else (self._d(x_p), None)
-        if self.cfg.loss == "lessa":   # the paper's weights: 1 on LSQ, 1/2 on the penalty
+        if self.cfg.loss == "lessa":  # the paper's weights: 1 on LSQ, 1/2 on the penalty
             loss_amp = (d_e.float() - 1.0).square().mean() + (d_p.float() + 1.0).square().mean()
             gp = 0.5 * AA.penalty(grad_e, grad_p)
         else:
             loss_amp, gp = AA.classifier_loss(self.cfg.loss, d_e, d_p), AA.penalty(grad_e, grad_p)
-        return (loss_amp, gp, d_e.detach().float().mean(), d_p.detach().float().mean(),
-                grad_e.detach().float().norm(dim=-1).mean())
+        return (
+            loss_amp,
+            gp,
+            d_e.detach().float().mean(),
+            d_p.detach().float().mean(),
+            grad_e.detach().float().norm(dim=-1).mean(),
+        )
 
     def _d_and_input_grad(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """D(x) and dD/dx: written out through the layers, or by autograd (with LayerNorm)."""
@@ -177,8 +208,10 @@ class AMPComponent(nn.Module):
     def compile_loss(self, backend: str = "inductor", mode: str | None = None) -> None:
         """``torch.compile`` the discriminator's loss terms (fused elementwise work; no double backward)."""
         if not self._explicit_grad:
-            raise ValueError("compiling the AMP loss needs amp.discriminator.layer_norm=false "
-                             "(its gradient penalty would need double backward, which torch.compile lacks)")
+            raise ValueError(
+                "compiling the AMP loss needs amp.discriminator.layer_norm=false "
+                "(its gradient penalty would need double backward, which torch.compile lacks)"
+            )
         self._loss_terms_fn = torch.compile(self._loss_terms, backend=backend, mode=mode)
 
     def _add_input_noise(self, z: torch.Tensor) -> torch.Tensor:
@@ -213,9 +246,14 @@ class AMPComponent(nn.Module):
     def parameter_groups(self) -> list[dict]:
         """Optimiser groups: trunk and head, each with its weight decay (no lr: the caller's)."""
         return [
-            {"params": list(self.trunk.parameters()), "weight_decay": self.cfg.weight_decay_trunk,
-             "name": "disc_trunk"},
-            {"params": list(self.head.parameters()), "weight_decay": self.cfg.weight_decay_head,
-             "name": "disc_head"},
+            {
+                "params": list(self.trunk.parameters()),
+                "weight_decay": self.cfg.weight_decay_trunk,
+                "name": "disc_trunk",
+            },
+            {
+                "params": list(self.head.parameters()),
+                "weight_decay": self.cfg.weight_decay_head,
+                "name": "disc_head",
+            },
         ]
-

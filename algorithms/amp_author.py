@@ -17,17 +17,19 @@ from torch import nn
 LOSSES = ("lessa", "escontrela", "bce", "lsgan")
 PENALTY_ON = ("expert", "both")
 TASK_TRANSFORMS = ("none", "zscore_sigmoid")
-BCE_REWARD_FLOOR = 1e-4     # the author's floor inside the log of the BCE style reward
+BCE_REWARD_FLOOR = 1e-4  # the author's floor inside the log of the BCE style reward
 ZSCORE_CLIP = 5.0
-ZSCORE_EPS = 1e-4           # added to the running variance before the square root
+ZSCORE_EPS = 1e-4  # added to the running variance before the square root
 
 
 def classifier_loss(kind: str, d_e: torch.Tensor, d_p: torch.Tensor) -> torch.Tensor:
     """bce: 0.5 (BCE(D_e, 1) + BCE(D_p, 0)) on logits; lsgan: 0.5 (E(D_e - 1)^2 + E(D_p + 1)^2)."""
     d_e, d_p = d_e.float(), d_p.float()
     if kind == "bce":
-        return 0.5 * (F.binary_cross_entropy_with_logits(d_e, torch.ones_like(d_e))
-                      + F.binary_cross_entropy_with_logits(d_p, torch.zeros_like(d_p)))
+        return 0.5 * (
+            F.binary_cross_entropy_with_logits(d_e, torch.ones_like(d_e))
+            + F.binary_cross_entropy_with_logits(d_p, torch.zeros_like(d_p))
+        )
     return 0.5 * ((d_e - 1.0).square().mean() + (d_p + 1.0).square().mean())
 
 

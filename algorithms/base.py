@@ -40,7 +40,7 @@ def apply_matmul_precision(precision: str, allowed: tuple[str, ...] = ("highest"
 
 
 def bf16_autocast(device: torch.device, enabled: bool) -> contextlib.AbstractContextManager:
-    """bf16 autocast on ``device`` when ``enabled`` (the learners' and the discriminator's ``bf16``), else nothing."""
+    """bf16 autocast on ``device`` if ``enabled`` (learners' and discriminator's ``bf16``), else nothing."""
     return torch.autocast(device.type, dtype=torch.bfloat16) if enabled else contextlib.nullcontext()
 
 
@@ -55,7 +55,7 @@ class MetricAccumulator:
     def __init__(self) -> None:
         self._sums: dict[str, torch.Tensor] = {}
         self._counts: dict[str, torch.Tensor | float] = {}
-        self.last_counts: dict[str, float] = {}   # sample counts behind the last pop's means
+        self.last_counts: dict[str, float] = {}  # sample counts behind the last pop's means
 
     def add(self, name: str, value: torch.Tensor | float) -> None:
         self.add_weighted(name, value, 1.0)
@@ -91,8 +91,9 @@ class MetricAccumulator:
         names = list(self._sums)
         device = next(iter(self._sums.values())).device
         sums = torch.stack([self._sums[n].to(device).float().reshape(()) for n in names])
-        counts = torch.stack([torch.as_tensor(self._counts[n], dtype=torch.float32, device=device).reshape(())
-                              for n in names])
+        counts = torch.stack(
+            [torch.as_tensor(self._counts[n], dtype=torch.float32, device=device).reshape(()) for n in names]
+        )
         packed = torch.stack((sums, counts)).cpu().tolist()  # the single sync
         self._sums.clear()
         self._counts.clear()
@@ -155,8 +156,9 @@ class UpdateGraphs(dict):
     ``fn(inputs, with_discriminator)``: one graph per kind, since the discriminator's loss and
     penalty are extra kernels. ``names`` are the two names :meth:`Learner.cuda_graphs` reports."""
 
-    def __init__(self, fn: Callable[[TensorDictBase, bool], dict], enabled: bool,
-                 names: tuple[str, str]) -> None:
+    def __init__(
+        self, fn: Callable[[TensorDictBase, bool], dict], enabled: bool, names: tuple[str, str]
+    ) -> None:
         super().__init__((flag, GraphedUpdate(lambda b, f=flag: fn(b, f), enabled)) for flag in (False, True))
         self.enabled, self.names = enabled, dict(zip((False, True), names))
 
@@ -171,9 +173,9 @@ class Learner(abc.ABC):
     """One algorithm's whole training state, driven by ``ampbench``'s trainer."""
 
     env: EnvBase
-    step: int = 0                 # vectorised env steps done so far
+    step: int = 0  # vectorised env steps done so far
     metrics: MetricAccumulator
-    _graphs: UpdateGraphs | None = None   # set by a learner whose updates replay as CUDA graphs
+    _graphs: UpdateGraphs | None = None  # set by a learner whose updates replay as CUDA graphs
 
     def _init_state(self, env: EnvBase, cfg: Any, amp: Any, seed: int) -> None:
         """What every built-in learner starts from: the seed, its env, config and AMP component,

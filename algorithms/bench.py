@@ -53,16 +53,24 @@ class _Split:
     window and replay extend); each wrapper synchronises at its ends like the phase timings.
     """
 
-    PARTS = (("env", "step_and_maybe_reset", "env"), ("physics", "step", "physics"),
-             ("learner", "_act_graph", "policy"), ("window", "push", "replay_write"),
-             ("replay", "extend", "replay_write"))
+    PARTS = (
+        ("env", "step_and_maybe_reset", "env"),
+        ("physics", "step", "physics"),
+        ("learner", "_act_graph", "policy"),
+        ("window", "push", "replay_write"),
+        ("replay", "extend", "replay_write"),
+    )
 
     def __init__(self, learner: Any, device: torch.device) -> None:
         self.times: dict[str, float] = {"env": 0.0, "physics": 0.0, "policy": 0.0, "replay_write": 0.0}
         self._undo: list[tuple[Any, str, Any]] = []
-        owners = {"learner": learner, "env": getattr(learner, "env", None),
-                  "physics": getattr(getattr(learner, "env", None), "physics", None),
-                  "window": getattr(learner, "window", None), "replay": getattr(learner, "replay", None)}
+        owners = {
+            "learner": learner,
+            "env": getattr(learner, "env", None),
+            "physics": getattr(getattr(learner, "env", None), "physics", None),
+            "window": getattr(learner, "window", None),
+            "replay": getattr(learner, "replay", None),
+        }
         for owner, attr, part in self.PARTS:
             obj = owners[owner]
             if obj is not None and hasattr(obj, attr):
@@ -79,25 +87,33 @@ class _Split:
             _sync(device)
             times[part] += time.perf_counter() - t
             return out
+
         setattr(obj, attr, timed)
         self._undo.append((obj, attr, own))
 
     def restore(self) -> None:
         for obj, attr, own in reversed(self._undo):
             if own is _MISSING:
-                delattr(obj, attr)       # the class's method shows through again
+                delattr(obj, attr)  # the class's method shows through again
             else:
                 setattr(obj, attr, own)
 
     def shares(self, phases: dict[str, float], iterations: int) -> dict[str, Any]:
         """Seconds per iteration and shares of physics, task code, policy, replay, updates and the rest."""
         t = self.times
-        split = {"physics": t["physics"], "task": t["env"] - t["physics"], "policy": t["policy"],
-                 "replay": t["replay_write"] + phases.get("sample", 0.0), "update": phases["update"]}
+        split = {
+            "physics": t["physics"],
+            "task": t["env"] - t["physics"],
+            "policy": t["policy"],
+            "replay": t["replay_write"] + phases.get("sample", 0.0),
+            "update": phases["update"],
+        }
         split["other"] = max(0.0, phases["collect"] - t["env"] - t["policy"] - t["replay_write"])
         total = sum(split.values()) or 1.0
-        return {"split_s_per_iteration": {k: v / max(1, iterations) for k, v in split.items()},
-                "split_share": {k: v / total for k, v in split.items()}}
+        return {
+            "split_s_per_iteration": {k: v / max(1, iterations) for k, v in split.items()},
+            "split_share": {k: v / total for k, v in split.items()},
+        }
 
 
 _MISSING = object()
@@ -112,7 +128,7 @@ def _phase_iteration(learner: Any, phases: dict[str, float]) -> int:
     learner._credit += learner.cfg.updates_per_step
     n = int(learner._credit)
     learner._credit -= n
-    batches = learner.replay.sample_batches(n)   # lazy: prioritized draws each batch when asked
+    batches = learner.replay.sample_batches(n)  # lazy: prioritized draws each batch when asked
     for i in range(n):
         disc = learner.amp is not None and i < learner.amp_cfg.updates_per_iteration
         box: dict[str, Any] = {}
@@ -153,8 +169,11 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
     wall = time.perf_counter() - start
     steps = learner.step - step0
     result: dict[str, Any] = {
-        "device": _device_name(device), "num_envs": learner.num_envs, "seconds": wall,
-        "iterations": steps, "env_steps_per_s": steps * learner.num_envs / wall,
+        "device": _device_name(device),
+        "num_envs": learner.num_envs,
+        "seconds": wall,
+        "iterations": steps,
+        "env_steps_per_s": steps * learner.num_envs / wall,
         "updates_per_s": (getattr(learner, "updates", 0) - updates0) / wall,
     }
     plan = _phase_plan(learner)
@@ -181,12 +200,12 @@ def bench_learner(learner: Learner, seconds: float) -> dict[str, Any]:
     if graphs:
         result["cuda_graphs_captured"] = graphs
     if device.type == "cuda":
-        result["peak_memory_gib"] = torch.cuda.max_memory_allocated(device) / 2 ** 30
+        result["peak_memory_gib"] = torch.cuda.max_memory_allocated(device) / 2**30
     return result
 
 
 def profile_learner(learner: Learner, iterations: int, out_dir: Path, top: int = 12) -> dict[str, Any]:
-    """torch.profiler over ``iterations`` iterations: ops.txt (table), trace.json (Chrome) and the top kernels.
+    """torch.profiler of ``iterations`` iterations: ops.txt (table), trace.json (Chrome) and the top kernels.
 
     On CUDA the shares are of the summed kernel time (kernels replayed from CUDA graphs included); on the
     CPU of the summed self time of the ops. Run once more with algo.cuda_graph=false to see the ops that
@@ -208,24 +227,36 @@ def profile_learner(learner: Learner, iterations: int, out_dir: Path, top: int =
     events = prof.key_averages()
     (out_dir / "ops.txt").write_text(events.table(sort_by=sort, row_limit=80) + "\n")
     prof.export_chrome_trace(str(out_dir / "trace.json"))
-    if cuda:   # kernels only: an op's device time is also counted in its kernels' rows
-        rows = [(e.key, e.self_device_time_total) for e in events if e.device_type == torch.autograd.DeviceType.CUDA]
+    if cuda:  # kernels only: an op's device time is also counted in its kernels' rows
+        rows = [
+            (e.key, e.self_device_time_total)
+            for e in events
+            if e.device_type == torch.autograd.DeviceType.CUDA
+        ]
         # a profiler that files kernels under the CPU: every row with device time (ops included)
         rows = rows or [(e.key, e.self_device_time_total) for e in events if e.self_device_time_total > 0]
     else:
         rows = [(e.key, e.self_cpu_time_total) for e in events]
     total_us = sum(t for _, t in rows) or 1.0
     rows.sort(key=lambda r: -r[1])
-    result = {"iterations": iterations, "dir": str(out_dir), "clock": "kernels" if cuda else "cpu_ops",
-              "total_ms_per_iteration": total_us / 1e3 / iterations,
-              "wall_ms_per_iteration": 1e3 * wall_s / iterations,
-              "top": [{"name": k[:120], "ms_per_iteration": t / 1e3 / iterations, "share": t / total_us}
-                      for k, t in rows[:top]]}
+    result = {
+        "iterations": iterations,
+        "dir": str(out_dir),
+        "clock": "kernels" if cuda else "cpu_ops",
+        "total_ms_per_iteration": total_us / 1e3 / iterations,
+        "wall_ms_per_iteration": 1e3 * wall_s / iterations,
+        "top": [
+            {"name": k[:120], "ms_per_iteration": t / 1e3 / iterations, "share": t / total_us}
+            for k, t in rows[:top]
+        ],
+    }
     if cuda:
         # kernel time over wall time: well below 1, the GPU waits on the host (launches, Python)
         result["gpu_busy"] = total_us / 1e6 / wall_s if wall_s > 0 else 0.0
-        result["kernel_classes"] = {name: {"ms_per_iteration": t / 1e3 / iterations, "share": t / total_us}
-                                    for name, t in kernel_class_times(rows).items()}
+        result["kernel_classes"] = {
+            name: {"ms_per_iteration": t / 1e3 / iterations, "share": t / total_us}
+            for name, t in kernel_class_times(rows).items()
+        }
     return result
 
 
@@ -261,17 +292,32 @@ def kernel_class_times(rows: list[tuple[str, float]]) -> dict[str, float]:
 
 
 def _synthetic_transitions(n: int, obs_dim: int, act_dim: int, device: torch.device) -> TensorDict:
-    return TensorDict({
-        "observation": torch.randn(n, obs_dim, device=device), "action": torch.rand(n, act_dim, device=device),
-        "steps_to_next_obs": torch.ones(n, 1, device=device),
-        "next": {"observation": torch.randn(n, obs_dim, device=device), "reward": torch.randn(n, 1, device=device),
-                 "done": torch.zeros(n, 1, dtype=torch.bool, device=device),
-                 "terminated": torch.zeros(n, 1, dtype=torch.bool, device=device)},
-    }, batch_size=[n], device=device)
+    return TensorDict(
+        {
+            "observation": torch.randn(n, obs_dim, device=device),
+            "action": torch.rand(n, act_dim, device=device),
+            "steps_to_next_obs": torch.ones(n, 1, device=device),
+            "next": {
+                "observation": torch.randn(n, obs_dim, device=device),
+                "reward": torch.randn(n, 1, device=device),
+                "done": torch.zeros(n, 1, dtype=torch.bool, device=device),
+                "terminated": torch.zeros(n, 1, dtype=torch.bool, device=device),
+            },
+        },
+        batch_size=[n],
+        device=device,
+    )
 
 
-def bench_replay(cfg: ReplayConfig, batch_size: int, device: torch.device | str, seconds: float = 5.0,
-                 obs_dim: int = 48, act_dim: int = 12, fill_chunk: int = 4096) -> dict[str, Any]:
+def bench_replay(
+    cfg: ReplayConfig,
+    batch_size: int,
+    device: torch.device | str,
+    seconds: float = 5.0,
+    obs_dim: int = 48,
+    act_dim: int = 12,
+    fill_chunk: int = 4096,
+) -> dict[str, Any]:
     """Sample + priority-update time per batch of a replay filled to capacity (one sync per phase)."""
     device = torch.device(device)
     replay = Replay(cfg, batch_size, device)
@@ -288,20 +334,35 @@ def bench_replay(cfg: ReplayConfig, batch_size: int, device: torch.device | str,
         if replay.prioritized:
             update_s += _timed(lambda: replay.update_priority(box["b"]["index"], td_error), device)
         n += 1
-    return {"device": _device_name(device), "kind": cfg.kind, "sampler": cfg.sampler if replay.prioritized else "",
-            "capacity": cfg.capacity, "batch_size": batch_size, "batches": n,
-            "sample_ms": 1e3 * sample_s / n, "update_priority_ms": 1e3 * update_s / n}
+    return {
+        "device": _device_name(device),
+        "kind": cfg.kind,
+        "sampler": cfg.sampler if replay.prioritized else "",
+        "capacity": cfg.capacity,
+        "batch_size": batch_size,
+        "batches": n,
+        "sample_ms": 1e3 * sample_s / n,
+        "update_priority_ms": 1e3 * update_s / n,
+    }
 
 
-def compare_prioritized(capacity: int, batch_size: int, device: torch.device | str,
-                        seconds: float = 5.0) -> list[dict[str, Any]]:
+def compare_prioritized(
+    capacity: int, batch_size: int, device: torch.device | str, seconds: float = 5.0
+) -> list[dict[str, Any]]:
     """Uniform vs prioritized (torch-native tree) vs prioritized (TorchRL's CPU tree), same sizes."""
     base = ReplayConfig(capacity=capacity)
-    cfgs = [base, dataclasses.replace(base, kind="prioritized", sampler="torch"),
-            dataclasses.replace(base, kind="prioritized", sampler="torchrl")]
+    cfgs = [
+        base,
+        dataclasses.replace(base, kind="prioritized", sampler="torch"),
+        dataclasses.replace(base, kind="prioritized", sampler="torchrl"),
+    ]
     rows = []
     for c in cfgs:
         rows.append(bench_replay(c, batch_size, device, seconds))
-        print(f"bench replay: {c.kind} {c.sampler if c.kind == 'prioritized' else ''} "
-              f"{rows[-1]['sample_ms']:.3f} ms/sample", file=sys.stderr, flush=True)   # progress
+        print(
+            f"bench replay: {c.kind} {c.sampler if c.kind == 'prioritized' else ''} "
+            f"{rows[-1]['sample_ms']:.3f} ms/sample",
+            file=sys.stderr,
+            flush=True,
+        )  # progress
     return rows

@@ -52,13 +52,13 @@ class GraphedUpdate:
     def used(self) -> bool:
         """Called at least once (a learner may never need one of its graphs, e.g. PPO's plain minibatch
         when AMP steps the discriminator on every minibatch)."""
-        return self.calls > 0      # counted up to and including the capturing call
+        return self.calls > 0  # counted up to and including the capturing call
 
     def __call__(self, batch: TensorDictBase) -> dict:
         if not self.enabled:
             return self.fn(batch)
         if self.static is None:
-            self.static = batch.clone()         # fixed addresses for the graph's inputs
+            self.static = batch.clone()  # fixed addresses for the graph's inputs
         else:
             self.static.update_(batch)
         if self.graph is None:
@@ -67,8 +67,10 @@ class GraphedUpdate:
                 return self._on_side_stream()
             try:
                 self._capture()
-            except RuntimeError as err:   # an op that syncs or cannot be captured on this torch/driver
-                warnings.warn(f"CUDA graph capture of the update failed ({err}); updating eagerly from now on")
+            except RuntimeError as err:  # an op that syncs or cannot be captured on this torch/driver
+                warnings.warn(
+                    f"CUDA graph capture of the update failed ({err}); updating eagerly from now on"
+                )
                 self.enabled, self.graph = False, None
                 return self.fn(batch)
         self.graph.replay()
@@ -89,8 +91,9 @@ class GraphedUpdate:
 
     def _capture(self) -> None:
         # no stream joins: torch.cuda.graph synchronises the device on entry, and capture runs nothing
-        self.graph, self.outputs = capture(lambda: detached(self.fn(self.static)), self.generators,
-                                           self._side_stream())
+        self.graph, self.outputs = capture(
+            lambda: detached(self.fn(self.static)), self.generators, self._side_stream()
+        )
 
 
 def captured_of(graphs: dict[str, GraphedUpdate]) -> dict[str, bool]:

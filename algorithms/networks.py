@@ -13,11 +13,17 @@ from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 
 from ampbench.algorithms.config import MLPConfig
 
-_ACTIVATIONS = {"gelu": nn.GELU, "relu": nn.ReLU, "elu": nn.ELU, "tanh": nn.Tanh, "silu": nn.SiLU,
-                "leaky_relu": nn.LeakyReLU}   # slope 0.01 (torch's default; the author's discriminator)
+_ACTIVATIONS = {
+    "gelu": nn.GELU,
+    "relu": nn.ReLU,
+    "elu": nn.ELU,
+    "tanh": nn.Tanh,
+    "silu": nn.SiLU,
+    "leaky_relu": nn.LeakyReLU,
+}  # slope 0.01 (torch's default; the author's discriminator)
 
 OBS_KEY = "observation"
-NORM_OBS_KEY = "observation_norm"   # what actor and critics read: the normalised observation
+NORM_OBS_KEY = "observation_norm"  # what actor and critics read: the normalised observation
 
 
 def build_mlp(in_dim: int, out_dim: int, cfg: MLPConfig) -> nn.Sequential:
@@ -49,14 +55,16 @@ def _activation_grad(act: nn.Module, pre: torch.Tensor, post: torch.Tensor) -> t
     if isinstance(act, nn.SiLU):
         sig = torch.sigmoid(pre)
         return sig * (1.0 + pre * (1.0 - sig))
-    if isinstance(act, nn.GELU) and act.approximate == "none":   # Phi(x) + x phi(x)
+    if isinstance(act, nn.GELU) and act.approximate == "none":  # Phi(x) + x phi(x)
         cdf = 0.5 * (1.0 + torch.erf(pre * 0.7071067811865476))
         return cdf + pre * torch.exp(-0.5 * pre.square()) * 0.3989422804014327
     raise NotImplementedError(f"no input gradient for {type(act).__name__}")
 
 
 def mlp_with_input_grad(mlp: Sequence[nn.Module], x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """``(f(x), df/dx)``, ``[B]`` and ``[B, in]``, of a scalar-output :func:`build_mlp` network (its layers; no LayerNorm).
+    """``(f(x), df/dx)``, ``[B]`` and ``[B, in]``, of a scalar-output :func:`build_mlp` net (no LayerNorm).
+
+    ``mlp`` is the network's layers.
 
     The input gradient written out (the chain rule through Linear and activation layers) rather
     than taken by ``torch.autograd.grad(create_graph=True)``: a gradient penalty built on it needs
@@ -73,7 +81,7 @@ def mlp_with_input_grad(mlp: Sequence[nn.Module], x: torch.Tensor) -> tuple[torc
         h = act(pre)
         saved.append((pre, h))
     out = linears[-1](h).squeeze(-1)
-    grad = linears[-1].weight.to(h.dtype).expand(h.shape[0], -1)    # d out / d h_last, [B, H]
+    grad = linears[-1].weight.to(h.dtype).expand(h.shape[0], -1)  # d out / d h_last, [B, H]
     for lin, act, (pre, post) in zip(reversed(linears[:-1]), reversed(acts), reversed(saved)):
         grad = (grad * _activation_grad(act, pre, post)) @ lin.weight.to(grad.dtype)
     return out, grad
@@ -93,7 +101,7 @@ class RunningNorm(nn.Module):
     def update(self, x: torch.Tensor) -> None:
         """Merge a batch ``[..., dim]`` into the statistics (Chan et al. parallel update, no sync)."""
         x = x.reshape(-1, self.mean.shape[0]).float()
-        n = float(x.shape[0])       # a Python number: a tensor made here would be a host-to-device copy
+        n = float(x.shape[0])  # a Python number: a tensor made here would be a host-to-device copy
         b_mean = x.mean(0)
         b_var = x.var(0, unbiased=False)
         total = self.count + n
@@ -128,12 +136,14 @@ def make_obs_norm(dim: int, enabled: bool, min_std: float = 1e-2) -> nn.Module:
 
 
 def action_std_floor(env: Any, min_std: Sequence[float], act_dim: int) -> torch.Tensor:
-    """Per-dimension std floor ``min_std[type] * action_joint_range`` (docs: per-dimension action metadata)."""
+    """Per-dim std floor ``min_std[type] * action_joint_range`` (docs: per-dimension action metadata)."""
     device = getattr(env, "device", None) or "cpu"
     ranges = getattr(env, "action_joint_range", None)
     types = getattr(env, "action_joint_type", None)
     ranges = torch.full((act_dim,), 2.0) if ranges is None else torch.as_tensor(ranges, dtype=torch.float32)
-    types = torch.zeros(act_dim, dtype=torch.long) if types is None else torch.as_tensor(types, dtype=torch.long)
+    types = (
+        torch.zeros(act_dim, dtype=torch.long) if types is None else torch.as_tensor(types, dtype=torch.long)
+    )
     table = torch.as_tensor(list(min_std), dtype=torch.float32)
     if table.numel() == 1:
         table = table.expand(int(types.max()) + 1)
@@ -148,8 +158,14 @@ class GaussianHead(nn.Module):
     # state_dependent=True (SAC): the network outputs 2 * act_dim values, the second half the std
     # before a softplus. False (PPO): one learned log-std parameter per dimension.
 
-    def __init__(self, act_dim: int, floor: torch.Tensor, max_std: float = 1.0,
-                 state_dependent: bool = True, init_std: float = 1.0) -> None:
+    def __init__(
+        self,
+        act_dim: int,
+        floor: torch.Tensor,
+        max_std: float = 1.0,
+        state_dependent: bool = True,
+        init_std: float = 1.0,
+    ) -> None:
         super().__init__()
         self.act_dim, self.state_dependent, self.max_std = act_dim, state_dependent, float(max_std)
         self.register_buffer("floor", torch.as_tensor(floor, dtype=torch.float32).reshape(act_dim))
@@ -171,8 +187,16 @@ class GaussianHead(nn.Module):
 class GaussianActorNet(nn.Module):
     """MLP + :class:`GaussianHead`: observation -> ``(loc, scale)``."""
 
-    def __init__(self, obs_dim: int, act_dim: int, cfg: MLPConfig, floor: torch.Tensor,
-                 max_std: float = 1.0, state_dependent: bool = True, init_std: float = 1.0) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        cfg: MLPConfig,
+        floor: torch.Tensor,
+        max_std: float = 1.0,
+        state_dependent: bool = True,
+        init_std: float = 1.0,
+    ) -> None:
         super().__init__()
         self.mlp = build_mlp(obs_dim, 2 * act_dim if state_dependent else act_dim, cfg)
         self.head = GaussianHead(act_dim, floor, max_std, state_dependent, init_std)
@@ -193,7 +217,7 @@ class _Concat(nn.Module):
 
 
 class ExactScoreTanhNormal(TanhNormal):
-    """TorchRL's ``TanhNormal`` that scores its own reparameterised samples by the Normal value that made them.
+    """TorchRL's ``TanhNormal`` scoring its own reparameterised samples by the Normal value that made them.
 
     Why: TorchRL 0.13 (the one that runs with the GPU machine's torch) scores ``log_prob(rsample())``
     by inverting tanh on the float32 action; once tanh saturates, that inverse lands far from the
@@ -207,7 +231,7 @@ class ExactScoreTanhNormal(TanhNormal):
         chain = [self.base_dist.rsample(torch.Size(sample_shape))]
         for t in self.transforms:
             chain.append(t(chain[-1]))
-        self._chain = chain          # the sample and the values that made it
+        self._chain = chain  # the sample and the values that made it
         return chain[-1]
 
     def log_prob(self, value: torch.Tensor) -> torch.Tensor:
@@ -220,23 +244,40 @@ class ExactScoreTanhNormal(TanhNormal):
         for t, x, y in reversed(list(zip(self.transforms, chain[:-1], chain[1:]))):
             event_dim += t.domain.event_dim - t.codomain.event_dim
             lp = lp - _sum_rightmost(t.log_abs_det_jacobian(x, y), event_dim - t.domain.event_dim)
-        return lp + _sum_rightmost(self.base_dist.log_prob(chain[0]), event_dim - len(self.base_dist.event_shape))
+        return lp + _sum_rightmost(
+            self.base_dist.log_prob(chain[0]), event_dim - len(self.base_dist.event_shape)
+        )
 
 
-def make_sac_actor(obs_dim: int, act_dim: int, cfg: MLPConfig, floor: torch.Tensor, max_std: float,
-                   low: torch.Tensor, high: torch.Tensor) -> ProbabilisticActor:
+def make_sac_actor(
+    obs_dim: int,
+    act_dim: int,
+    cfg: MLPConfig,
+    floor: torch.Tensor,
+    max_std: float,
+    low: torch.Tensor,
+    high: torch.Tensor,
+) -> ProbabilisticActor:
     """Tanh-Gaussian actor reading ``observation_norm``; the std floor acts before the tanh."""
     net = GaussianActorNet(obs_dim, act_dim, cfg, floor, max_std, state_dependent=True)
     module = TensorDictModule(net, in_keys=[NORM_OBS_KEY], out_keys=["loc", "scale"])
     return ProbabilisticActor(
-        module, in_keys=["loc", "scale"], out_keys=["action"], distribution_class=ExactScoreTanhNormal,
-        distribution_kwargs={"low": low, "high": high}, return_log_prob=False)
+        module,
+        in_keys=["loc", "scale"],
+        out_keys=["action"],
+        distribution_class=ExactScoreTanhNormal,
+        distribution_kwargs={"low": low, "high": high},
+        return_log_prob=False,
+    )
 
 
 def make_qvalue(obs_dim: int, act_dim: int, cfg: MLPConfig) -> ValueOperator:
     """Q-value network reading ``observation_norm`` and ``action``, writing ``state_action_value``."""
-    return ValueOperator(_Concat(build_mlp(obs_dim + act_dim, 1, cfg)),
-                         in_keys=[NORM_OBS_KEY, "action"], out_keys=["state_action_value"])
+    return ValueOperator(
+        _Concat(build_mlp(obs_dim + act_dim, 1, cfg)),
+        in_keys=[NORM_OBS_KEY, "action"],
+        out_keys=["state_action_value"],
+    )
 
 
 def norm_module(norm: nn.Module) -> TensorDictModule:
@@ -263,11 +304,17 @@ def load_widened(module: nn.Module, state: dict[str, torch.Tensor]) -> None:
         src = state[key].to(target.device, target.dtype)
         if src.shape == target.shape:
             target.copy_(src)
-        elif target.dim() == 2 and src.dim() == 2 and src.shape[0] == target.shape[0] \
-                and src.shape[1] < target.shape[1]:
+        elif (
+            target.dim() == 2
+            and src.dim() == 2
+            and src.shape[0] == target.shape[0]
+            and src.shape[1] < target.shape[1]
+        ):
             target.zero_()
             target[:, : src.shape[1]].copy_(src)
         elif target.dim() == 1 and src.dim() == 1 and src.shape[0] < target.shape[0]:
             target[: src.shape[0]].copy_(src)
         else:
-            raise ValueError(f"warm start: {key} has shape {tuple(src.shape)}, expected {tuple(target.shape)}")
+            raise ValueError(
+                f"warm start: {key} has shape {tuple(src.shape)}, expected {tuple(target.shape)}"
+            )

@@ -25,23 +25,30 @@ REQUIRED = ("observation", "action", "reward", "done", "terminated", "next_obser
 class NStepWindow:
     """Rolling window of the last ``n`` vectorised steps; :meth:`push` returns n-step transitions."""
 
-    def __init__(self, n: int, gamma: float, num_envs: int, device: torch.device | str,
-                 keep_sequence: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self,
+        n: int,
+        gamma: float,
+        num_envs: int,
+        device: torch.device | str,
+        keep_sequence: tuple[str, ...] = (),
+    ) -> None:
         if n < 1:
             raise ValueError(f"n_step must be >= 1, got {n}")
         self.n, self.gamma, self.num_envs = int(n), float(gamma), int(num_envs)
         self.device = torch.device(device)
         self.keep_sequence = tuple(keep_sequence)
         self.buf: TensorDict | None = None
-        self.ptr = 0        # next write slot; equals the oldest slot once the window is full
-        self.count = 0      # pushes so far (host counter)
+        self.ptr = 0  # next write slot; equals the oldest slot once the window is full
+        self.count = 0  # pushes so far (host counter)
         self.discount = self.gamma ** torch.arange(self.n, device=self.device, dtype=torch.float32)
         # slot order oldest -> newest for each write pointer, precomputed on the device
-        self._orders = [torch.tensor([(p + i) % self.n for i in range(self.n)], device=self.device)
-                        for p in range(self.n)]
+        self._orders = [
+            torch.tensor([(p + i) % self.n for i in range(self.n)], device=self.device) for p in range(self.n)
+        ]
 
     def push(self, step: TensorDict) -> TensorDict | None:
-        """Add one step (batch ``[N]``, fields of :data:`REQUIRED`, reward/done ``[N]``); n-step output or None."""
+        """Add a step (batch ``[N]``, :data:`REQUIRED` fields, reward/done ``[N]``); n-step output or None."""
         missing = [k for k in REQUIRED if k not in step.keys()]
         if missing:
             raise KeyError(f"n-step window: step lacks {missing}")
@@ -61,20 +68,28 @@ class NStepWindow:
         # alive[i] = 1 while no episode ended before step i of the window
         alive = torch.cat((torch.ones_like(done[:1]), torch.cumprod(1.0 - done[:-1], 0)), 0)
         ret = (self.discount[:, None] * alive * w["reward"].reshape(n, N)).sum(0)
-        k = alive.sum(0).long()                      # horizon in 1..n
+        k = alive.sum(0).long()  # horizon in 1..n
         last = (k - 1).view(1, N)
         next_obs = w["next_observation"]
         next_obs = next_obs.gather(0, last.unsqueeze(-1).expand(1, N, next_obs.shape[-1])).squeeze(0)
         term = w["terminated"].reshape(n, N).gather(0, last).squeeze(0)
         done_last = w["done"].reshape(n, N).gather(0, last).squeeze(0)
-        out = TensorDict({
-            "observation": w["observation"][0],
-            "action": w["action"][0],
-            "steps_to_next_obs": k.float().unsqueeze(-1),
-            "next": {"observation": next_obs, "reward": ret.unsqueeze(-1),
-                     "done": done_last.unsqueeze(-1), "terminated": term.unsqueeze(-1),
-                     "truncated": (done_last & ~term).unsqueeze(-1)},
-        }, batch_size=[N], device=self.device)
+        out = TensorDict(
+            {
+                "observation": w["observation"][0],
+                "action": w["action"][0],
+                "steps_to_next_obs": k.float().unsqueeze(-1),
+                "next": {
+                    "observation": next_obs,
+                    "reward": ret.unsqueeze(-1),
+                    "done": done_last.unsqueeze(-1),
+                    "terminated": term.unsqueeze(-1),
+                    "truncated": (done_last & ~term).unsqueeze(-1),
+                },
+            },
+            batch_size=[N],
+            device=self.device,
+        )
         for key in w.keys():
             if key not in REQUIRED:
                 out[key] = w[key][0]
@@ -92,8 +107,13 @@ class NStepWindow:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.ptr, self.count = int(state["ptr"]), int(state["count"])
         buf = state["buf"]
-        self.buf = None if buf is None else TensorDict(
-            {k: v.to(self.device) for k, v in buf.items()}, batch_size=[self.n, self.num_envs])
+        self.buf = (
+            None
+            if buf is None
+            else TensorDict(
+                {k: v.to(self.device) for k, v in buf.items()}, batch_size=[self.n, self.num_envs]
+            )
+        )
 
 
 def nstep_return(rewards: torch.Tensor, alive: torch.Tensor, gamma: float) -> torch.Tensor:

@@ -26,35 +26,51 @@ from torchrl.objectives.value import GAE
 
 from ampbench.algorithms.amp import AMPComponent
 from ampbench.algorithms.base import (
-    Learner, UpdateGraphs, action_bounds, apply_matmul_precision, check_parts, compiled_losses,
-    record_env_signals)
+    Learner,
+    UpdateGraphs,
+    action_bounds,
+    apply_matmul_precision,
+    check_parts,
+    compiled_losses,
+    record_env_signals,
+)
 from ampbench.algorithms.config import PPOConfig, ReplayConfig
-from ampbench.algorithms.networks import (NORM_OBS_KEY, GaussianActorNet, action_std_floor, build_mlp,
-                                          load_widened, make_obs_norm, norm_module)
+from ampbench.algorithms.networks import (
+    NORM_OBS_KEY,
+    GaussianActorNet,
+    action_std_floor,
+    build_mlp,
+    load_widened,
+    make_obs_norm,
+    norm_module,
+)
 from ampbench.algorithms.replay import Replay
 from ampbench.plugins import register_learner
 
-RAW_ACTION = "raw_action"    # the Gaussian sample the log-prob belongs to; "action" is it clamped to the spec
+RAW_ACTION = "raw_action"  # the Gaussian sample the log-prob belongs to; "action" is it clamped to the spec
 LOG_PROB = "raw_action_log_prob"
 _MIN_LR, _MAX_LR = 1e-5, 1e-2  # rsl_rl's bounds of the adaptive learning rate
 _PPO_METRICS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl", "lr")
-_HALF_LOG_2PI_E = 0.5 * math.log(2 * math.pi * math.e)   # entropy of N(0, 1) per dimension
+_HALF_LOG_2PI_E = 0.5 * math.log(2 * math.pi * math.e)  # entropy of N(0, 1) per dimension
 _LOSS_KEYS = ("observation", RAW_ACTION, "loc", "scale", LOG_PROB, "advantage", "value_target", "state_value")
 
 
-def gaussian_kl(loc_old: torch.Tensor, scale_old: torch.Tensor, loc: torch.Tensor,
-                scale: torch.Tensor) -> torch.Tensor:
+def gaussian_kl(
+    loc_old: torch.Tensor, scale_old: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor
+) -> torch.Tensor:
     """KL(old || new) of diagonal Gaussians, summed over the action dimension."""
-    return (torch.log(scale / scale_old)
-            + (scale_old.square() + (loc_old - loc).square()) / (2.0 * scale.square()) - 0.5).sum(-1)
+    return (
+        torch.log(scale / scale_old)
+        + (scale_old.square() + (loc_old - loc).square()) / (2.0 * scale.square())
+        - 0.5
+    ).sum(-1)
 
 
 def adapt_lr(lr: torch.Tensor, kl: torch.Tensor, target_kl: float) -> torch.Tensor:
     """rsl_rl's rule: /1.5 when KL > 2 target, x1.5 when 0 < KL < target / 2 (on device, no sync)."""
     down = (lr / 1.5).clamp_min(_MIN_LR)
     up = (lr * 1.5).clamp_max(_MAX_LR)
-    return torch.where(kl > 2.0 * target_kl, down,
-                       torch.where((kl < 0.5 * target_kl) & (kl > 0.0), up, lr))
+    return torch.where(kl > 2.0 * target_kl, down, torch.where((kl < 0.5 * target_kl) & (kl > 0.0), up, lr))
 
 
 def make_gae(cfg: PPOConfig, critic: TensorDictModule) -> GAE:
@@ -64,8 +80,9 @@ def make_gae(cfg: PPOConfig, critic: TensorDictModule) -> GAE:
     ``terminated``, so a time-limit end keeps V(s_final). ``vectorized=False``: the vectorised
     variant splits trajectories with data-dependent shapes (a host sync); 24 steps loop cheaply.
     """
-    gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic, average_gae=False,
-              vectorized=False)
+    gae = GAE(
+        gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic, average_gae=False, vectorized=False
+    )
     if hasattr(gae, "_sanitize_next_obs_nan"):
         # TorchRL 0.13+ checks next observations for NaN placeholders (left by compact-observation
         # collectors, which this learner does not use) with a host read per rollout: skipped
@@ -91,7 +108,7 @@ class PPOLearner(Learner):
     def __init__(self, env: EnvBase, cfg: PPOConfig, amp: AMPComponent | None = None, seed: int = 0) -> None:
         apply_matmul_precision(cfg.matmul_precision, allowed=("highest", "high"))
         self._init_state(env, cfg, amp, seed)
-        self.iteration = 0   # iterate() calls; self.updates counts minibatch gradient steps
+        self.iteration = 0  # iterate() calls; self.updates counts minibatch gradient steps
         obs_dim = int(env.observation_spec["observation"].shape[-1])
         act_dim = int(env.action_spec.shape[-1])
         self._build_networks(obs_dim, act_dim)
@@ -109,24 +126,45 @@ class PPOLearner(Learner):
         self.obs_norm = make_obs_norm(obs_dim, cfg.obs_norm).to(self.device)
         floor = action_std_floor(self.env, cfg.min_std, act_dim)
         # state-independent log-std (rsl_rl); no upper bound, the floor is the contract with the env
-        self.actor_net = GaussianActorNet(obs_dim, act_dim, cfg.actor, floor, max_std=float("inf"),
-                                          state_dependent=False, init_std=cfg.init_std).to(self.device)
-        body = TensorDictSequential(norm_module(self.obs_norm),
-                                    TensorDictModule(self.actor_net, in_keys=[NORM_OBS_KEY],
-                                                     out_keys=["loc", "scale"]))
-        self.actor = ProbabilisticActor(body, in_keys=["loc", "scale"], out_keys=[RAW_ACTION],
-                                        distribution_class=IndependentNormal, return_log_prob=True,
-                                        log_prob_key=LOG_PROB)
+        self.actor_net = GaussianActorNet(
+            obs_dim,
+            act_dim,
+            cfg.actor,
+            floor,
+            max_std=float("inf"),
+            state_dependent=False,
+            init_std=cfg.init_std,
+        ).to(self.device)
+        body = TensorDictSequential(
+            norm_module(self.obs_norm),
+            TensorDictModule(self.actor_net, in_keys=[NORM_OBS_KEY], out_keys=["loc", "scale"]),
+        )
+        self.actor = ProbabilisticActor(
+            body,
+            in_keys=["loc", "scale"],
+            out_keys=[RAW_ACTION],
+            distribution_class=IndependentNormal,
+            return_log_prob=True,
+            log_prob_key=LOG_PROB,
+        )
         self.critic_net = build_mlp(obs_dim, 1, cfg.critic).to(self.device)
-        self.critic = TensorDictSequential(norm_module(self.obs_norm),
-                                           ValueOperator(self.critic_net, in_keys=[NORM_OBS_KEY]))
+        self.critic = TensorDictSequential(
+            norm_module(self.obs_norm), ValueOperator(self.critic_net, in_keys=[NORM_OBS_KEY])
+        )
         low, high = action_bounds(self.env, self.device)
         self.clamp = TensorDictModule(_Clamp(low, high), in_keys=[RAW_ACTION], out_keys=["action"])
         self._policy = TensorDictSequential(self.actor, self.clamp)
         self.loss_module = ClipPPOLoss(
-            self.actor, self.critic, clip_epsilon=cfg.clip, entropy_bonus=False,   # entropy: _gradient_step
-            critic_coeff=cfg.value_coef, loss_critic_type="l2",
-            normalize_advantage=False, clip_value=cfg.clip, functional=False)
+            self.actor,
+            self.critic,
+            clip_epsilon=cfg.clip,
+            entropy_bonus=False,  # entropy: _gradient_step
+            critic_coeff=cfg.value_coef,
+            loss_critic_type="l2",
+            normalize_advantage=False,
+            clip_value=cfg.clip,
+            functional=False,
+        )
         self.loss_module.set_keys(action=RAW_ACTION, sample_log_prob=LOG_PROB)
         # TorchRL (0.13-0.14) keeps clip_value as a buffer on the networks' device and branches on it
         # in Python (`if self.clip_value:`), a host sync in every minibatch that also breaks CUDA graph
@@ -134,11 +172,13 @@ class PPOLearner(Learner):
         # tensor would not do, measured: clamp wants its bounds on the input's device).
         clip = getattr(self.loss_module, "clip_value", None)
         if isinstance(clip, torch.Tensor):
-            delattr(self.loss_module, "clip_value")     # drop the buffer, then a plain attribute
+            delattr(self.loss_module, "clip_value")  # drop the buffer, then a plain attribute
             self.loss_module.clip_value = float(clip)
-        if cfg.freeze_actor:   # a control run: no gradient reaches the actor, so Adam never moves it
+        if cfg.freeze_actor:  # a control run: no gradient reaches the actor, so Adam never moves it
             self.actor_net.requires_grad_(False)
-        self._ac_params = [p for p in [*self.actor_net.parameters(), *self.critic_net.parameters()] if p.requires_grad]
+        self._ac_params = [
+            p for p in [*self.actor_net.parameters(), *self.critic_net.parameters()] if p.requires_grad
+        ]
 
     def _build_optimiser(self) -> None:
         # one lr tensor shared by every group: the KL rule rescales the discriminator's lr too, as in
@@ -151,14 +191,16 @@ class PPOLearner(Learner):
             g["lr"] = self.lr
         # fused Adam reads a CUDA lr tensor without a sync; the CPU path reads it directly;
         # capturable: step counters on the device, so the step replays inside the update's graph
-        self.optim = torch.optim.Adam(groups, lr=self.lr, fused=self.device.type == "cuda",
-                                      capturable=self._use_graph)
+        self.optim = torch.optim.Adam(
+            groups, lr=self.lr, fused=self.device.type == "cuda", capturable=self._use_graph
+        )
 
     def _make_amp_buffer(self) -> Replay:
         """Policy (s, s') pairs for the discriminator: a uniform device ring buffer (the SAC replay's
         class, so an iteration's batches are drawn in one call and sliced)."""
-        return Replay(ReplayConfig(capacity=int(self.amp.cfg.policy_buffer_size)),
-                      self._amp_batch_size(), self.device)
+        return Replay(
+            ReplayConfig(capacity=int(self.amp.cfg.policy_buffer_size)), self._amp_batch_size(), self.device
+        )
 
     def _amp_batch_size(self) -> int:
         """``amp.batch_size``; 0 means the PPO minibatch size (Escontrela et al.)."""
@@ -188,7 +230,7 @@ class PPOLearner(Learner):
             rollout.set("advantage", (adv - adv.mean()) / (adv.std() + 1e-8))
         # only what the loss reads, so each minibatch gathers no next-step data
         self._update(rollout.select(*_LOSS_KEYS).reshape(-1))
-        if not self.cfg.freeze_actor:   # a frozen policy keeps its input normalisation too
+        if not self.cfg.freeze_actor:  # a frozen policy keeps its input normalisation too
             self.obs_norm.update(rollout.get("observation"))
         if self.amp is not None:
             self.amp.observe_policy(rollout.get("amp_obs").flatten(0, 1))
@@ -218,10 +260,26 @@ class PPOLearner(Learner):
         self._rollout[:, t] = td.select(*self._keys)
 
     def _rollout_keys(self, td: TensorDictBase) -> list:
-        keys = ["observation", RAW_ACTION, "loc", "scale", LOG_PROB,
-                ("next", "observation"), ("next", "reward"), ("next", "done"), ("next", "terminated")]
-        optional = [("next", "truncated"), ("next", "episode_reward"), ("next", "step_count"),
-                    ("next", "reward_terms"), ("next", "tracking_ratio"), "amp_obs", ("next", "amp_obs")]
+        keys = [
+            "observation",
+            RAW_ACTION,
+            "loc",
+            "scale",
+            LOG_PROB,
+            ("next", "observation"),
+            ("next", "reward"),
+            ("next", "done"),
+            ("next", "terminated"),
+        ]
+        optional = [
+            ("next", "truncated"),
+            ("next", "episode_reward"),
+            ("next", "step_count"),
+            ("next", "reward_terms"),
+            ("next", "tracking_ratio"),
+            "amp_obs",
+            ("next", "amp_obs"),
+        ]
         present = set(td.keys(include_nested=True))
         if self.amp is not None and not {"amp_obs", ("next", "amp_obs")} <= present:
             raise KeyError("AMP needs the env to emit 'amp_obs' and ('next', 'amp_obs')")
@@ -231,7 +289,7 @@ class PPOLearner(Learner):
         """Per-iteration means of the rollout's env signals (tensors, reduced at log time)."""
         nxt = ro.get("next")
         self.metrics.add("task_reward", nxt.get("reward").mean())
-        if self.amp is None:   # with AMP, "reward" is the mixed reward (_apply_style_reward)
+        if self.amp is None:  # with AMP, "reward" is the mixed reward (_apply_style_reward)
             self.metrics.add("reward", nxt.get("reward").mean())
         record_env_signals(self.metrics, nxt)
 
@@ -247,16 +305,25 @@ class PPOLearner(Learner):
         self.metrics.add("style_score", score.mean())
         self.metrics.add("disc_reward", style.mean())
         self.metrics.add("reward", reward.mean())
-        self._amp_buffer.extend(TensorDict(s=s.flatten(0, 1), s_next=s_next.flatten(0, 1),
-                                           batch_size=[s.shape[0] * s.shape[1]], device=self.device))
+        self._amp_buffer.extend(
+            TensorDict(
+                s=s.flatten(0, 1),
+                s_next=s_next.flatten(0, 1),
+                batch_size=[s.shape[0] * s.shape[1]],
+                device=self.device,
+            )
+        )
 
     # --- update --------------------------------------------------------------------------------
     def _update(self, flat: TensorDictBase) -> None:
         cfg = self.cfg
         n = flat.shape[0]
         mb = n // cfg.minibatches
-        amp_updates = 0 if self.amp is None else min(int(self.amp.cfg.updates_per_iteration),
-                                                     cfg.epochs * cfg.minibatches)
+        amp_updates = (
+            0
+            if self.amp is None
+            else min(int(self.amp.cfg.updates_per_iteration), cfg.epochs * cfg.minibatches)
+        )
         amp_batches = self._amp_batches(amp_updates)
         u = 0
         for _ in range(cfg.epochs):
@@ -264,7 +331,7 @@ class PPOLearner(Learner):
             shuffled = flat[torch.randperm(n, device=self.device)]
             for i in range(cfg.minibatches):
                 amp_batch = amp_batches[u] if u < amp_updates else None
-                self._minibatch_step(shuffled[i * mb:(i + 1) * mb], amp_batch)
+                self._minibatch_step(shuffled[i * mb : (i + 1) * mb], amp_batch)
                 u += 1
         self.updates += u
 
@@ -279,9 +346,16 @@ class PPOLearner(Learner):
         bs = self._amp_buffer.batch_size
         policy = list(self._amp_buffer.sample_batches(k))
         s_e, s_next_e = self.amp.sample_expert(k * bs)
-        return [TensorDict(s=pol.get("s"), s_next=pol.get("s_next"), s_e=s_e[i * bs:(i + 1) * bs],
-                           s_next_e=s_next_e[i * bs:(i + 1) * bs], batch_size=[bs])
-                for i, pol in enumerate(policy)]
+        return [
+            TensorDict(
+                s=pol.get("s"),
+                s_next=pol.get("s_next"),
+                s_e=s_e[i * bs : (i + 1) * bs],
+                s_next_e=s_next_e[i * bs : (i + 1) * bs],
+                batch_size=[bs],
+            )
+            for i, pol in enumerate(policy)
+        ]
 
     def _minibatch_step(self, batch: TensorDictBase, amp_batch: TensorDictBase | None) -> None:
         """One minibatch update (with the discriminator when ``amp_batch`` is given), replayed as a graph."""
@@ -300,8 +374,13 @@ class PPOLearner(Learner):
         # inf on the host each call: a sync that also breaks graph capture)
         entropy = (_HALF_LOG_2PI_E + scale.log()).sum(-1).mean()
         kl = gaussian_kl(batch.get("loc"), batch.get("scale"), loc.detach(), scale.detach()).mean()
-        return {"loss_objective": out["loss_objective"], "loss_critic": out["loss_critic"],
-                "loss_entropy": -self.cfg.entropy_coef * entropy, "entropy": entropy, "kl": kl}
+        return {
+            "loss_objective": out["loss_objective"],
+            "loss_critic": out["loss_critic"],
+            "loss_entropy": -self.cfg.entropy_coef * entropy,
+            "entropy": entropy,
+            "kl": kl,
+        }
 
     def _gradient_step(self, inputs: TensorDictBase, with_amp: bool) -> dict[str, torch.Tensor]:
         """PPO (+ discriminator) loss, backward, clipping, Adam step and the KL rule, on the device."""
@@ -315,7 +394,7 @@ class PPOLearner(Learner):
             amp_in = inputs["amp"]
             amp_out = self.amp.loss(amp_in["s"], amp_in["s_next"], expert=(amp_in["s_e"], amp_in["s_next_e"]))
             loss = loss + amp_out["loss_amp"] + amp_out["loss_grad"]
-            if "loss_head" in amp_out.keys():   # amp.head_reg (algorithms/amp_author.py)
+            if "loss_head" in amp_out.keys():  # amp.head_reg (algorithms/amp_author.py)
                 loss = loss + amp_out["loss_head"]
             metrics.update({k: amp_out[k] for k in self.amp.metric_names})
         self.optim.zero_grad(set_to_none=True)
@@ -328,9 +407,15 @@ class PPOLearner(Learner):
 
     # --- checkpoints ---------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        state = {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-                 "optim": self.optim.state_dict(), "lr": self.lr.detach().cpu(),
-                 "step": self.step, "iteration": self.iteration, "updates": self.updates}
+        state = {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "optim": self.optim.state_dict(),
+            "lr": self.lr.detach().cpu(),
+            "step": self.step,
+            "iteration": self.iteration,
+            "updates": self.updates,
+        }
         if self.amp is not None:
             # the policy-transition buffer is not saved: it refills from the next rollouts
             state["amp"] = self.amp.state_dict()
@@ -344,7 +429,7 @@ class PPOLearner(Learner):
         self.critic.load_state_dict(state["critic"])
         self.optim.load_state_dict(state["optim"])
         self.lr.copy_(torch.as_tensor(state["lr"]))
-        for g in self.optim.param_groups:   # loading copies the lr per group: share it again
+        for g in self.optim.param_groups:  # loading copies the lr per group: share it again
             g["lr"] = self.lr
         if self.amp is not None and "amp" in state:
             self.amp.load_state_dict(state["amp"])

@@ -12,7 +12,7 @@ from torchrl.data.replay_buffers import PrioritizedSampler, RandomSampler, Sampl
 
 from ampbench.algorithms.config import ReplayConfig
 
-WEIGHT_KEY = "priority_weight"     # where TorchRL (0.13/0.14) puts importance weights
+WEIGHT_KEY = "priority_weight"  # where TorchRL (0.13/0.14) puts importance weights
 
 
 class TorchPrioritizedSampler(Sampler):
@@ -28,8 +28,14 @@ class TorchPrioritizedSampler(Sampler):
     # (p + eps) ** alpha, new items get the max priority seen, weight (p_i / p_min) ** -beta.
     FANOUT = 64
 
-    def __init__(self, max_capacity: int, alpha: float, beta: float, eps: float = 1e-8,
-                 device: torch.device | str | None = None) -> None:
+    def __init__(
+        self,
+        max_capacity: int,
+        alpha: float,
+        beta: float,
+        eps: float = 1e-8,
+        device: torch.device | str | None = None,
+    ) -> None:
         super().__init__()
         self._max_capacity, self._alpha, self._beta, self._eps = int(max_capacity), alpha, beta, eps
         self.device = torch.device(device or "cpu")
@@ -39,7 +45,7 @@ class TorchPrioritizedSampler(Sampler):
         # level 0 holds the leaves; each level is padded to whole blocks of FANOUT children
         k, n, self._sums, self._mins = self.FANOUT, self._max_capacity, [], []
         while True:
-            size = -(-n // k) * k if n > 1 else 1      # the root needs no padding
+            size = -(-n // k) * k if n > 1 else 1  # the root needs no padding
             self._sums.append(torch.zeros(size, dtype=torch.float64, device=self.device))
             self._mins.append(torch.full((size,), float("inf"), dtype=torch.float64, device=self.device))
             if n == 1:
@@ -60,7 +66,7 @@ class TorchPrioritizedSampler(Sampler):
         self._sums[0][node] = value
         self._mins[0][node] = value
         for level in range(1, len(self._sums)):
-            node = node // self.FANOUT      # duplicates write the same recomputed value
+            node = node // self.FANOUT  # duplicates write the same recomputed value
             self._sums[level][node] = self._sums[level - 1].view(-1, self.FANOUT)[node].sum(1)
             self._mins[level][node] = self._mins[level - 1].view(-1, self.FANOUT)[node].amin(1)
 
@@ -77,8 +83,8 @@ class TorchPrioritizedSampler(Sampler):
         node = torch.zeros(batch_size, dtype=torch.long, device=self.device)
         slot = torch.arange(self.FANOUT, device=self.device)
         for level in range(len(self._sums) - 2, -1, -1):
-            children = self._sums[level].view(-1, self.FANOUT)[node]           # [batch, FANOUT]
-            below = children.cumsum(1) - children                              # mass before each child
+            children = self._sums[level].view(-1, self.FANOUT)[node]  # [batch, FANOUT]
+            below = children.cumsum(1) - children  # mass before each child
             # the last child whose preceding mass is within the draw, never an empty one (rounding)
             child = torch.where((below <= mass.unsqueeze(1)) & (children > 0), slot, 0).amax(1)
             mass = mass - below.gather(1, child.unsqueeze(1)).squeeze(1)
@@ -122,8 +128,10 @@ def _buffer(capacity: int, device: torch.device, sampler: Sampler) -> TensorDict
 
 
 def _flat(td: TensorDictBase) -> dict[str, torch.Tensor]:
-    return {"|".join(k) if isinstance(k, tuple) else k: v
-            for k, v in td.items(include_nested=True, leaves_only=True)}
+    return {
+        "|".join(k) if isinstance(k, tuple) else k: v
+        for k, v in td.items(include_nested=True, leaves_only=True)
+    }
 
 
 def _unflat(d: dict[str, torch.Tensor], device: torch.device) -> TensorDict:
@@ -163,7 +171,7 @@ class Replay:
             # its PyPI wheels lack ("require a TorchRL CUDA wheel", measured with 0.13.3 on an H100).
             try:
                 return PrioritizedSampler(c.capacity, c.alpha, c.beta, eps=c.priority_eps, device="cpu")
-            except TypeError:   # a TorchRL without the argument keeps its tree on the CPU anyway
+            except TypeError:  # a TorchRL without the argument keeps its tree on the CPU anyway
                 return PrioritizedSampler(c.capacity, c.alpha, c.beta, eps=c.priority_eps)
         raise ValueError(f"replay.sampler must be auto | torch | torchrl, got {c.sampler!r}")
 
@@ -183,7 +191,7 @@ class Replay:
             self.sampler._beta = self.cfg.beta + (1.0 - self.cfg.beta) * frac
 
     def sample(self) -> TensorDictBase:
-        """A batch of ``batch_size``: for ``recent``, the first ``recent_batch`` rows come from the recent store."""
+        """A ``batch_size`` batch; ``recent``: its first ``recent_batch`` rows are from the recent store."""
         return next(self.sample_batches(1))
 
     def sample_batches(self, k: int) -> Iterator[TensorDictBase]:
@@ -203,13 +211,15 @@ class Replay:
         main = self.main.sample(k * mb)
         if not self.recent_batch:
             for i in range(k):
-                yield main[i * mb:(i + 1) * mb]
+                yield main[i * mb : (i + 1) * mb]
             return
         rb = self.recent_batch
         recent = self.recent.sample(k * rb)
         keys = [key for key in main.keys(True, True) if key != "index"]
         for i in range(k):
-            yield torch.cat([recent[i * rb:(i + 1) * rb].select(*keys), main[i * mb:(i + 1) * mb].select(*keys)], 0)
+            yield torch.cat(
+                [recent[i * rb : (i + 1) * rb].select(*keys), main[i * mb : (i + 1) * mb].select(*keys)], 0
+            )
 
     def update_priority(self, index: torch.Tensor, td_error: torch.Tensor) -> None:
         if self.prioritized:
@@ -223,8 +233,11 @@ class Replay:
         for name in ("main", "recent") if self.recent_batch else ("main",):
             rb: TensorDictReplayBuffer = getattr(self, name)
             n = len(rb)
-            state[name] = {"len": n, "cursor": int(rb._writer._cursor),
-                           "data": _flat(rb.storage[:n]) if n else {}}
+            state[name] = {
+                "len": n,
+                "cursor": int(rb._writer._cursor),
+                "data": _flat(rb.storage[:n]) if n else {},
+            }
         if self.prioritized and len(self):
             state["priorities"] = self._leaf_values(len(self))
             state["max_priority"] = self._max_priority()

@@ -27,13 +27,13 @@ class Curve:
     group: str
     metric: str
     x_key: str
-    x: np.ndarray          # grid [G]
-    values: np.ndarray     # per seed [S, G], NaN where a seed's run does not cover the grid point
-    mean: np.ndarray       # [G]
-    std: np.ndarray        # [G], 1/N
-    n: np.ndarray          # [G] seeds covering each grid point
+    x: np.ndarray  # grid [G]
+    values: np.ndarray  # per seed [S, G], NaN where a seed's run does not cover the grid point
+    mean: np.ndarray  # [G]
+    std: np.ndarray  # [G], 1/N
+    n: np.ndarray  # [G] seeds covering each grid point
     normalised: bool
-    bounds: tuple[float, float]   # (min, max) used for the global normalisation
+    bounds: tuple[float, float]  # (min, max) used for the global normalisation
 
 
 def run_series(run: Run, metric: str, x_key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -93,8 +93,13 @@ def _stats(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.where(nan, np.nan, mean), np.where(nan, np.nan, np.sqrt(var)), n
 
 
-def curves(groups: list[Group], metric: str, x_key: str = "step", grid_step: float | None = None,
-           normalise: bool = True) -> list[Curve]:
+def curves(
+    groups: list[Group],
+    metric: str,
+    x_key: str = "step",
+    grid_step: float | None = None,
+    normalise: bool = True,
+) -> list[Curve]:
     """One Curve per group on a grid shared by all groups, normalised over all groups and seeds."""
     if x_key not in X_AXES:
         raise UserError(f"x axis {x_key!r} is not one of {', '.join(X_AXES)}")
@@ -102,8 +107,9 @@ def curves(groups: list[Group], metric: str, x_key: str = "step", grid_step: flo
     flat = [s for ss in per_group for s in ss]
     if not flat:
         raise UserError(f"no runs hold metric {metric!r}")
-    step = grid_step if grid_step is not None else default_grid_step(
-        x_key, [s[0][-1] - s[0][0] for s in flat])
+    step = (
+        grid_step if grid_step is not None else default_grid_step(x_key, [s[0][-1] - s[0][0] for s in flat])
+    )
     grid = make_grid(flat, step)
     interp = [np.stack([interpolate(x, y, grid) for x, y in ss]) for ss in per_group]
     finite = np.concatenate([v[np.isfinite(v)] for v in interp])

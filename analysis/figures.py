@@ -34,8 +34,14 @@ def plot_curves(cs: list[Curve], path: Path, title: str) -> Path:
         col = COLORS[i % len(COLORS)]
         nmax = int(c.n.max()) if c.n.size else 0
         # Markers when the grid is coarse, so that a short run's few points stay visible.
-        ax.plot(c.x[ok], c.mean[ok], color=col, marker="o" if ok.sum() < 30 else None, ms=3,
-                label=f"{c.group} (n={nmax} seeds)")
+        ax.plot(
+            c.x[ok],
+            c.mean[ok],
+            color=col,
+            marker="o" if ok.sum() < 30 else None,
+            ms=3,
+            label=f"{c.group} (n={nmax} seeds)",
+        )
         ax.fill_between(c.x[ok], (c.mean - c.std)[ok], (c.mean + c.std)[ok], color=col, alpha=0.25, lw=0)
     ax.set_xlabel(X_LABELS.get(cs[0].x_key, cs[0].x_key))
     norm = "normalised (global min-max) " if cs[0].normalised else ""
@@ -63,8 +69,14 @@ def _contact_axis(ax, stats: GaitStats, reference: GaitStats | None) -> None:
         ax.broken_barh(spans, (k - 0.35, 0.4), color="tab:blue", label="policy" if k == 0 else None)
         if reference is not None:
             rspans = [(s * scale, w * scale) for s, w in _runs(reference.contact[:, k] >= 0.5)]
-            ax.broken_barh(rspans, (k + 0.05, 0.3), facecolor="none", edgecolor="black", hatch="//",
-                           label="reference" if k == 0 else None)
+            ax.broken_barh(
+                rspans,
+                (k + 0.05, 0.3),
+                facecolor="none",
+                edgecolor="black",
+                hatch="//",
+                label="reference" if k == 0 else None,
+            )
     ax.set_yticks(range(len(FEET)), [f"{f} (duty {stats.duty[k]:.2f})" for k, f in enumerate(FEET)])
     ax.set_ylim(-0.5, len(FEET) - 0.5)
     ax.invert_yaxis()
@@ -83,8 +95,14 @@ def plot_gait_cycle(gaits: list[tuple[GaitStats, GaitStats | None]], path: Path,
             ax = axes[row, col]
             cycles = f"{st.n_cycles} cycle" + ("s" if st.n_cycles != 1 else "")
             ax.plot(phase, st.fl_mean[:, row], color="tab:blue", label=f"policy ({cycles})")
-            ax.fill_between(phase, st.fl_mean[:, row] - st.fl_std[:, row], st.fl_mean[:, row] + st.fl_std[:, row],
-                            color="tab:blue", alpha=0.25, lw=0)
+            ax.fill_between(
+                phase,
+                st.fl_mean[:, row] - st.fl_std[:, row],
+                st.fl_mean[:, row] + st.fl_std[:, row],
+                color="tab:blue",
+                alpha=0.25,
+                lw=0,
+            )
             if ref is not None:
                 rphase = np.linspace(0, 100, ref.fl_mean.shape[0])
                 ax.plot(rphase, ref.fl_mean[:, row], "k--", label="reference")

@@ -37,8 +37,14 @@ def touchdowns(stance_foot: np.ndarray) -> np.ndarray:
     return np.flatnonzero(s[1:] & ~s[:-1]) + 1
 
 
-def gait_cycles(stance: np.ndarray, dt: float, start: int = 0, stop: int | None = None,
-                min_time: float = 0.0, max_time: float = np.inf) -> list[tuple[int, int]]:
+def gait_cycles(
+    stance: np.ndarray,
+    dt: float,
+    start: int = 0,
+    stop: int | None = None,
+    min_time: float = 0.0,
+    max_time: float = np.inf,
+) -> list[tuple[int, int]]:
     """Cycles [a, b) between consecutive front-left touchdowns inside frames [start, stop)."""
     stop = len(stance) if stop is None else stop
     td = touchdowns(stance[:, 0])
@@ -61,8 +67,9 @@ def contact_phase(stance: np.ndarray, a: int, b: int, points: int = 101) -> np.n
     return stance[idx]
 
 
-def range_of_motion(joint_pos: np.ndarray, cycles: list[tuple[int, int]],
-                    joints: tuple[int, ...] = LEFT_JOINTS) -> np.ndarray:
+def range_of_motion(
+    joint_pos: np.ndarray, cycles: list[tuple[int, int]], joints: tuple[int, ...] = LEFT_JOINTS
+) -> np.ndarray:
     """Per cycle and joint: max - min of the angle over the cycle's frames [a, b) -> [C, J]."""
     return np.array([[np.ptp(joint_pos[a:b, j]) for j in joints] for a, b in cycles]).reshape(-1, len(joints))
 
@@ -109,8 +116,8 @@ class GaitSegment:
 
     label: str
     dt: float
-    joint_pos: np.ndarray        # [T, 12]
-    stance: np.ndarray           # [T, 4] bool
+    joint_pos: np.ndarray  # [T, 12]
+    stance: np.ndarray  # [T, 4] bool
     cycles: list[tuple[int, int]]
     command: float = float("nan")
 
@@ -121,13 +128,13 @@ class GaitStats:
 
     label: str
     n_cycles: int
-    cycle_time: tuple[float, float]     # mean, std (s)
-    contact: np.ndarray                 # [P, 4] share of cycles in stance at each phase point
-    duty: np.ndarray                    # [4] mean stance share of a cycle per foot
-    fl_mean: np.ndarray                 # [P, 3] FL hip/thigh/calf over the cycle
-    fl_std: np.ndarray                  # [P, 3]
-    rom_mean: np.ndarray                # [6] left-side joints
-    rom_std: np.ndarray                 # [6] population std over cycles
+    cycle_time: tuple[float, float]  # mean, std (s)
+    contact: np.ndarray  # [P, 4] share of cycles in stance at each phase point
+    duty: np.ndarray  # [4] mean stance share of a cycle per foot
+    fl_mean: np.ndarray  # [P, 3] FL hip/thigh/calf over the cycle
+    fl_std: np.ndarray  # [P, 3]
+    rom_mean: np.ndarray  # [6] left-side joints
+    rom_std: np.ndarray  # [6] population std over cycles
 
 
 def summarise(label: str, segments: list[GaitSegment], points: int = 101) -> GaitStats:
@@ -143,13 +150,22 @@ def summarise(label: str, segments: list[GaitSegment], points: int = 101) -> Gai
     if not times:
         raise UserError(f"gait {label!r}: no complete gait cycle (front-left touchdown to touchdown)")
     fl_arr, rom = np.stack(fl), np.concatenate(roms)
-    return GaitStats(label, len(times), (float(np.mean(times)), float(np.std(times))),
-                     np.mean(contacts, axis=0), np.mean(duty, axis=0), fl_arr.mean(0), fl_arr.std(0),
-                     rom.mean(0), rom.std(0))
+    return GaitStats(
+        label,
+        len(times),
+        (float(np.mean(times)), float(np.std(times))),
+        np.mean(contacts, axis=0),
+        np.mean(duty, axis=0),
+        fl_arr.mean(0),
+        fl_arr.std(0),
+        rom.mean(0),
+        rom.std(0),
+    )
 
 
-def dtw_to_reference(segment: GaitSegment, reference: GaitSegment,
-                     joints: tuple[int, ...] = tuple(range(12))) -> list[float]:
+def dtw_to_reference(
+    segment: GaitSegment, reference: GaitSegment, joints: tuple[int, ...] = tuple(range(12))
+) -> list[float]:
     """Per cycle of the segment: DTW cost to the reference cycle per warping step (rad)."""
     if not reference.cycles or not segment.cycles:
         return []
@@ -159,6 +175,6 @@ def dtw_to_reference(segment: GaitSegment, reference: GaitSegment,
     ref = resample_cycle(reference.joint_pos[:, joints], ra, rb, n_ref)
     costs = []
     for a, b in segment.cycles:
-        total, length = dtw(segment.joint_pos[a:b + 1, joints], ref)
+        total, length = dtw(segment.joint_pos[a : b + 1, joints], ref)
         costs.append(total / length)
     return costs

@@ -8,8 +8,14 @@ import numpy as np
 
 from ampbench.analysis import figures
 from ampbench.analysis.config import AnalysisConfig
-from ampbench.analysis.gait import (LEFT_JOINTS, GaitSegment, GaitStats, command_segments,
-                                    dtw_to_reference, summarise)
+from ampbench.analysis.gait import (
+    LEFT_JOINTS,
+    GaitSegment,
+    GaitStats,
+    command_segments,
+    dtw_to_reference,
+    summarise,
+)
 from ampbench.analysis.runs import Group
 from ampbench.analysis.snapshots import pick_frames, render_snapshots
 from ampbench.analysis.sources import load_clips, load_eval, reference_segment, rollout_segments
@@ -29,17 +35,38 @@ def _fmt_pm(mean: float, std: float, digits: int = 3) -> str:
 
 def gait_rows(label: str, st: GaitStats, ref: GaitStats | None, dtw: tuple[float, float]) -> list[dict]:
     """Table rows for one gait: cycles, cycle time, duty factors, ROM per joint vs the reference."""
-    rows = [{"quantity": "gait cycles (count)", "policy": str(st.n_cycles),
-             "reference": str(ref.n_cycles) if ref else "–"},
-            {"quantity": "cycle time (s)", "policy": _fmt_pm(*st.cycle_time),
-             "reference": _fmt_pm(*ref.cycle_time) if ref else "–"},
-            {"quantity": "duty factor FL/FR/RL/RR", "policy": " / ".join(f"{d:.2f}" for d in st.duty),
-             "reference": " / ".join(f"{d:.2f}" for d in ref.duty) if ref else "–"}]
+    rows = [
+        {
+            "quantity": "gait cycles (count)",
+            "policy": str(st.n_cycles),
+            "reference": str(ref.n_cycles) if ref else "–",
+        },
+        {
+            "quantity": "cycle time (s)",
+            "policy": _fmt_pm(*st.cycle_time),
+            "reference": _fmt_pm(*ref.cycle_time) if ref else "–",
+        },
+        {
+            "quantity": "duty factor FL/FR/RL/RR",
+            "policy": " / ".join(f"{d:.2f}" for d in st.duty),
+            "reference": " / ".join(f"{d:.2f}" for d in ref.duty) if ref else "–",
+        },
+    ]
     for k, j in enumerate(LEFT_JOINTS):
-        rows.append({"quantity": f"ROM {robot.JOINT_NAMES[j]} (rad)", "policy": _fmt_pm(st.rom_mean[k], st.rom_std[k]),
-                     "reference": _fmt_pm(ref.rom_mean[k], ref.rom_std[k]) if ref else "–"})
-    rows.append({"quantity": "DTW to reference, all joints (rad per step)",
-                 "policy": _fmt_pm(*dtw) if np.isfinite(dtw[0]) else "–", "reference": "0"})
+        rows.append(
+            {
+                "quantity": f"ROM {robot.JOINT_NAMES[j]} (rad)",
+                "policy": _fmt_pm(st.rom_mean[k], st.rom_std[k]),
+                "reference": _fmt_pm(ref.rom_mean[k], ref.rom_std[k]) if ref else "–",
+            }
+        )
+    rows.append(
+        {
+            "quantity": "DTW to reference, all joints (rad per step)",
+            "policy": _fmt_pm(*dtw) if np.isfinite(dtw[0]) else "–",
+            "reference": "0",
+        }
+    )
     return [dict(r, gait=label) for r in rows]
 
 
@@ -64,7 +91,7 @@ def terrain_note(evals) -> str:
             continue
         level = int(np.asarray(ev["terrain_cell"])[0])
         amp, lam = float(np.median(ev["terrain_amplitude"])), float(np.median(ev["terrain_wavelength"]))
-        cells.add(f"wave level {level} (surface 0-{200 * amp:.1f} cm, wavelength {lam:.2f} m)")   # 2 A high
+        cells.add(f"wave level {level} (surface 0-{200 * amp:.1f} cm, wavelength {lam:.2f} m)")  # 2 A high
     return f", on {' / '.join(sorted(cells))}" if cells else ""
 
 
@@ -80,7 +107,7 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
     if not evals:
         out["notes"].append("no eval.npz in this group's runs: run `ampbench eval <run>` to record rollouts")
         return out
-    names = sorted({str(ev.get("terrain_name", "flat")) for _, ev in evals})   # older eval.npz: flat
+    names = sorted({str(ev.get("terrain_name", "flat")) for _, ev in evals})  # older eval.npz: flat
     gaits, where = [], terrain_note(evals) or f", on {' / '.join(names)} terrain"
     # captions say over how many seeds' eval rollouts the cycles are pooled
     seeds = sorted({str(r.seed) for r, _ in evals})
@@ -97,19 +124,44 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
         dtw = (float(np.mean(costs)), float(np.std(costs))) if costs else (np.nan, np.nan)
         gaits.append((st, ref))
         out["rows"] += gait_rows(label, st, ref, dtw)
-        rom_path = figures.plot_rom(st, ref, fig_dir / f"{slug}_rom_{label.replace(' ', '_')}.png",
-                                    f"{group.label}: joint ROM, left side, {label}{where} (mean ± std over cycles)")
-        out["figures"].append({"title": f"Range of motion of the left legs' joints, {label}{where}; "
-                                        f"mean ± std over gait cycles, {over}", "path": rom_path})
+        rom_path = figures.plot_rom(
+            st,
+            ref,
+            fig_dir / f"{slug}_rom_{label.replace(' ', '_')}.png",
+            f"{group.label}: joint ROM, left side, {label}{where} (mean ± std over cycles)",
+        )
+        out["figures"].append(
+            {
+                "title": f"Range of motion of the left legs' joints, {label}{where}; "
+                f"mean ± std over gait cycles, {over}",
+                "path": rom_path,
+            }
+        )
     if gaits:
-        p = figures.plot_gait_cycle(gaits, fig_dir / f"{slug}_gait_cycle.png",
-                                    f"{group.label}: front-left joint angles and foot contacts over a gait cycle{where}")
-        out["figures"].insert(0, {"title": f"Front-left joint rotations and foot contacts over a gait cycle{where}; "
-                                           f"{over}", "path": p})
-    p = figures.plot_base_velocity([(r.name, ev) for r, ev in evals], fig_dir / f"{slug}_base_velocity.png",
-                                   f"{group.label}: base velocity through the command schedule")
-    out["figures"].append({"title": f"Base velocity x and z through the command schedule{where}; one line per "
-                                    f"seed's eval rollout ({len(seeds)} seeds: {', '.join(seeds)})", "path": p})
+        p = figures.plot_gait_cycle(
+            gaits,
+            fig_dir / f"{slug}_gait_cycle.png",
+            f"{group.label}: front-left joint angles and foot contacts over a gait cycle{where}",
+        )
+        out["figures"].insert(
+            0,
+            {
+                "title": f"Front-left joint rotations and foot contacts over a gait cycle{where}; {over}",
+                "path": p,
+            },
+        )
+    p = figures.plot_base_velocity(
+        [(r.name, ev) for r, ev in evals],
+        fig_dir / f"{slug}_base_velocity.png",
+        f"{group.label}: base velocity through the command schedule",
+    )
+    out["figures"].append(
+        {
+            "title": f"Base velocity x and z through the command schedule{where}; one line per "
+            f"seed's eval rollout ({len(seeds)} seeds: {', '.join(seeds)})",
+            "path": p,
+        }
+    )
     if snapshots:
         run, ev = evals[0]
         frames = pick_frames(ev, command_segments(ev["command"], ev["dt"], cfg.settle_time))
@@ -118,6 +170,7 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
         if why:
             out["notes"].append(f"snapshots missing: {why}")
         else:
-            out["figures"].append({"title": f"Snapshots of {run.name}'s eval rollout (1 seed: {run.seed}){where}",
-                                   "path": snap})
+            out["figures"].append(
+                {"title": f"Snapshots of {run.name}'s eval rollout (1 seed: {run.seed}){where}", "path": snap}
+            )
     return out

@@ -139,6 +139,7 @@ def _markdown_html(text: str) -> str:
     """Markdown (e.g. sensitivity.md) as HTML with raw HTML disabled (markdown-it ships with rich)."""
     from markdown_it import MarkdownIt
     from markupsafe import Markup
+
     return Markup(MarkdownIt("commonmark", {"html": False}).enable("table").render(text))
 
 
@@ -170,8 +171,9 @@ def write_markdown(ctx: dict, path: Path) -> Path:
 
     # Markdown viewers render raw HTML: a config value such as `<img src=x onerror=...>` (a tag,
     # an experiment name) is shown as text, as report.html's autoescape does. `&lt;` reads `<`.
-    env = jinja2.Environment(autoescape=False, undefined=jinja2.StrictUndefined, trim_blocks=False,
-                             finalize=_md_text)
+    env = jinja2.Environment(
+        autoescape=False, undefined=jinja2.StrictUndefined, trim_blocks=False, finalize=_md_text
+    )
     env.filters.update(rel=rel)
     path.write_text(markdown_with_toc(env.from_string(MD).render(**ctx)))
     return path

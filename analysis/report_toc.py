@@ -94,8 +94,11 @@ def markdown_with_toc(text: str) -> str:
         out.append(line)
     if not entries:
         return text
-    toc = [f"## {TOC_TITLE}", ""] + _nested_list(
-        entries, lambda d, ident, title: f"{'  ' * d}- [{title}](#{ident})") + [""]
+    toc = (
+        [f"## {TOC_TITLE}", ""]
+        + _nested_list(entries, lambda d, ident, title: f"{'  ' * d}- [{title}](#{ident})")
+        + [""]
+    )
     first = next((i for i, line in enumerate(out) if line.startswith("# ")), -1)
-    out[first + 1:first + 1] = [""] + toc
+    out[first + 1 : first + 1] = [""] + toc
     return "\n".join(out) + "\n"

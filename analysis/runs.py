@@ -44,8 +44,10 @@ class Run:
     def column(self, name: str) -> np.ndarray:
         """A metrics column as float, or a UserError naming the run when it was never logged."""
         if name not in self.metrics.columns:
-            raise UserError(f"run {self.name}: metric {name!r} is not in its metrics.csv "
-                            f"(columns: {', '.join(self.metrics.columns)})")
+            raise UserError(
+                f"run {self.name}: metric {name!r} is not in its metrics.csv "
+                f"(columns: {', '.join(self.metrics.columns)})"
+            )
         return self.metrics[name].to_numpy(dtype=float)
 
 
@@ -84,8 +86,9 @@ def _read_metrics(path: Path, name: str) -> pd.DataFrame:
         try:
             df[col] = pd.to_numeric(df[col], errors="raise")
         except (ValueError, TypeError):
-            raise UserError(f"run {name}: corrupt metrics.csv ({path}): column {col!r} "
-                            "holds non-numeric values") from None
+            raise UserError(
+                f"run {name}: corrupt metrics.csv ({path}): column {col!r} holds non-numeric values"
+            ) from None
     if df["step"].isna().any():
         raise UserError(f"run {name}: corrupt metrics.csv ({path}): a row without 'step'")
     # A resumed run may have logged a step twice; the later row is the one that counts.
@@ -152,6 +155,7 @@ def load_runs(folders: Iterable[Path | str], progress: bool = False) -> tuple[li
     items: Iterable[tuple[Path, Path]] = todo
     if progress and len(todo) > 1:
         from rich.progress import track
+
         items = track(todo, description=f"loading {len(todo)} runs", transient=True)
     for run_dir, root in items:
         runs.append(load_run(run_dir, root if run_dir != root else None))

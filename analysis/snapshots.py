@@ -19,6 +19,7 @@ BACKENDS = ("egl", "osmesa")
 def mjcf_path() -> Path:
     """The project's Go2 MJCF shipped with ampbench.envs.go2."""
     import ampbench.envs.go2 as go2
+
     return Path(go2.__file__).parent / "go2.xml"
 
 
@@ -38,8 +39,14 @@ def render_snapshots(eval_path: Path, frames: list[int], out: Path, timeout: flo
     reasons = []
     for backend in BACKENDS:
         env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
-        cmd = [sys.executable, "-m", "ampbench.analysis.snapshots", str(eval_path), str(out),
-               ",".join(map(str, frames))]
+        cmd = [
+            sys.executable,
+            "-m",
+            "ampbench.analysis.snapshots",
+            str(eval_path),
+            str(out),
+            ",".join(map(str, frames)),
+        ]
         try:
             proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -55,6 +62,7 @@ def render_snapshots(eval_path: Path, frames: list[int], out: Path, timeout: flo
 def _scene_model():
     """The Go2 MJCF plus a ground plane and a light (the env adds its own ground at run time)."""
     import mujoco
+
     spec = mujoco.MjSpec.from_file(str(mjcf_path()))
     spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], rgba=[0.85, 0.85, 0.8, 1])
     spec.worldbody.add_light(pos=[0, 0, 3], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
@@ -68,6 +76,7 @@ def _scene_model():
 def _render(eval_path: str, out: str, frames: list[int]) -> None:
     """Child-process body: set each frame's qpos, render a side view following the base."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import mujoco
@@ -82,7 +91,11 @@ def _render(eval_path: str, out: str, frames: list[int]) -> None:
     cam.distance, cam.azimuth, cam.elevation = 1.3, 90.0, -12.0
     images = []
     for f in frames:
-        data.qpos[:3], data.qpos[3:7], data.qpos[7:19] = ev["base_pos"][f], ev["base_quat"][f], ev["joint_pos"][f]
+        data.qpos[:3], data.qpos[3:7], data.qpos[7:19] = (
+            ev["base_pos"][f],
+            ev["base_quat"][f],
+            ev["joint_pos"][f],
+        )
         mujoco.mj_kinematics(model, data)
         cam.lookat[:] = ev["base_pos"][f]
         renderer.update_scene(data, camera=cam, scene_option=opt)
@@ -90,7 +103,7 @@ def _render(eval_path: str, out: str, frames: list[int]) -> None:
     cols = min(4, len(images))  # one row per command plateau (pick_frames takes 4 from each)
     rows = -(-len(images) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(2.8 * cols, 2.3 * rows), squeeze=False)
-    for ax in axes.flat[len(images):]:
+    for ax in axes.flat[len(images) :]:
         ax.axis("off")
     for ax, img, f in zip(axes.flat, images, frames):
         ax.imshow(img)

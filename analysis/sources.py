@@ -7,13 +7,34 @@ from pathlib import Path
 import numpy as np
 
 from ampbench.analysis.config import AnalysisConfig
-from ampbench.analysis.gait import (GaitSegment, command_segments, foot_height, gait_cycles,
-                                    stance_from_force, stance_from_height)
+from ampbench.analysis.gait import (
+    GaitSegment,
+    command_segments,
+    foot_height,
+    gait_cycles,
+    stance_from_force,
+    stance_from_height,
+)
 from ampbench.errors import UserError
 
-EVAL_KEYS = ("dt", "time", "command", "joint_pos", "joint_vel", "foot_contact_force", "foot_pos",
-             "base_pos", "base_quat", "base_lin_vel", "task_reward", "style_reward", "disc_output",
-             "body_pos", "body_quat", "body_names")
+EVAL_KEYS = (
+    "dt",
+    "time",
+    "command",
+    "joint_pos",
+    "joint_vel",
+    "foot_contact_force",
+    "foot_pos",
+    "base_pos",
+    "base_quat",
+    "base_lin_vel",
+    "task_reward",
+    "style_reward",
+    "disc_output",
+    "body_pos",
+    "body_quat",
+    "body_names",
+)
 
 
 def load_eval(path: Path, run_name: str) -> dict[str, np.ndarray]:
@@ -37,6 +58,7 @@ def load_eval(path: Path, run_name: str) -> dict[str, np.ndarray]:
 def clips_dir() -> Path:
     """Where the motions package ships its built clips."""
     import ampbench.envs.motions as motions
+
     return Path(motions.__file__).parent / "clips"
 
 
@@ -67,8 +89,9 @@ def reference_segment(clip, cfg: AnalysisConfig, repeats: int = 4) -> GaitSegmen
     stance = np.tile(stance_from_height(height, cfg.ref_height_threshold), (repeats, 1))
     joints = np.tile(clip.joint_pos[:n], (repeats, 1))
     cycles = gait_cycles(stance, clip.dt)
-    return GaitSegment(f"reference {clip.name}", clip.dt, joints, stance, cycles,
-                       command=clip.mean_forward_speed)
+    return GaitSegment(
+        f"reference {clip.name}", clip.dt, joints, stance, cycles, command=clip.mean_forward_speed
+    )
 
 
 def nearest_clip(command: float, speeds: dict[str, float]) -> str | None:
@@ -78,8 +101,9 @@ def nearest_clip(command: float, speeds: dict[str, float]) -> str | None:
     return min(speeds, key=lambda k: abs(speeds[k] - command))
 
 
-def rollout_segments(ev: dict[str, np.ndarray], cfg: AnalysisConfig,
-                     speeds: dict[str, float]) -> list[GaitSegment]:
+def rollout_segments(
+    ev: dict[str, np.ndarray], cfg: AnalysisConfig, speeds: dict[str, float]
+) -> list[GaitSegment]:
     """One segment per command plateau of an eval rollout, labelled by the nearest clip's gait."""
     dt = ev["dt"]
     stance = stance_from_force(ev["foot_contact_force"], cfg.contact_force_threshold)

@@ -31,8 +31,9 @@ def _iqm_of_strata(*strata: np.ndarray, axis: int = -1) -> np.ndarray:
     return iqm(np.concatenate(strata, axis=axis), axis=axis)
 
 
-def iqm_ci(strata: list[np.ndarray] | np.ndarray, confidence: float = 0.95, n_resamples: int = 2000,
-           seed: int = 0) -> Estimate:
+def iqm_ci(
+    strata: list[np.ndarray] | np.ndarray, confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0
+) -> Estimate:
     """IQM with a stratified percentile bootstrap: runs are resampled within each stratum."""
     strata = [np.asarray(s, dtype=float) for s in (strata if isinstance(strata, list) else [strata])]
     value = float(_iqm_of_strata(*strata))
@@ -40,9 +41,15 @@ def iqm_ci(strata: list[np.ndarray] | np.ndarray, confidence: float = 0.95, n_re
     if min(s.size for s in strata) < 2:
         return Estimate(value, np.nan, np.nan, n)
     # scipy resamples each sample independently when paired=False: that is the stratification.
-    res = stats.bootstrap(tuple(strata), _iqm_of_strata, n_resamples=n_resamples,
-                          confidence_level=confidence, method="percentile", vectorized=True,
-                          random_state=np.random.default_rng(seed))
+    res = stats.bootstrap(
+        tuple(strata),
+        _iqm_of_strata,
+        n_resamples=n_resamples,
+        confidence_level=confidence,
+        method="percentile",
+        vectorized=True,
+        random_state=np.random.default_rng(seed),
+    )
     return Estimate(value, float(res.confidence_interval.low), float(res.confidence_interval.high), n)
 
 
@@ -53,8 +60,9 @@ def _prob_improvement(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarra
     return ((x > y) + 0.5 * (x == y)).mean(axis=(-2, -1))
 
 
-def probability_of_improvement(x: np.ndarray, y: np.ndarray, confidence: float = 0.95,
-                               n_resamples: int = 2000, seed: int = 0) -> Estimate:
+def probability_of_improvement(
+    x: np.ndarray, y: np.ndarray, confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0
+) -> Estimate:
     """P(a run of X beats a run of Y), with a bootstrap resampling each group's runs separately."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     if x.size == 0 or y.size == 0:
@@ -62,11 +70,18 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray, confidence: float =
     value = float(_prob_improvement(x, y))
     if min(x.size, y.size) < 2:
         return Estimate(value, np.nan, np.nan, x.size + y.size)
-    res = stats.bootstrap((x, y), _prob_improvement, n_resamples=n_resamples,
-                          confidence_level=confidence, method="percentile", vectorized=True,
-                          random_state=np.random.default_rng(seed))
-    return Estimate(value, float(res.confidence_interval.low), float(res.confidence_interval.high),
-                    x.size + y.size)
+    res = stats.bootstrap(
+        (x, y),
+        _prob_improvement,
+        n_resamples=n_resamples,
+        confidence_level=confidence,
+        method="percentile",
+        vectorized=True,
+        random_state=np.random.default_rng(seed),
+    )
+    return Estimate(
+        value, float(res.confidence_interval.low), float(res.confidence_interval.high), x.size + y.size
+    )
 
 
 def final_score(run: Run, metric: str, last_n: int = 5) -> float:
@@ -78,8 +93,9 @@ def final_score(run: Run, metric: str, last_n: int = 5) -> float:
     return float(y[-last_n:].mean())
 
 
-def time_to_threshold(run: Run, metric: str, threshold: float,
-                      x_keys: tuple[str, ...] = ("step", "wall_time")) -> dict[str, float]:
+def time_to_threshold(
+    run: Run, metric: str, threshold: float, x_keys: tuple[str, ...] = ("step", "wall_time")
+) -> dict[str, float]:
     """First crossing of `threshold` (linear between logged rows), on each x axis; NaN if never."""
     y = run.column(metric)
     xs = {k: run.column(k) for k in x_keys if k in run.metrics.columns}

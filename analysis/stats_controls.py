@@ -37,9 +37,10 @@ def _arm(group: Group, key: str) -> str | None:
 
 def control_pairs(groups: list[Group]) -> list[tuple[Group, Group]]:
     """(learner, control) for every control group whose `tags.control_of` names a learner group's arm."""
-    by_arm = {_arm(g, "tags.arm"): g for g in groups if _arm(g, "tags.arm") and not _arm(g, "tags.control_of")}
-    return [(by_arm[_arm(c, "tags.control_of")], c) for c in groups
-            if _arm(c, "tags.control_of") in by_arm]
+    by_arm = {
+        _arm(g, "tags.arm"): g for g in groups if _arm(g, "tags.arm") and not _arm(g, "tags.control_of")
+    }
+    return [(by_arm[_arm(c, "tags.control_of")], c) for c in groups if _arm(c, "tags.control_of") in by_arm]
 
 
 def _seed_rows(learner: Group, control: Group, metrics: list[str]) -> tuple[list[str], dict[str, int], int]:
@@ -64,19 +65,36 @@ def _seed_rows(learner: Group, control: Group, metrics: list[str]) -> tuple[list
 def controls_markdown(groups: list[Group]) -> str:
     """The "learner against its control" section (Markdown); empty when the study has no control arm."""
     pairs = control_pairs(groups)
-    metrics = [m for m in CONTROL_METRICS
-               if pairs and all(m in r.metrics.columns for pair in pairs for g in pair for r in g.runs)]
+    metrics = [
+        m
+        for m in CONTROL_METRICS
+        if pairs and all(m in r.metrics.columns for pair in pairs for g in pair for r in g.runs)
+    ]
     if not pairs or not metrics:
         return ""
-    lines = ["", "## Learner against its control", "",
-             f"Mean over the last {TAIL:.0%} of each run's env steps, learner vs its control arm "
-             "(same seed, same budget); learning is visible on a metric where the learner is above "
-             "its control for every seed.", ""]
+    lines = [
+        "",
+        "## Learner against its control",
+        "",
+        f"Mean over the last {TAIL:.0%} of each run's env steps, learner vs its control arm "
+        "(same seed, same budget); learning is visible on a metric where the learner is above "
+        "its control for every seed.",
+        "",
+    ]
     for learner, control in pairs:
         rows, above, n = _seed_rows(learner, control, metrics)
-        lines += [f"**{learner.label}** against **{control.label}**:", "",
-                  "| seed | " + " | ".join(metrics) + " |", "|---|" + "---|" * len(metrics), *rows, ""]
-        verdicts = [f"{m}: above control for {above[m]}/{n} seeds"
-                    + (" (visible)" if n and above[m] == n else " (not visible on every seed)") for m in metrics]
+        lines += [
+            f"**{learner.label}** against **{control.label}**:",
+            "",
+            "| seed | " + " | ".join(metrics) + " |",
+            "|---|" + "---|" * len(metrics),
+            *rows,
+            "",
+        ]
+        verdicts = [
+            f"{m}: above control for {above[m]}/{n} seeds"
+            + (" (visible)" if n and above[m] == n else " (not visible on every seed)")
+            for m in metrics
+        ]
         lines += ["- " + "; ".join(verdicts) + ".", ""]
     return "\n".join(lines)

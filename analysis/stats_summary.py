@@ -16,7 +16,13 @@ from scipy import stats
 
 from ampbench.analysis.config import AnalysisConfig
 from ampbench.analysis.runs import Group
-from ampbench.analysis.stats import Estimate, final_score, iqm_ci, probability_of_improvement, time_to_threshold
+from ampbench.analysis.stats import (
+    Estimate,
+    final_score,
+    iqm_ci,
+    probability_of_improvement,
+    time_to_threshold,
+)
 
 SUMMARY_METRICS = ("task_reward", "disc_reward", "style_score", "tracking_ratio")
 # Thresholds of "learned": tracking >= 0.8 of the commanded velocity's reward, style >= 0.5
@@ -71,27 +77,37 @@ def compare(metric: str, sac: Group, ppo: Group, cfg: AnalysisConfig) -> Compari
 
 def verdict(c: Comparison, what: str, stage: str) -> str:
     """One sentence: the paper's claim "AMP+SAC >= AMP+PPO on <what>" against these runs."""
-    nums = f"P(SAC > PPO) = {fmt_ci(c.poi, 2)}, exact Mann-Whitney p = {c.p_value:.3g}, {c.n_sac} vs {c.n_ppo} seeds"
-    claim = f"Claim \"AMP+SAC ≥ AMP+PPO on {what}\" ({stage}): "
+    nums = (
+        f"P(SAC > PPO) = {fmt_ci(c.poi, 2)}, exact Mann-Whitney p = {c.p_value:.3g}, "
+        f"{c.n_sac} vs {c.n_ppo} seeds"
+    )
+    claim = f'Claim "AMP+SAC ≥ AMP+PPO on {what}" ({stage}): '
     if c.p_value < ALPHA and c.poi.value > 0.5:
         return claim + f"supported, SAC higher ({nums})."
     if c.p_value < ALPHA and c.poi.value < 0.5:
         return claim + f"contradicted, PPO higher ({nums})."
-    return claim + (f"not resolved: no difference at α = {ALPHA} ({nums}); with so few seeds the "
-                    "smallest exact p-value is " + f"{_min_p(c.n_sac, c.n_ppo):.3g}.")
+    return claim + (
+        f"not resolved: no difference at α = {ALPHA} ({nums}); with so few seeds the "
+        "smallest exact p-value is " + f"{_min_p(c.n_sac, c.n_ppo):.3g}."
+    )
 
 
 def _min_p(n: int, m: int) -> float:
     """The smallest two-sided exact Mann-Whitney p-value n vs m runs can give (full separation)."""
     if n == 0 or m == 0:
         return float("nan")
-    return float(stats.mannwhitneyu(np.arange(n) + m, np.arange(m), alternative="two-sided", method="exact").pvalue)
+    return float(
+        stats.mannwhitneyu(np.arange(n) + m, np.arange(m), alternative="two-sided", method="exact").pvalue
+    )
 
 
 def _reach(group: Group, metric: str, thr: float) -> tuple[str, str, str]:
     """(reached k/n, median env steps, median wall seconds) to the first time metric >= thr."""
-    hits = [time_to_threshold(r, metric, thr, ("env_steps", "wall_time")) for r in group.runs
-            if metric in r.metrics.columns]
+    hits = [
+        time_to_threshold(r, metric, thr, ("env_steps", "wall_time"))
+        for r in group.runs
+        if metric in r.metrics.columns
+    ]
     steps = np.array([h["env_steps"] for h in hits], dtype=float)
     walls = np.array([h["wall_time"] for h in hits], dtype=float)
     ok = np.isfinite(steps)
@@ -105,24 +121,47 @@ def summary_markdown(groups: list[Group], cfg: AnalysisConfig, stage: str) -> st
     if not metrics:
         return ""
     seeds = sorted({str(r.seed) for g in groups for r in g.runs})
-    lines = [f"## Summary ({stage})", "",
-             f"Final value = mean of each run's last {cfg.final_last_n} logged rows; IQM over seeds with a "
-             f"{cfg.confidence:.0%} stratified-bootstrap CI ({cfg.n_resamples} resamples). Seeds: {', '.join(seeds)}.", "",
-             "| group | runs | " + " | ".join(metrics) + " |", "|---|---|" + "---|" * len(metrics)]
+    lines = [
+        f"## Summary ({stage})",
+        "",
+        f"Final value = mean of each run's last {cfg.final_last_n} logged rows; IQM over seeds with a "
+        f"{cfg.confidence:.0%} stratified-bootstrap CI ({cfg.n_resamples} resamples). "
+        f"Seeds: {', '.join(seeds)}.",
+        "",
+        "| group | runs | " + " | ".join(metrics) + " |",
+        "|---|---|" + "---|" * len(metrics),
+    ]
     for g in groups:
-        cells = [fmt_ci(iqm_ci(np.array([final_score(r, m, cfg.final_last_n) for r in g.runs]),
-                               cfg.confidence, cfg.n_resamples, cfg.bootstrap_seed)) for m in metrics]
+        cells = [
+            fmt_ci(
+                iqm_ci(
+                    np.array([final_score(r, m, cfg.final_last_n) for r in g.runs]),
+                    cfg.confidence,
+                    cfg.n_resamples,
+                    cfg.bootstrap_seed,
+                )
+            )
+            for m in metrics
+        ]
         lines.append(f"| {g.label} | {len(g.runs)} | " + " | ".join(cells) + " |")
     reach = [(m, t) for m, t in THRESHOLDS.items() if m in metrics]
     if reach:
-        lines += ["", "Time to threshold (first logged row at or above it; median over the seeds that reached it):", "",
-                  "| group | " + " | ".join(f"{m} ≥ {t}: reached, env steps, wall s" for m, t in reach) + " |",
-                  "|---|" + "---|" * len(reach)]
+        lines += [
+            "",
+            "Time to threshold (first logged row at or above it; median over the seeds that reached it):",
+            "",
+            "| group | " + " | ".join(f"{m} ≥ {t}: reached, env steps, wall s" for m, t in reach) + " |",
+            "|---|" + "---|" * len(reach),
+        ]
         for g in groups:
             lines.append(f"| {g.label} | " + " | ".join(", ".join(_reach(g, m, t)) for m, t in reach) + " |")
     by = {learner_of(g): g for g in groups}
     sac, ppo = by.get("sac"), by.get("ppo")
-    if sac is not None and ppo is not None and len([g for g in groups if learner_of(g) in ("sac", "ppo")]) == 2:
+    if (
+        sac is not None
+        and ppo is not None
+        and len([g for g in groups if learner_of(g) in ("sac", "ppo")]) == 2
+    ):
         lines += ["", "| metric | P(SAC > PPO) [CI] | exact Mann-Whitney U p |", "|---|---|---|"]
         comps = {m: compare(m, sac, ppo, cfg) for m in metrics}
         lines += [f"| {m} | {fmt_ci(c.poi, 2)} | {c.p_value:.3g} |" for m, c in comps.items()]

@@ -51,6 +51,7 @@ def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
 def log_geometry(rec, rr, model, root: str, body_names: list[str], rgba) -> None:
     """Each body's MJCF geoms as static rerun shapes in the body's frame."""
     import mujoco
+
     G = mujoco.mjtGeom
     for name in body_names:
         bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
@@ -61,17 +62,32 @@ def log_geometry(rec, rr, model, root: str, body_names: list[str], rgba) -> None
             quat = rr.Quaternion(xyzw=_xyzw(model.geom_quat[g]))
             path = f"{root}/{name}/geom_{k}"
             if t == G.mjGEOM_BOX:
-                shape = rr.Boxes3D(half_sizes=[size], centers=[pos], quaternions=[quat], colors=[rgba], fill_mode="solid")
+                shape = rr.Boxes3D(
+                    half_sizes=[size], centers=[pos], quaternions=[quat], colors=[rgba], fill_mode="solid"
+                )
             elif t == G.mjGEOM_SPHERE:
-                shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], centers=[pos], colors=[rgba], fill_mode="solid")
+                shape = rr.Ellipsoids3D(
+                    half_sizes=[[size[0]] * 3], centers=[pos], colors=[rgba], fill_mode="solid"
+                )
             elif t == G.mjGEOM_CAPSULE:
                 # rerun capsules run from their origin along +z; MuJoCo's are centred on the geom.
                 start = pos + _rotate(model.geom_quat[g], np.array([0.0, 0.0, -size[1]]))
-                shape = rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[start],
-                                      quaternions=[quat], colors=[rgba])
+                shape = rr.Capsules3D(
+                    lengths=[2 * size[1]],
+                    radii=[size[0]],
+                    translations=[start],
+                    quaternions=[quat],
+                    colors=[rgba],
+                )
             elif t == G.mjGEOM_CYLINDER:
-                shape = rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], centers=[pos], quaternions=[quat],
-                                       colors=[rgba], fill_mode="solid")
+                shape = rr.Cylinders3D(
+                    lengths=[2 * size[1]],
+                    radii=[size[0]],
+                    centers=[pos],
+                    quaternions=[quat],
+                    colors=[rgba],
+                    fill_mode="solid",
+                )
             else:
                 continue
             rec.log(path, shape, static=True)
@@ -79,6 +95,7 @@ def log_geometry(rec, rr, model, root: str, body_names: list[str], rgba) -> None
 
 def _rotate(q_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
     from scipy.spatial.transform import Rotation
+
     return Rotation.from_quat(_xyzw(q_wxyz)).apply(v)
 
 
@@ -93,7 +110,9 @@ def ghost_frames(ev: dict, clips: dict, cfg: AnalysisConfig) -> list[tuple[str, 
     for n, c in clips.items():
         seg = reference_segment(c, cfg, repeats=2)
         ref_td[n] = seg.cycles[0][0] % c.period_frames if seg.cycles else 0
-    robot_td = set(touchdowns(stance_from_force(ev["foot_contact_force"], cfg.contact_force_threshold)[:, 0]).tolist())
+    robot_td = set(
+        touchdowns(stance_from_force(ev["foot_contact_force"], cfg.contact_force_threshold)[:, 0]).tolist()
+    )
     out, last_td = [], 0
     for t in range(len(ev["time"])):
         if t in robot_td:
@@ -107,6 +126,7 @@ def ghost_frames(ev: dict, clips: dict, cfg: AnalysisConfig) -> list[tuple[str, 
 def ghost_poses(ev: dict, model, clips: dict, cfg: AnalysisConfig) -> tuple[np.ndarray, np.ndarray]:
     """Body poses [T,B,3], [T,B,4] of the reference ghost, walking beside the robot's base."""
     import mujoco
+
     data = mujoco.MjData(model)
     names = [str(n) for n in ev["body_names"]]
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in names]
@@ -124,12 +144,17 @@ def ghost_poses(ev: dict, model, clips: dict, cfg: AnalysisConfig) -> tuple[np.n
     return pos, quat
 
 
-def _send_poses(rec, rr, root: str, names: list[str], times: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
+def _send_poses(
+    rec, rr, root: str, names: list[str], times: np.ndarray, pos: np.ndarray, quat: np.ndarray
+) -> None:
     """One Transform3D column per body: the whole trajectory in a single chunk."""
     idx = [rr.TimeColumn("time", duration=times)]
     for k, name in enumerate(names):
-        rec.send_columns(f"{root}/{name}", indexes=idx,
-                         columns=rr.Transform3D.columns(translation=pos[:, k], quaternion=_xyzw(quat[:, k])))
+        rec.send_columns(
+            f"{root}/{name}",
+            indexes=idx,
+            columns=rr.Transform3D.columns(translation=pos[:, k], quaternion=_xyzw(quat[:, k])),
+        )
 
 
 def _send_scalars(rec, rr, times: np.ndarray, ev: dict, stance: np.ndarray) -> None:
@@ -137,9 +162,16 @@ def _send_scalars(rec, rr, times: np.ndarray, ev: dict, stance: np.ndarray) -> N
     idx = [rr.TimeColumn("time", duration=times)]
     series = {f"plots/joints/{n}": ev["joint_pos"][:, j] for j, n in enumerate(robot.JOINT_NAMES)}
     series.update({f"plots/contact/{leg}": stance[:, k].astype(float) for k, leg in enumerate(robot.LEGS)})
-    series.update({"plots/reward/task": ev["task_reward"], "plots/reward/style": ev["style_reward"],
-                   "plots/discriminator/output": ev["disc_output"], "plots/command/vx": ev["command"],
-                   "plots/base_velocity/x": ev["base_lin_vel"][:, 0], "plots/base_velocity/z": ev["base_lin_vel"][:, 2]})
+    series.update(
+        {
+            "plots/reward/task": ev["task_reward"],
+            "plots/reward/style": ev["style_reward"],
+            "plots/discriminator/output": ev["disc_output"],
+            "plots/command/vx": ev["command"],
+            "plots/base_velocity/x": ev["base_lin_vel"][:, 0],
+            "plots/base_velocity/z": ev["base_lin_vel"][:, 2],
+        }
+    )
     for path, values in series.items():
         rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
 
@@ -152,8 +184,12 @@ def _send_contacts(rec, rr, times: np.ndarray, ev: dict, stance: np.ndarray) -> 
         rec.log("world/contacts", rr.Points3D(feet, radii=0.025, colors=[(230, 40, 40)]))
 
 
-def record_view(run_dir: Path | str, out: Path | str | None = None, cfg: AnalysisConfig | None = None,
-                record_rollout: Optional[Callable[[Path], Path]] = None) -> Path:
+def record_view(
+    run_dir: Path | str,
+    out: Path | str | None = None,
+    cfg: AnalysisConfig | None = None,
+    record_rollout: Optional[Callable[[Path], Path]] = None,
+) -> Path:
     """Write the run's rollout (eval.npz) as an .rrd; returns its path.
 
     ``record_rollout(run_dir) -> eval.npz path`` records the rollout when the run has none; the
@@ -179,22 +215,37 @@ def record_view(run_dir: Path | str, out: Path | str | None = None, cfg: Analysi
         rec = rr.RecordingStream("ampbench_view", recording_id=name, default_enabled=True)
     rec.save(str(out))
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rec.log("world/ground", rr.Boxes3D(half_sizes=[[20, 20, 0.001]], centers=[[0, 0, -0.001]],
-                                       colors=[(200, 200, 190, 255)], fill_mode="solid"), static=True)
+    rec.log(
+        "world/ground",
+        rr.Boxes3D(
+            half_sizes=[[20, 20, 0.001]],
+            centers=[[0, 0, -0.001]],
+            colors=[(200, 200, 190, 255)],
+            fill_mode="solid",
+        ),
+        static=True,
+    )
     notes = [f"run {name}", f"rollout {ev_path}"]
     model = _load_model(notes)
     if model is not None:
         log_geometry(rec, rr, model, "world/robot", names, ROBOT_RGBA)
     else:
-        rec.send_columns("world/robot_bodies", indexes=[rr.TimeColumn("time", duration=times)],
-                         columns=rr.Points3D.columns(positions=ev["body_pos"].reshape(-1, 3)).partition([len(names)] * len(times)))
+        rec.send_columns(
+            "world/robot_bodies",
+            indexes=[rr.TimeColumn("time", duration=times)],
+            columns=rr.Points3D.columns(positions=ev["body_pos"].reshape(-1, 3)).partition(
+                [len(names)] * len(times)
+            ),
+        )
     _send_poses(rec, rr, "world/robot", names, times, ev["body_pos"], ev["body_quat"])
     clips, why = load_clips(["walk", "trot"])
     if model is not None and clips:
         gpos, gquat = ghost_poses(ev, model, clips, cfg)
         log_geometry(rec, rr, model, "world/reference", names, GHOST_RGBA)
         _send_poses(rec, rr, "world/reference", names, times, gpos, gquat)
-        notes.append("world/reference: the reference clip nearest the command, in step with the robot's FL touchdowns")
+        notes.append(
+            "world/reference: the reference clip nearest the command, in step with the robot's FL touchdowns"
+        )
     else:
         notes.append(f"no reference ghost: {why or 'no Go2 model'}")
     _send_scalars(rec, rr, times, ev, stance)
@@ -209,6 +260,7 @@ def _load_model(notes: list[str]):
     """The Go2 MjModel for geometry and the ghost's kinematics, or None with a note why not."""
     try:
         import mujoco
+
         return mujoco.MjModel.from_xml_path(str(mjcf_path()))
     except Exception as exc:  # a missing or unparsable model only costs the geometry
         notes.append(f"no Go2 geometry ({exc}): bodies shown as points")

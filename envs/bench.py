@@ -20,8 +20,8 @@ from ampbench.envs.go2 import robot
 from ampbench.envs.go2_env import Go2Env
 
 ACTIONS = ("hold", "random", "reference")
-SINGLE_THREAD_WORLDS = 16   # worlds the single-thread mj_step baseline steps (a sample: it runs serially)
-BLOCK_STEPS = 10            # physics, single-thread and env timings alternate in blocks of this many steps
+SINGLE_THREAD_WORLDS = 16  # worlds the single-thread mj_step baseline steps (a sample: it runs serially)
+BLOCK_STEPS = 10  # physics, single-thread and env timings alternate in blocks of this many steps
 
 
 def _sync(device: torch.device) -> None:
@@ -29,8 +29,15 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def action_sequence(kind: str, steps: int, n: int, device: torch.device, motion_lib=None,
-                    seed: int = 0, scale: torch.Tensor | None = None) -> torch.Tensor:
+def action_sequence(
+    kind: str,
+    steps: int,
+    n: int,
+    device: torch.device,
+    motion_lib=None,
+    seed: int = 0,
+    scale: torch.Tensor | None = None,
+) -> torch.Tensor:
     """[steps, n, 12] actions: held default pose, uniform random, or reference-clip joint targets."""
     gen = torch.Generator(device=device).manual_seed(seed)
     if kind == "hold":
@@ -43,8 +50,10 @@ def action_sequence(kind: str, steps: int, n: int, device: torch.device, motion_
         clip = motion_lib.sample_clips(n)
         t0 = motion_lib.sample_times(clip)
         default = torch.tensor(robot.DEFAULT_POSE, dtype=torch.float32, device=device)
-        out = [(motion_lib.state_at(clip, t0 + i * robot.CONTROL_DT).joint_pos.to(device) - default)
-               / scale for i in range(steps)]
+        out = [
+            (motion_lib.state_at(clip, t0 + i * robot.CONTROL_DT).joint_pos.to(device) - default) / scale
+            for i in range(steps)
+        ]
         return torch.stack(out).clamp(-1, 1)
     raise ValueError(f"unknown action sequence {kind!r} (expected one of {list(ACTIONS)})")
 
@@ -76,8 +85,9 @@ def _time_env(env: Go2Env, actions: torch.Tensor, td=None) -> tuple[float, Tenso
 
 
 def physics_rate_under_policy(env: Go2Env, policy, steps: int = 100) -> float:
-    """Raw physics control steps/s (graph replays only) under ``steps`` actions that ``policy`` took in ``env``."""
+    """Raw physics control steps/s (graph replays only) under ``steps`` actions ``policy`` took in ``env``."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
+
     actions = []
     td = env.reset()
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
@@ -102,7 +112,13 @@ def _time_single_thread(snapshot: list, env: Go2Env, actions: torch.Tensor) -> f
     no torch: MuJoCo's own speed on this model, these states and these targets).
     """
     import mujoco
-    ctrl = (env.default_pose + env.action_scale * actions[:, :len(snapshot)].to(env.device)).double().cpu().numpy()
+
+    ctrl = (
+        (env.default_pose + env.action_scale * actions[:, : len(snapshot)].to(env.device))
+        .double()
+        .cpu()
+        .numpy()
+    )
     nsub = env.physics.nsub
     t = time.perf_counter()
     for i, (model, data) in enumerate(snapshot):
@@ -134,23 +150,45 @@ def bench_case(env: Go2Env, kind: str, steps: int, warmup: int, motion_lib=None,
         t, td = _time_env(env, block, td)
         t_env += t
     phys, rate = steps * env.n / t_phys, steps * env.n / t_env
-    row = {"actions": kind, "physics_steps_per_s": phys, "env_steps_per_s": rate, "env_over_physics": rate / phys,
-           "bad_worlds": env.bad_world_count}
+    row = {
+        "actions": kind,
+        "physics_steps_per_s": phys,
+        "env_steps_per_s": rate,
+        "env_over_physics": rate / phys,
+        "bad_worlds": env.bad_world_count,
+    }
     if k:
         single, threads = steps * k / t_single, env.physics.nthread
-        row.update({"single_thread_steps_per_s": single, "single_thread_worlds": k, "threads": threads,
-                    "physics_over_ideal_threads": phys / (threads * single)})
+        row.update(
+            {
+                "single_thread_steps_per_s": single,
+                "single_thread_worlds": k,
+                "threads": threads,
+                "physics_over_ideal_threads": phys / (threads * single),
+            }
+        )
     return row
-def bench_env(num_envs=(256, 1024, 4096), terrains=("flat", "wave"), actions=ACTIONS, steps: int = 100,
-              warmup: int = 10, backend: BackendConfig | None = None, device=None, motion_lib="auto",
-              seed: int = 0) -> dict:
-    """Benchmark every (terrain, num_envs, action sequence); returns a JSON-ready dict with the device name."""
+
+
+def bench_env(
+    num_envs=(256, 1024, 4096),
+    terrains=("flat", "wave"),
+    actions=ACTIONS,
+    steps: int = 100,
+    warmup: int = 10,
+    backend: BackendConfig | None = None,
+    device=None,
+    motion_lib="auto",
+    seed: int = 0,
+) -> dict:
+    """Benchmark every (terrain, num_envs, action sequence); a JSON-ready dict with the device name."""
     device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
     backend = backend or BackendConfig()
     if steps <= 0 or warmup < 0:
         raise ValueError(f"steps must be > 0 and warmup >= 0, got steps={steps}, warmup={warmup}")
     if motion_lib == "auto":
         from ampbench.envs.motions.library import MotionLibrary
+
         motion_lib = MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], device, robot.CONTROL_DT)
     kinds = [k for k in actions if k != "reference" or motion_lib is not None]
     results, dev_name = [], None
@@ -164,27 +202,46 @@ def bench_env(num_envs=(256, 1024, 4096), terrains=("flat", "wave"), actions=ACT
                 results.append({"terrain": terrain, "num_envs": int(n), **row})
                 print(_progress_line(terrain, n, row), file=sys.stderr, flush=True)
             del env
-    return {"device": dev_name, "backend": backend.name, "torch": torch.__version__,
-            "control_dt": robot.CONTROL_DT, "steps": steps, "results": results}
+    return {
+        "device": dev_name,
+        "backend": backend.name,
+        "torch": torch.__version__,
+        "control_dt": robot.CONTROL_DT,
+        "steps": steps,
+        "results": results,
+    }
 
 
 def _progress_line(terrain: str, n: int, row: dict) -> str:
-    line = (f"bench env: {terrain} {n} worlds {row['actions']}: physics {row['physics_steps_per_s']:.0f}, "
-            f"env {row['env_steps_per_s']:.0f} steps/s, env/physics {row['env_over_physics']:.2f}")
+    line = (
+        f"bench env: {terrain} {n} worlds {row['actions']}: physics {row['physics_steps_per_s']:.0f}, "
+        f"env {row['env_steps_per_s']:.0f} steps/s, env/physics {row['env_over_physics']:.2f}"
+    )
     if "single_thread_steps_per_s" in row:
-        line += (f"; single-thread mj_step {row['single_thread_steps_per_s']:.0f} steps/s, "
-                 f"physics/({row['threads']} x single) {row['physics_over_ideal_threads']:.2f}")
+        line += (
+            f"; single-thread mj_step {row['single_thread_steps_per_s']:.0f} steps/s, "
+            f"physics/({row['threads']} x single) {row['physics_over_ideal_threads']:.2f}"
+        )
     return line
 
 
 SOLVER_VARIANTS = {
-    "default": {}, "iter4_ls8": {"iterations": 4, "ls_iterations": 8}, "iter20_ls40": {"iterations": 20, "ls_iterations": 40},
-    "elliptic": {"cone": "elliptic"}, "feet_only": {"feet_only": True}}
+    "default": {},
+    "iter4_ls8": {"iterations": 4, "ls_iterations": 8},
+    "iter20_ls40": {"iterations": 20, "ls_iterations": 40},
+    "elliptic": {"cone": "elliptic"},
+    "feet_only": {"feet_only": True},
+}
 WAVE_VARIANTS = {"default": {}, "njmax256": {"njmax": 256}}
 
 
-def solver_study(num_envs: int = 4096, steps: int = 50, backend: BackendConfig | None = None,
-                 variants: dict | None = None, terrain: str = "flat") -> dict:
+def solver_study(
+    num_envs: int = 4096,
+    steps: int = 50,
+    backend: BackendConfig | None = None,
+    variants: dict | None = None,
+    terrain: str = "flat",
+) -> dict:
     """Raw physics rate (held and random targets, from the home pose) for solver and contact variants.
 
     ``feet_only`` removes every ground contact but the feet's (trunk/thigh/calf conaffinity 0), to
@@ -193,6 +250,7 @@ def solver_study(num_envs: int = 4096, steps: int = 50, backend: BackendConfig |
     from ampbench.envs.backends.base import make_backend
     from ampbench.envs.go2_env import build_scene
     from ampbench.envs.go2_setup import action_scale_per_joint
+
     backend = backend or BackendConfig()
     out = {}
     for name, over in (variants or SOLVER_VARIANTS).items():
@@ -243,18 +301,25 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--backend", default="auto")
     p.add_argument("--device", default=None)
-    p.add_argument("--solver-study", action="store_true", help="also time solver/contact variants (raw physics)")
+    p.add_argument(
+        "--solver-study", action="store_true", help="also time solver/contact variants (raw physics)"
+    )
     p.add_argument("--skip-env", action="store_true", help="skip the physics-vs-env comparison")
     a = p.parse_args(argv)
     out = {"device": None}
     if not a.skip_env:
-        out = bench_env(a.num_envs, a.terrains, a.actions, a.steps, backend=BackendConfig(name=a.backend),
-                        device=a.device)
+        out = bench_env(
+            a.num_envs, a.terrains, a.actions, a.steps, backend=BackendConfig(name=a.backend), device=a.device
+        )
     if a.solver_study:
         be = BackendConfig(name=a.backend)
         out["solver_study"] = solver_study(max(a.num_envs), backend=be)
-        out["solver_study_wave"] = solver_study(max(a.num_envs), backend=be, variants=WAVE_VARIANTS, terrain="wave")
-        out["device"] = out["device"] or (torch.cuda.get_device_name() if torch.cuda.is_available() else "cpu")
+        out["solver_study_wave"] = solver_study(
+            max(a.num_envs), backend=be, variants=WAVE_VARIANTS, terrain="wave"
+        )
+        out["device"] = out["device"] or (
+            torch.cuda.get_device_name() if torch.cuda.is_available() else "cpu"
+        )
     print(json.dumps(out, indent=2))
     return 0
 

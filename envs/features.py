@@ -19,12 +19,12 @@ class AMPFeatureLayout:
     """Ordered named blocks of the AMP feature vector of one state s (a pair is [s, s'])."""
 
     blocks: tuple[tuple[str, int], ...] = (
-        ("base_height", 1),      # base z above the terrain below it (m)
-        ("base_lin_vel", 3),     # base linear velocity, base frame (m/s)
-        ("base_ang_vel", 3),     # base angular velocity, base frame (rad/s)
-        ("joint_pos", robot.NUM_JOINTS),   # joint angles (rad), actuator order
-        ("joint_vel", robot.NUM_JOINTS),   # joint velocities (rad/s)
-        ("foot_pos", 3 * len(robot.LEGS)), # foot centres relative to the base, base frame (m), FL FR RL RR
+        ("base_height", 1),  # base z above the terrain below it (m)
+        ("base_lin_vel", 3),  # base linear velocity, base frame (m/s)
+        ("base_ang_vel", 3),  # base angular velocity, base frame (rad/s)
+        ("joint_pos", robot.NUM_JOINTS),  # joint angles (rad), actuator order
+        ("joint_vel", robot.NUM_JOINTS),  # joint velocities (rad/s)
+        ("foot_pos", 3 * len(robot.LEGS)),  # foot centres relative to the base, base frame (m), FL FR RL RR
     )
 
     @property

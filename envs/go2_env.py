@@ -12,26 +12,57 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import step_mdp
 
 from ampbench.envs import options, rotations
-from ampbench.envs.terms import (CONTACT_THRESHOLD, TERMS, TaskState, TermParams, compute_terms, soft_limits,
-                                 tracking_lin_vel_x, update_air_time)
+from ampbench.envs.terms import (
+    CONTACT_THRESHOLD,
+    TERMS,
+    TaskState,
+    TermParams,
+    compute_terms,
+    soft_limits,
+    tracking_lin_vel_x,
+    update_air_time,
+)
 from ampbench.envs.backends.base import make_backend
 from ampbench.cuda_graph import TorchGraph
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.errors import NonFiniteActionError
 from ampbench.envs.features import AMP_LAYOUT
-from ampbench.envs.go2.model import (GROUND_FRICTION, SENSOR_BASE, SENSOR_CALF, SENSOR_FOOT, SENSOR_THIGH,
-                                     SENSOR_TORQUE, LegKinematics, TorchKinematics)
+from ampbench.envs.go2.model import (
+    GROUND_FRICTION,
+    SENSOR_BASE,
+    SENSOR_CALF,
+    SENSOR_FOOT,
+    SENSOR_THIGH,
+    SENSOR_TORQUE,
+    LegKinematics,
+    TorchKinematics,
+)
 from ampbench.envs.go2 import robot
-from ampbench.envs.go2_setup import (OBS_EXTRA, action_scale_per_joint, build_scene, check_config,
-                                     std_floor_ranges, warn_if_clips_unreachable)
+from ampbench.envs.go2_setup import (
+    OBS_EXTRA,
+    action_scale_per_joint,
+    build_scene,
+    check_config,
+    std_floor_ranges,
+    warn_if_clips_unreachable,
+)
 from ampbench.envs.go2_reset import ResetDraws
 from ampbench.envs.terrain import level_distribution
+
 
 class Go2Env(ResetDraws, EnvBase):
     """Unitree Go2 forward-velocity task (paper settings); see docs/architecture.md, "Env contract"."""
 
-    def __init__(self, cfg: EnvConfig, terrain: TerrainConfig, backend: BackendConfig, num_envs: int,
-                 device="cpu", motion_lib=None, seed: int = 0):
+    def __init__(
+        self,
+        cfg: EnvConfig,
+        terrain: TerrainConfig,
+        backend: BackendConfig,
+        num_envs: int,
+        device="cpu",
+        motion_lib=None,
+        seed: int = 0,
+    ):
         check_config(cfg, num_envs)
         options.check_options(cfg)
         device = torch.device(device)
@@ -40,13 +71,15 @@ class Go2Env(ResetDraws, EnvBase):
         self.cfg, self.terrain_cfg, self.motion_lib = cfg, terrain, motion_lib
         self.model, self.terrain = build_scene(terrain, backend, device)
         if backend.device == "auto" and device.type == "cuda":
-            backend = dataclasses.replace(backend, device=str(device))   # physics on the env's GPU
+            backend = dataclasses.replace(backend, device=str(device))  # physics on the env's GPU
         self.physics = make_backend(backend, self.model, num_envs, robot.DECIMATION)
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.n = num_envs
         self.control_dt = float(self.model.opt.timestep) * robot.DECIMATION
-        if cfg.episode_length_s is not None:   # legged_gym: episode length in seconds
-            cfg = self.cfg = dataclasses.replace(cfg, max_episode_steps=options.episode_steps(cfg, self.control_dt))
+        if cfg.episode_length_s is not None:  # legged_gym: episode length in seconds
+            cfg = self.cfg = dataclasses.replace(
+                cfg, max_episode_steps=options.episode_steps(cfg, self.control_dt)
+            )
         self.kin, self.legs = TorchKinematics(self.model, device), LegKinematics(self.model, device)
         self.body_names = self.kin.body_names
         f32 = dict(dtype=torch.float32, device=device)
@@ -58,14 +91,18 @@ class Go2Env(ResetDraws, EnvBase):
         self.action_joint_range = std_floor_ranges(self.action_scale)
         self.action_joint_type = torch.tensor(robot.JOINT_TYPE_INDEX, dtype=torch.long, device=device)
         self.command_range = self._command_range()
-        if self.terrain is not None:   # the fastest command for a whole episode stays on its strip
+        if self.terrain is not None:  # the fastest command for a whole episode stays on its strip
             self.terrain.check_reach(self.command_range[1], cfg.max_episode_steps * self.control_dt)
-        self.term_params = TermParams(cfg.tracking_sigma, self._height_target(), cfg.contact_force_limit,
-                                      *soft_limits(lower, upper, cfg.soft_dof_pos_limit))
+        self.term_params = TermParams(
+            cfg.tracking_sigma,
+            self._height_target(),
+            cfg.contact_force_limit,
+            *soft_limits(lower, upper, cfg.soft_dof_pos_limit),
+        )
         self.scales = dict(vars(cfg.rewards))
         if terrain.dof_pos_limits_scale is not None:
             self.scales["dof_pos_limits"] = terrain.dof_pos_limits_scale
-        self.rng = torch.Generator(device=device)    # one object for good: CUDA graphs register it
+        self.rng = torch.Generator(device=device)  # one object for good: CUDA graphs register it
         self.opts = options.LeggedGymOptions(cfg, num_envs, self.control_dt, device, self._terrain_obs)
         self._alloc_buffers(f32)
         self.rand.update(self.opts.extra_rand_buffers(f32))
@@ -78,25 +115,49 @@ class Go2Env(ResetDraws, EnvBase):
         self._set_seed(seed)
 
     def _make_graphs(self, eager: bool = False) -> None:
-        """Step and reset task code as CUDA graphs (``eager`` keeps the plumbing without capture, for tests)."""
-        bufs = [self.last_action, self.last_joint_vel, self.episode_steps, self.tracking_sum, self.episode_return,
-                self._bad_worlds, self.feet_air, self.last_foot_contact]
-        extra, gens = ([self.command, self.physics.qvel, self.opts.step_counter], [self.rng]) \
-            if self.opts.step_draws else ([], [])   # options drawing in the step (envs/options.py)
+        """Step and reset task code as CUDA graphs (``eager``: the plumbing without capture, for tests)."""
+        bufs = [
+            self.last_action,
+            self.last_joint_vel,
+            self.episode_steps,
+            self.tracking_sum,
+            self.episode_return,
+            self._bad_worlds,
+            self.feet_air,
+            self.last_foot_contact,
+        ]
+        extra, gens = (
+            ([self.command, self.physics.qvel, self.opts.step_counter], [self.rng])
+            if self.opts.step_draws
+            else ([], [])
+        )  # options drawing in the step (envs/options.py)
         self._step_graph = TorchGraph(self._post_step, bufs + extra, generators=gens, eager=eager)
-        state = [self.physics.qpos, self.physics.qvel, *self.physics.param_tensors(), self.command,
-                 self.levels, *bufs[:5], *bufs[6:], *self.rand.values()]
+        state = [
+            self.physics.qpos,
+            self.physics.qvel,
+            *self.physics.param_tensors(),
+            self.command,
+            self.levels,
+            *bufs[:5],
+            *bufs[6:],
+            *self.rand.values(),
+        ]
         self._reset_graph = TorchGraph(self._reset_masked, state, generators=[self.rng], eager=eager)
 
     # ----- setup -----
     def _command_range(self) -> tuple[float, float]:
         if self.motion_lib is not None and self.cfg.command_from_clips:
             speeds = torch.as_tensor(self.motion_lib.clip_speeds, dtype=torch.float32)
-            lo, hi = float(speeds.min()) - self.cfg.command_margin, float(speeds.max()) + self.cfg.command_margin
+            lo, hi = (
+                float(speeds.min()) - self.cfg.command_margin,
+                float(speeds.max()) + self.cfg.command_margin,
+            )
             return max(lo, 0.0), hi
         lo, hi = self.cfg.command_range
         if not lo <= hi:
-            raise ValueError(f"env.command_range must be [low, high] with low <= high, got {self.cfg.command_range}")
+            raise ValueError(
+                f"env.command_range must be [low, high] with low <= high, got {self.cfg.command_range}"
+            )
         return float(lo), float(hi)
 
     def _height_target(self) -> float:
@@ -119,11 +180,14 @@ class Go2Env(ResetDraws, EnvBase):
         self.episode_steps = torch.zeros(n, dtype=torch.long, device=self.device)
         self.tracking_sum = torch.zeros(n, **f32)
         self.episode_return = torch.zeros(n, **f32)
-        self.feet_air = torch.zeros(n, 4, **f32)   # feet_air_time's per-foot state (terms.update_air_time)
+        self.feet_air = torch.zeros(n, 4, **f32)  # feet_air_time's per-foot state (terms.update_air_time)
         self.last_foot_contact = torch.zeros(n, 4, dtype=torch.bool, device=self.device)
         self._bad_worlds = torch.zeros((), dtype=torch.long, device=self.device)
-        self.rand = {"added_base_mass": torch.zeros(n, **f32), "pd_gain_factor": torch.ones(n, **f32),
-                     "friction": torch.full((n,), GROUND_FRICTION, **f32)}
+        self.rand = {
+            "added_base_mass": torch.zeros(n, **f32),
+            "pd_gain_factor": torch.ones(n, **f32),
+            "friction": torch.full((n,), GROUND_FRICTION, **f32),
+        }
         self.levels = torch.zeros(n, dtype=torch.long, device=self.device)
         self.columns = torch.zeros(n, dtype=torch.long, device=self.device)
         self._action = torch.zeros(n, j, **f32)
@@ -134,7 +198,7 @@ class Go2Env(ResetDraws, EnvBase):
             self._finite_host = torch.ones((), dtype=torch.bool).pin_memory()
             self._finite_event = torch.cuda.Event()
         self._first_reset = True
-        self._cell_pinned = torch.zeros((), dtype=torch.bool, device=self.device)   # set_terrain_cell
+        self._cell_pinned = torch.zeros((), dtype=torch.bool, device=self.device)  # set_terrain_cell
         self._cell = torch.zeros(2, dtype=torch.long, device=self.device)
 
     def _obs_dim(self) -> int:
@@ -151,14 +215,24 @@ class Go2Env(ResetDraws, EnvBase):
         self.observation_spec = Composite(
             observation=Unbounded((n, self._obs_dim()), device=dev),
             amp_obs=Unbounded((n, AMP_LAYOUT.dim), device=dev),
-            reward_terms=terms, tracking_ratio=Unbounded((n,), device=dev),
+            reward_terms=terms,
+            tracking_ratio=Unbounded((n,), device=dev),
             # what TorchRL's RewardSum and StepCounter would add, kept here so no transform wraps the env
             episode_reward=Unbounded((n, 1), device=dev),
-            step_count=Unbounded((n, 1), dtype=torch.int64, device=dev), shape=(n,), device=dev)
+            step_count=Unbounded((n, 1), dtype=torch.int64, device=dev),
+            shape=(n,),
+            device=dev,
+        )
         self.action_spec = Bounded(-1.0, 1.0, (n, robot.NUM_JOINTS), device=dev)
         self.reward_spec = Unbounded((n, 1), device=dev)
-        self.done_spec = Composite({k: Categorical(2, (n, 1), dtype=torch.bool, device=dev)
-                                    for k in ("done", "terminated", "truncated")}, shape=(n,), device=dev)
+        self.done_spec = Composite(
+            {
+                k: Categorical(2, (n, 1), dtype=torch.bool, device=dev)
+                for k in ("done", "terminated", "truncated")
+            },
+            shape=(n,),
+            device=dev,
+        )
 
     def _set_seed(self, seed):
         self.rng.manual_seed(int(seed or 0))
@@ -189,11 +263,23 @@ class Go2Env(ResetDraws, EnvBase):
         """Current state of every world (see the env contract)."""
         st = self._read_state()
         body_pos, body_quat = self.kin.bodies(st["qpos"])
-        foot = rotations.quat_rotate(st["base_quat"][:, None].expand(-1, 4, 4), st["foot_base"]) + st["base_pos"][:, None]
-        return {"base_pos": st["base_pos"], "base_quat": st["base_quat"], "base_lin_vel": st["base_lin_vel"],
-                "base_ang_vel": st["base_ang_vel"], "joint_pos": st["joint_pos"], "joint_vel": st["joint_vel"],
-                "foot_pos": foot, "foot_contact_force": st["sensor"][:, SENSOR_FOOT],
-                "body_pos": body_pos, "body_quat": body_quat, "command": self.command.clone()}
+        foot = (
+            rotations.quat_rotate(st["base_quat"][:, None].expand(-1, 4, 4), st["foot_base"])
+            + st["base_pos"][:, None]
+        )
+        return {
+            "base_pos": st["base_pos"],
+            "base_quat": st["base_quat"],
+            "base_lin_vel": st["base_lin_vel"],
+            "base_ang_vel": st["base_ang_vel"],
+            "joint_pos": st["joint_pos"],
+            "joint_vel": st["joint_vel"],
+            "foot_pos": foot,
+            "foot_contact_force": st["sensor"][:, SENSOR_FOOT],
+            "body_pos": body_pos,
+            "body_quat": body_quat,
+            "command": self.command.clone(),
+        }
 
     # ----- state readout -----
     def _read_state(self, bad: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
@@ -202,46 +288,71 @@ class Go2Env(ResetDraws, EnvBase):
         qvel = self.physics.qvel.to(self.device, torch.float32)
         sensor = self.physics.sensordata.to(self.device, torch.float32)
         if bad is not None:
-            if self.physics.qpos.dtype == torch.float32:   # .to() returned the backend's own tensors
-                qpos, qvel, sensor = (torch.where(bad[:, None], torch.zeros_like(x), x) for x in (qpos, qvel, sensor))
-            else:   # float64 MuJoCo C: .to() made float32 copies, zeroed in place
+            if self.physics.qpos.dtype == torch.float32:  # .to() returned the backend's own tensors
+                qpos, qvel, sensor = (
+                    torch.where(bad[:, None], torch.zeros_like(x), x) for x in (qpos, qvel, sensor)
+                )
+            else:  # float64 MuJoCo C: .to() made float32 copies, zeroed in place
                 for x in (qpos, qvel, sensor):
                     x.masked_fill_(bad[:, None], 0.0)
         quat = rotations.quat_normalize(qpos[:, 3:7])
-        st = {"qpos": qpos, "qvel": qvel, "base_pos": qpos[:, :3], "base_quat": quat,
-              "base_lin_vel": rotations.quat_rotate_inverse(quat, qvel[:, :3]),
-              "base_ang_vel": qvel[:, 3:6],   # free-joint angular velocity is already in the body frame
-              "joint_pos": qpos[:, 7:], "joint_vel": qvel[:, 6:], "sensor": sensor,
-              "gravity": rotations.projected_gravity(quat)}
-        st["foot_base"] = self.legs.feet(st["joint_pos"])          # [N, 4, 3] base frame
+        st = {
+            "qpos": qpos,
+            "qvel": qvel,
+            "base_pos": qpos[:, :3],
+            "base_quat": quat,
+            "base_lin_vel": rotations.quat_rotate_inverse(quat, qvel[:, :3]),
+            "base_ang_vel": qvel[:, 3:6],  # free-joint angular velocity is already in the body frame
+            "joint_pos": qpos[:, 7:],
+            "joint_vel": qvel[:, 6:],
+            "sensor": sensor,
+            "gravity": rotations.projected_gravity(quat),
+        }
+        st["foot_base"] = self.legs.feet(st["joint_pos"])  # [N, 4, 3] base frame
         ground = self.terrain.height_at(qpos[:, :2]) if self.terrain is not None else 0.0
         st["base_height"] = qpos[:, 2] - ground
         return st
 
     def _observe(self, st: dict) -> tuple[torch.Tensor, torch.Tensor]:
         """(policy observation, AMP features of the state)."""
-        parts = [self.command[:, None], st["joint_pos"] - self.default_pose,
-                 st["joint_vel"] * self.cfg.joint_vel_obs_scale, st["gravity"]]
-        extra = {"last_action": self.last_action, "base_lin_vel": st["base_lin_vel"],
-                 "base_ang_vel": st["base_ang_vel"]}
+        parts = [
+            self.command[:, None],
+            st["joint_pos"] - self.default_pose,
+            st["joint_vel"] * self.cfg.joint_vel_obs_scale,
+            st["gravity"],
+        ]
+        extra = {
+            "last_action": self.last_action,
+            "base_lin_vel": st["base_lin_vel"],
+            "base_ang_vel": st["base_ang_vel"],
+        }
         parts += [extra[k] for k in self.cfg.obs_extra]
         if self._terrain_obs:
             # amplitude as a share of the maximum (raw metres are ~0.01, too small to matter to a network)
             parts.append(self.terrain.params_at(st["base_pos"][:, :2]) * self._terrain_obs_scale)
-        if self.opts.obs_active:   # legged_gym's obs scales and height scan (envs/options.py)
+        if self.opts.obs_active:  # legged_gym's obs scales and height scan (envs/options.py)
             parts = self.opts.observe(parts, st, self.terrain)
         foot_base = st["foot_base"].reshape(self.n, -1)
-        amp = AMP_LAYOUT.build(base_height=st["base_height"][:, None], base_lin_vel=st["base_lin_vel"],
-                               base_ang_vel=st["base_ang_vel"], joint_pos=st["joint_pos"],
-                               joint_vel=st["joint_vel"], foot_pos=foot_base)
+        amp = AMP_LAYOUT.build(
+            base_height=st["base_height"][:, None],
+            base_lin_vel=st["base_lin_vel"],
+            base_ang_vel=st["base_ang_vel"],
+            joint_pos=st["joint_pos"],
+            joint_vel=st["joint_vel"],
+            foot_pos=foot_base,
+        )
         obs = torch.cat(parts, dim=-1)
-        return (obs if self.opts.noise is None else options.uniform_noise(obs, self.opts.noise, self.rng)), amp
+        return (
+            obs if self.opts.noise is None else options.uniform_noise(obs, self.opts.noise, self.rng)
+        ), amp
 
     # ----- step -----
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
         """Validated action in [-1, 1]; on CUDA the NaN check is read back after the physics is queued."""
         if action.shape != (self.n, robot.NUM_JOINTS):
-            raise ValueError(f"action must have shape {(self.n, robot.NUM_JOINTS)}, got {tuple(action.shape)}")
+            raise ValueError(
+                f"action must have shape {(self.n, robot.NUM_JOINTS)}, got {tuple(action.shape)}"
+            )
         action = action.to(self.device, torch.float32)
         finite = torch.isfinite(action).all()
         if self.device.type == "cuda":
@@ -267,7 +378,7 @@ class Go2Env(ResetDraws, EnvBase):
         self._raise_if_not_finite()
         if self._step_graph is None:
             return self._pack(out)
-        return self._pack(out).clone()    # graph outputs are overwritten by the next replay
+        return self._pack(out).clone()  # graph outputs are overwritten by the next replay
 
     def step_and_maybe_reset(self, tensordict: TensorDict) -> tuple[TensorDict, TensorDict]:
         """EnvBase's step + auto-reset, without its host-side ``done.any()`` check.
@@ -288,7 +399,7 @@ class Go2Env(ResetDraws, EnvBase):
             # draws from self.rng are made (its random stream stays that of the masked reset)
             self._reset_draws()
         else:
-            for key, value in self._replay_reset().items():   # torch.where copies the replay's outputs
+            for key, value in self._replay_reset().items():  # torch.where copies the replay's outputs
                 root.set(key, torch.where(done, value, root.get(key)))
         for key in ("done", "terminated", "truncated"):
             root.set(key, torch.zeros_like(root.get(key)))
@@ -301,29 +412,42 @@ class Go2Env(ResetDraws, EnvBase):
     def _post_step(self) -> dict:
         """Task code after the physics: rewards, terminations, observations; in-place buffer updates only."""
         qpos, qvel = self.physics.qpos, self.physics.qvel
-        bad = ~(torch.isfinite(qpos).all(-1) & torch.isfinite(qvel).all(-1)) \
-            | (qvel.abs().amax(-1) > self.cfg.explode_velocity) | self.physics.diverged
+        bad = (
+            ~(torch.isfinite(qpos).all(-1) & torch.isfinite(qvel).all(-1))
+            | (qvel.abs().amax(-1) > self.cfg.explode_velocity)
+            | self.physics.diverged
+        )
         bad = bad.to(self.device)
         # Exploded worlds: zero their readout (no host sync), terminate them, count them on the device.
         self._bad_worlds += bad.sum()
         st = self._read_state(bad)
         sensor = st["sensor"]
-        task = TaskState(command=self.command, base_lin_vel=st["base_lin_vel"], base_ang_vel=st["base_ang_vel"],
-                         base_height=st["base_height"], joint_pos=st["joint_pos"],
-                         joint_acc=(st["joint_vel"] - self.last_joint_vel) / self.control_dt,
-                         torques=sensor[:, SENSOR_TORQUE], foot_force=sensor[:, SENSOR_FOOT],
-                         collision_force=torch.cat((sensor[:, SENSOR_THIGH], sensor[:, SENSOR_CALF]), -1))
+        task = TaskState(
+            command=self.command,
+            base_lin_vel=st["base_lin_vel"],
+            base_ang_vel=st["base_ang_vel"],
+            base_height=st["base_height"],
+            joint_pos=st["joint_pos"],
+            joint_acc=(st["joint_vel"] - self.last_joint_vel) / self.control_dt,
+            torques=sensor[:, SENSOR_TORQUE],
+            foot_force=sensor[:, SENSOR_FOOT],
+            collision_force=torch.cat((sensor[:, SENSOR_THIGH], sensor[:, SENSOR_CALF]), -1),
+        )
         if self.opts.resample_steps:
             self.opts.resample_commands(self)
         if self.scales["feet_air_time"] != 0:
             task.foot_air_time, task.foot_first_contact, air, contact = update_air_time(
-                self.feet_air, self.last_foot_contact, task.foot_force, self.control_dt)
+                self.feet_air, self.last_foot_contact, task.foot_force, self.control_dt
+            )
             self.feet_air.copy_(air)
             self.last_foot_contact.copy_(contact)
         tracking = tracking_lin_vel_x(task, self.term_params)
-        terms = compute_terms(task, self.term_params, self.scales, self.control_dt,
-                              known={"tracking_lin_vel_x": tracking})
-        reward = torch.stack(list(terms.values()), 0).sum(0) if terms else torch.zeros(self.n, device=self.device)
+        terms = compute_terms(
+            task, self.term_params, self.scales, self.control_dt, known={"tracking_lin_vel_x": tracking}
+        )
+        reward = (
+            torch.stack(list(terms.values()), 0).sum(0) if terms else torch.zeros(self.n, device=self.device)
+        )
         if self.cfg.only_positive_rewards:
             reward = options.only_positive(reward)
         self.last_action.copy_(self._action)
@@ -337,17 +461,28 @@ class Go2Env(ResetDraws, EnvBase):
         obs, amp = self._observe(st)
         reward = torch.where(bad, torch.zeros_like(reward), reward)
         self.episode_return += reward
-        return {"observation": obs, "amp_obs": amp, "reward": reward[:, None], **self._episode_stats(),
-                "done": (terminated | truncated)[:, None], "terminated": terminated[:, None],
-                "truncated": truncated[:, None], "tracking_ratio": tracking, "reward_terms": terms}
+        return {
+            "observation": obs,
+            "amp_obs": amp,
+            "reward": reward[:, None],
+            **self._episode_stats(),
+            "done": (terminated | truncated)[:, None],
+            "terminated": terminated[:, None],
+            "truncated": truncated[:, None],
+            "tracking_ratio": tracking,
+            "reward_terms": terms,
+        }
 
     def _terminated(self, st: dict, sensor: torch.Tensor) -> torch.Tensor:
         """Base or thigh contact, base too low, or body too tilted."""
         if self.opts.contact_index is None:
-            contact = (sensor[:, SENSOR_BASE].squeeze(-1) > CONTACT_THRESHOLD) \
-                | (sensor[:, SENSOR_THIGH] > CONTACT_THRESHOLD).any(-1)
-        else:   # env.termination_contacts / termination_contact_force
-            contact = options.contact_terminated(sensor, self.opts.contact_index, self.cfg.termination_contact_force)
+            contact = (sensor[:, SENSOR_BASE].squeeze(-1) > CONTACT_THRESHOLD) | (
+                sensor[:, SENSOR_THIGH] > CONTACT_THRESHOLD
+            ).any(-1)
+        else:  # env.termination_contacts / termination_contact_force
+            contact = options.contact_terminated(
+                sensor, self.opts.contact_index, self.cfg.termination_contact_force
+            )
         low = st["base_height"] < self.cfg.termination_height
         tilted = st["gravity"][:, :2].norm(dim=-1) > self.cfg.termination_tilt
         return contact | low | tilted
@@ -359,12 +494,15 @@ class Go2Env(ResetDraws, EnvBase):
             self._reset_mask.fill_(True)
         else:
             self._reset_mask.copy_(mask.reshape(self.n))
-        out = {k: v.clone() for k, v in self._replay_reset().items()}   # replay outputs are reused
+        out = {k: v.clone() for k, v in self._replay_reset().items()}  # replay outputs are reused
         self._first_reset = False
         zeros = torch.zeros(self.n, device=self.device)
         terms = {k: zeros.clone() for k in self.observation_spec["reward_terms"].keys()}
-        return TensorDict({**out, "tracking_ratio": zeros.clone(), "reward_terms": TensorDict(terms, batch_size=[self.n])},
-                          batch_size=[self.n], device=self.device)
+        return TensorDict(
+            {**out, "tracking_ratio": zeros.clone(), "reward_terms": TensorDict(terms, batch_size=[self.n])},
+            batch_size=[self.n],
+            device=self.device,
+        )
 
     def _replay_reset(self) -> dict:
         """:meth:`_reset_masked`, as a CUDA-graph replay once the first reset has run (outputs are reused)."""
@@ -378,7 +516,10 @@ class Go2Env(ResetDraws, EnvBase):
         Fixed shapes and no host syncs, so that on CUDA the whole reset replays as one graph.
         """
         m = self._reset_mask
-        where = lambda new, old: torch.where(m.view(-1, *[1] * (old.dim() - 1)), new.to(old.dtype), old)
+
+        def where(new, old):
+            return torch.where(m.view(-1, *[1] * (old.dim() - 1)), new.to(old.dtype), old)
+
         if self.terrain is not None:
             self._update_curriculum(where)
         draws = self._reset_draws()
@@ -391,19 +532,30 @@ class Go2Env(ResetDraws, EnvBase):
         cmd = torch.where(self._cmd_fixed, self._cmd_value, draws["command"])
         self.command.copy_(where(cmd, self.command))
         self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
-        for buf in (self.last_action, self.episode_steps, self.tracking_sum, self.episode_return, self.feet_air,
-                    self.last_foot_contact):   # in place, one op each (capture-safe: fixed shapes, no sync)
+        for buf in (
+            self.last_action,
+            self.episode_steps,
+            self.tracking_sum,
+            self.episode_return,
+            self.feet_air,
+            self.last_foot_contact,
+        ):  # in place, one op each (capture-safe: fixed shapes, no sync)
             buf.masked_fill_(m.view(-1, *[1] * (buf.dim() - 1)), 0)
         obs, amp = self._observe(self._read_state())
         return {"observation": obs, "amp_obs": amp, **self._episode_stats()}
 
     def _episode_stats(self) -> dict[str, torch.Tensor]:
         """Return and length of each world's episode so far (copies: the buffers change in place)."""
-        return {"episode_reward": self.episode_return[:, None].clone(), "step_count": self.episode_steps[:, None].clone()}
+        return {
+            "episode_reward": self.episode_return[:, None].clone(),
+            "step_count": self.episode_steps[:, None].clone(),
+        }
 
     def set_terrain_cell(self, level: int, column: int) -> None:
         """Pin every later episode to wave strip (level, column), curriculum off (`ampbench eval`)."""
-        if self.terrain is None or not (0 <= level < self.terrain.levels and 0 <= column < self.terrain.columns):
+        if self.terrain is None or not (
+            0 <= level < self.terrain.levels and 0 <= column < self.terrain.columns
+        ):
             raise ValueError(f"terrain cell ({level}, {column}) is not on this terrain")
-        self._cell.copy_(torch.tensor([level, column]))   # in place: a captured reset graph reads them
+        self._cell.copy_(torch.tensor([level, column]))  # in place: a captured reset graph reads them
         self._cell_pinned.fill_(True)

@@ -19,7 +19,7 @@ class ResetDraws:
     def _update_curriculum(self, where) -> None:
         """Move worlds between levels by their episode's tracking score; the first reset places them."""
         t, n = self.terrain, self.n
-        if hasattr(t, "update_curriculum"):   # terrain=author: its own rule (envs/terrain_author.py)
+        if hasattr(t, "update_curriculum"):  # terrain=author: its own rule (envs/terrain_author.py)
             t.update_curriculum(self, where)
         elif self._first_reset:
             if self.terrain_cfg.curriculum:
@@ -29,10 +29,15 @@ class ResetDraws:
             self.columns.copy_(torch.randint(0, t.columns, (n,), generator=self.rng, device=self.device))
         elif self.terrain_cfg.curriculum:
             score = self.tracking_sum / self.cfg.max_episode_steps
-            new = update_levels(self.levels, score, self.terrain_cfg.promote_threshold,
-                                self.terrain_cfg.demote_threshold, t.levels)
+            new = update_levels(
+                self.levels,
+                score,
+                self.terrain_cfg.promote_threshold,
+                self.terrain_cfg.demote_threshold,
+                t.levels,
+            )
             self.levels.copy_(where(new, self.levels))
-        self.levels.copy_(torch.where(self._cell_pinned, self._cell[0], self.levels))   # evaluation pin
+        self.levels.copy_(torch.where(self._cell_pinned, self._cell[0], self.levels))  # evaluation pin
         self.columns.copy_(torch.where(self._cell_pinned, self._cell[1], self.columns))
 
     def _reset_draws(self) -> dict[str, torch.Tensor]:
@@ -62,8 +67,11 @@ class ResetDraws:
         if self.motion_lib is not None and self.cfg.reset_from_motion:
             # A graph needs fixed shapes: there every world gets a clip state. On the CPU only the
             # flagged worlds do (the others are masked out anyway), often a few of many.
-            rows = self._reset_mask.nonzero().squeeze(-1) if self._reset_graph is None \
-                and self.device.type == "cpu" else None
+            rows = (
+                self._reset_mask.nonzero().squeeze(-1)
+                if self._reset_graph is None and self.device.type == "cpu"
+                else None
+            )
             if rows is None or rows.numel():
                 q, v = self._clip_states(n if rows is None else int(rows.numel()))
                 if rows is None:
@@ -98,11 +106,15 @@ class ResetDraws:
 
     def _randomize(self, where, draws: dict[str, torch.Tensor]) -> None:
         """Per-world base mass, PD gain factor and ground friction for the new episodes."""
-        if self.opts.custom_draws:   # per-joint gains, robot friction, draws at creation (envs/options.py)
+        if self.opts.custom_draws:  # per-joint gains, robot friction, draws at creation (envs/options.py)
             return self.opts.randomize(self, where)
         if not self.cfg.randomization.enabled:
-            return   # nominal model values stay in place
+            return  # nominal model values stay in place
         for name in ("added_base_mass", "pd_gain_factor", "friction"):
             self.rand[name].copy_(where(draws[name], self.rand[name]))
-        self.physics.set_world_params_masked(self._reset_mask, robot.BASE_MASS + self.rand["added_base_mass"],
-                                             self.rand["pd_gain_factor"], self.rand["friction"])
+        self.physics.set_world_params_masked(
+            self._reset_mask,
+            robot.BASE_MASS + self.rand["added_base_mass"],
+            self.rand["pd_gain_factor"],
+            self.rand["friction"],
+        )

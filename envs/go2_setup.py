@@ -27,8 +27,10 @@ def check_config(cfg: EnvConfig, num_envs: int) -> None:
         if not lo <= hi:
             raise ValueError(f"env.randomization.{name} must be [low, high] with low <= high, got {[lo, hi]}")
     if len(cfg.action_scale) != len(robot.JOINT_TYPES) or not all(x > 0 for x in cfg.action_scale):
-        raise ValueError(f"env.action_scale must be {len(robot.JOINT_TYPES)} positive values "
-                         f"{robot.JOINT_TYPES}, got {list(cfg.action_scale)}")
+        raise ValueError(
+            f"env.action_scale must be {len(robot.JOINT_TYPES)} positive values "
+            f"{robot.JOINT_TYPES}, got {list(cfg.action_scale)}"
+        )
     unknown = [k for k in cfg.obs_extra if k not in OBS_EXTRA]
     if unknown:
         raise ValueError(f"unknown env.obs_extra entries {unknown} (expected some of {list(OBS_EXTRA)})")
@@ -62,18 +64,22 @@ def warn_if_clips_unreachable(motion_lib, default_pose: torch.Tensor, scale: tor
     extent = reference_action_extent(motion_lib, default_pose, scale)
     worst = int(extent.argmax())
     if float(extent[worst]) > 1.0:
-        warnings.warn(f"the action box (env.action_scale) cannot reach the reference clips: "
-                      f"{robot.JOINT_NAMES[worst]} needs |action| {float(extent[worst]):.2f} > 1 "
-                      f"(the discriminator will separate policy from clips); raise env.action_scale")
+        warnings.warn(
+            f"the action box (env.action_scale) cannot reach the reference clips: "
+            f"{robot.JOINT_NAMES[worst]} needs |action| {float(extent[worst]):.2f} > 1 "
+            f"(the discriminator will separate policy from clips); raise env.action_scale"
+        )
 
 
 def build_scene(terrain: TerrainConfig, backend: BackendConfig, device: torch.device):
     """(compiled MjModel, WaveTerrain or None) for a terrain config."""
     validate(terrain)
-    solver = go2_model.SolverOptions(backend.iterations, backend.ls_iterations, backend.cone, backend.integrator)
+    solver = go2_model.SolverOptions(
+        backend.iterations, backend.ls_iterations, backend.cone, backend.integrator
+    )
     if terrain.name == "flat":
         return go2_model.compile_model(go2_model.build_spec(), solver), None
-    if terrain.name == "author":   # the paper author's tile grid (envs/terrain_author.py)
+    if terrain.name == "author":  # the paper author's tile grid (envs/terrain_author.py)
         from ampbench.envs.terrain_author import AuthorTerrain
 
         grid = AuthorTerrain(terrain, device)

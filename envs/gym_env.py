@@ -28,8 +28,9 @@ def make_gym_env(cfg: EnvConfig, num_envs: int, device: torch.device | str, seed
     probe.close()
     if not isinstance(obs_space, gym.spaces.Box) or not isinstance(act_space, gym.spaces.Box):
         raise NotImplementedError(f"{cfg.id}: only Box observation and action spaces are supported")
-    vec = gym.vector.SyncVectorEnv([_make_single(cfg.id)] * int(num_envs),
-                                   autoreset_mode=gym.vector.AutoresetMode.DISABLED)
+    vec = gym.vector.SyncVectorEnv(
+        [_make_single(cfg.id)] * int(num_envs), autoreset_mode=gym.vector.AutoresetMode.DISABLED
+    )
     env: EnvBase = GymWrapper(vec, device=device)
     if env.observation_spec["observation"].dtype == torch.float64:
         env = TransformedEnv(env, DoubleToFloat())  # MuJoCo tasks emit float64

@@ -10,24 +10,24 @@ from typing import Optional
 
 import torch
 
-CONTACT_THRESHOLD = 1.0   # N: a touch sensor above this counts as a contact
+CONTACT_THRESHOLD = 1.0  # N: a touch sensor above this counts as a contact
 
 
 @dataclass
 class TaskState:
     """The quantities the reward terms read, one row per world."""
 
-    command: torch.Tensor          # [N] commanded forward velocity (m/s)
-    base_lin_vel: torch.Tensor     # [N, 3] base frame
-    base_ang_vel: torch.Tensor     # [N, 3] base frame
-    base_height: torch.Tensor      # [N] above the terrain under the base
-    joint_pos: torch.Tensor        # [N, 12]
-    joint_acc: torch.Tensor        # [N, 12] finite difference over one control step
-    torques: torch.Tensor          # [N, 12] actuator forces of the last physics sub-step
-    foot_force: torch.Tensor       # [N, 4] normal contact force on each foot
+    command: torch.Tensor  # [N] commanded forward velocity (m/s)
+    base_lin_vel: torch.Tensor  # [N, 3] base frame
+    base_ang_vel: torch.Tensor  # [N, 3] base frame
+    base_height: torch.Tensor  # [N] above the terrain under the base
+    joint_pos: torch.Tensor  # [N, 12]
+    joint_acc: torch.Tensor  # [N, 12] finite difference over one control step
+    torques: torch.Tensor  # [N, 12] actuator forces of the last physics sub-step
+    foot_force: torch.Tensor  # [N, 4] normal contact force on each foot
     collision_force: torch.Tensor  # [N, K] normal contact force on thighs and calves
     # feet_air_time only (None while its scale is 0): see update_air_time
-    foot_air_time: Optional[torch.Tensor] = None       # [N, 4] s in the air, this step included
+    foot_air_time: Optional[torch.Tensor] = None  # [N, 4] s in the air, this step included
     foot_first_contact: Optional[torch.Tensor] = None  # [N, 4] bool: the foot lands this step
 
 
@@ -38,8 +38,8 @@ class TermParams:
     tracking_sigma: float
     base_height_target: float
     contact_force_limit: float
-    soft_lower: torch.Tensor       # [12]
-    soft_upper: torch.Tensor       # [12]
+    soft_lower: torch.Tensor  # [12]
+    soft_upper: torch.Tensor  # [12]
 
 
 def soft_limits(lower: torch.Tensor, upper: torch.Tensor, soft: float) -> tuple[torch.Tensor, torch.Tensor]:
@@ -49,7 +49,7 @@ def soft_limits(lower: torch.Tensor, upper: torch.Tensor, soft: float) -> tuple[
 
 
 def update_air_time(air: torch.Tensor, last_contact: torch.Tensor, foot_force: torch.Tensor, dt: float):
-    """legged_gym's per-foot air-time bookkeeping: (air time this step, first contact, next air time, contact).
+    """legged_gym's foot air-time bookkeeping: (air time this step, first contact, next air time, contact).
 
     A contact is a foot force above 1 N, filtered by an OR with the last step's (legged_gym's guard
     against flickering contacts), so a foot in the air for k steps lands with k * dt.
@@ -119,17 +119,39 @@ def feet_air_time(s: TaskState, p: TermParams) -> torch.Tensor:
     return landed * (s.command.abs() > 0.1)
 
 
-TERMS = {f.__name__: f for f in (tracking_lin_vel_x, lin_vel_z, ang_vel_xy, ang_vel_z, base_height, collision,
-                                 feet_contact_forces, dof_acc, dof_pos_limits, torques, feet_air_time)}
+TERMS = {
+    f.__name__: f
+    for f in (
+        tracking_lin_vel_x,
+        lin_vel_z,
+        ang_vel_xy,
+        ang_vel_z,
+        base_height,
+        collision,
+        feet_contact_forces,
+        dof_acc,
+        dof_pos_limits,
+        torques,
+        feet_air_time,
+    )
+}
 
 
-def compute_terms(s: TaskState, p: TermParams, scales: dict[str, float], dt: float,
-                  known: dict[str, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
+def compute_terms(
+    s: TaskState,
+    p: TermParams,
+    scales: dict[str, float],
+    dt: float,
+    known: dict[str, torch.Tensor] | None = None,
+) -> dict[str, torch.Tensor]:
     """Every term multiplied by its scale and dt (terms with scale 0 are skipped).
 
     ``known``: unscaled terms the caller has already computed with these functions (the env's
     tracking ratio is the tracking term), used instead of computing them again.
     """
     known = known or {}
-    return {name: known[name] * (scales[name] * dt) if name in known else fn(s, p) * (scales[name] * dt)
-            for name, fn in TERMS.items() if scales[name] != 0}
+    return {
+        name: known[name] * (scales[name] * dt) if name in known else fn(s, p) * (scales[name] * dt)
+        for name, fn in TERMS.items()
+        if scales[name] != 0
+    }

@@ -28,9 +28,9 @@ import torch
 
 from ampbench.envs.config import TerrainConfig
 
-TERRAINS = ("flat", "wave", "author")   # author: envs/terrain_author.py
-TAPER = 0.5          # m: width of the border band where a strip's waves fade to the plane height
-SPAWN_MARGIN = 0.5   # m: full-wave ground kept between the spawn band or the walk's end and the taper
+TERRAINS = ("flat", "wave", "author")  # author: envs/terrain_author.py
+TAPER = 0.5  # m: width of the border band where a strip's waves fade to the plane height
+SPAWN_MARGIN = 0.5  # m: full-wave ground kept between the spawn band or the walk's end and the taper
 
 
 def validate(cfg: TerrainConfig) -> None:
@@ -45,16 +45,23 @@ def validate(cfg: TerrainConfig) -> None:
         if not cfg.max_height >= 0:
             raise ValueError(f"terrain.max_height must be >= 0, got {cfg.max_height}")
         if not (len(cfg.wavelength) == 2 and 0 < cfg.wavelength[0] <= cfg.wavelength[1]):
-            raise ValueError(f"terrain.wavelength must be [min, max] with 0 < min <= max, got {cfg.wavelength}")
+            raise ValueError(
+                f"terrain.wavelength must be [min, max] with 0 < min <= max, got {cfg.wavelength}"
+            )
         if cfg.spawn_jitter < 0 or cfg.resolution <= 0:
-            raise ValueError(f"terrain.spawn_jitter {cfg.spawn_jitter} must be >= 0 and resolution "
-                             f"{cfg.resolution} > 0")
+            raise ValueError(
+                f"terrain.spawn_jitter {cfg.spawn_jitter} must be >= 0 and resolution {cfg.resolution} > 0"
+            )
         if cfg.tile_size < 2 * (TAPER + cfg.spawn_jitter):
-            raise ValueError(f"terrain.tile_size {cfg.tile_size} must be >= {2 * (TAPER + cfg.spawn_jitter)} "
-                             f"(spawn jitter {cfg.spawn_jitter} m on both sides plus the {TAPER} m taper)")
+            raise ValueError(
+                f"terrain.tile_size {cfg.tile_size} must be >= {2 * (TAPER + cfg.spawn_jitter)} "
+                f"(spawn jitter {cfg.spawn_jitter} m on both sides plus the {TAPER} m taper)"
+            )
         if cfg.strip_length < required_length(0.0, 0.0, cfg.spawn_jitter):
-            raise ValueError(f"terrain.strip_length {cfg.strip_length} must be >= "
-                             f"{required_length(0.0, 0.0, cfg.spawn_jitter)}")
+            raise ValueError(
+                f"terrain.strip_length {cfg.strip_length} must be >= "
+                f"{required_length(0.0, 0.0, cfg.spawn_jitter)}"
+            )
 
 
 def required_length(max_speed: float, seconds: float, jitter: float) -> float:
@@ -71,7 +78,9 @@ class WaveTerrain:
         self.levels, self.columns = cfg.levels, cfg.columns
         self.width, self.length = float(cfg.tile_size), float(cfg.strip_length)
         lv = max(cfg.levels - 1, 1)
-        self.amplitudes = torch.tensor([0.5 * cfg.max_height * i / lv for i in range(cfg.levels)], device=device)
+        self.amplitudes = torch.tensor(
+            [0.5 * cfg.max_height * i / lv for i in range(cfg.levels)], device=device
+        )
         wl = np.geomspace(cfg.wavelength[0], cfg.wavelength[1], cfg.columns)
         self.wavelengths = torch.tensor(wl, dtype=torch.float32, device=device)
         # Half sizes (x, y) of the grid, centred on the origin.
@@ -82,8 +91,10 @@ class WaveTerrain:
         """Raise ValueError when a straight walk at max_speed for seconds could leave a strip."""
         need = required_length(max_speed, seconds, self.cfg.spawn_jitter)
         if self.length < need:
-            raise ValueError(f"terrain.strip_length {self.length} m is too short: a {seconds:.1f} s episode at "
-                             f"{max_speed:.2f} m/s with spawn jitter {self.cfg.spawn_jitter} m needs {need:.1f} m")
+            raise ValueError(
+                f"terrain.strip_length {self.length} m is too short: a {seconds:.1f} s episode at "
+                f"{max_speed:.2f} m/s with spawn jitter {self.cfg.spawn_jitter} m needs {need:.1f} m"
+            )
 
     def origin(self, level: torch.Tensor, column: torch.Tensor) -> torch.Tensor:
         """World xy [N, 2] of the spawn point of strip (level, column): near its -x end, centred across."""
@@ -127,8 +138,10 @@ class WaveTerrain:
         gy, gx = torch.meshgrid(y, x, indexing="ij")
         xy = torch.stack((gx.ravel(), gy.ravel()), dim=-1)
         # Nudge the far border inside the grid so the last sample row/column belongs to a strip.
-        xy = xy.clamp(torch.tensor([-self.extent[0], -self.extent[1]], dtype=xy.dtype),
-                      torch.tensor([self.extent[0] - 1e-9, self.extent[1] - 1e-9], dtype=xy.dtype))
+        xy = xy.clamp(
+            torch.tensor([-self.extent[0], -self.extent[1]], dtype=xy.dtype),
+            torch.tensor([self.extent[0] - 1e-9, self.extent[1] - 1e-9], dtype=xy.dtype),
+        )
         cpu = WaveTerrain(self.cfg, torch.device("cpu"))
         cpu.amplitudes, cpu.wavelengths = cpu.amplitudes.double(), cpu.wavelengths.double()
         h = cpu.height_at(xy).reshape(ny, nx).numpy()
@@ -141,8 +154,9 @@ def _taper(u: torch.Tensor, size: float) -> torch.Tensor:
     return d * d * (3 - 2 * d)
 
 
-def update_levels(levels: torch.Tensor, score: torch.Tensor, promote: float, demote: float,
-                  num_levels: int) -> torch.Tensor:
+def update_levels(
+    levels: torch.Tensor, score: torch.Tensor, promote: float, demote: float, num_levels: int
+) -> torch.Tensor:
     """Curriculum rule: up one level when score >= promote, down one when score < demote, clamped."""
     up = (score >= promote).long()
     down = (score < demote).long()

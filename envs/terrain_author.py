@@ -29,15 +29,15 @@ import torch
 
 from ampbench.envs.config import TerrainConfig
 
-BUMP_RANGE = (-0.03, 0.03)      # m: ET random_uniform_terrain(min_height, max_height), TCFG obstacle_height
-BUMP_STEP = 0.005               # m: height step, also TCFG vertical_scale (heights truncated to it)
-BUMP_GRID = 0.2                 # m: downsampled_scale
-WAVE_AMPLITUDE = 0.15           # m: 0.5 x TCFG uneven_terrain_amplitude 0.3
-COLUMN_KIND = ("bumps", "bumps", "wave")   # ET: terrain_proportions [0, 0.5, 0.5] by column
+BUMP_RANGE = (-0.03, 0.03)  # m: ET random_uniform_terrain(min_height, max_height), TCFG obstacle_height
+BUMP_STEP = 0.005  # m: height step, also TCFG vertical_scale (heights truncated to it)
+BUMP_GRID = 0.2  # m: downsampled_scale
+WAVE_AMPLITUDE = 0.15  # m: 0.5 x TCFG uneven_terrain_amplitude 0.3
+COLUMN_KIND = ("bumps", "bumps", "wave")  # ET: terrain_proportions [0, 0.5, 0.5] by column
 MAX_INIT_ROW = 2
-DISTANCE_SHARE = 0.6            # of the tile length
+DISTANCE_SHARE = 0.6  # of the tile length
 SUCCESS_STREAK, FAIL_STREAK = 2, 3
-SEED = 0                        # the bumps' draws (the author's come from numpy's global generator)
+SEED = 0  # the bumps' draws (the author's come from numpy's global generator)
 
 
 def tile_heights(kind: str, n: int, resolution: float, rng: np.random.Generator) -> np.ndarray:
@@ -53,13 +53,14 @@ def tile_heights(kind: str, n: int, resolution: float, rng: np.random.Generator)
     values = np.arange(BUMP_RANGE[0], BUMP_RANGE[1] + BUMP_STEP / 2, BUMP_STEP)
     coarse = rng.choice(values, (k, k))
     grid_c, grid_f = np.linspace(0, size, k), np.linspace(0, size, n)
-    rows = np.stack([np.interp(grid_f, grid_c, coarse[r]) for r in range(k)])          # [k, n] along y
+    rows = np.stack([np.interp(grid_f, grid_c, coarse[r]) for r in range(k)])  # [k, n] along y
     fine = np.stack([np.interp(grid_f, grid_c, rows[:, c]) for c in range(n)], axis=1)  # [n, n]
     return np.trunc(fine / BUMP_STEP) * BUMP_STEP
 
 
-def update_rows(levels, columns, success_streak, fail_streak, score, distance, tile: float, rows: int,
-                cols: int):
+def update_rows(
+    levels, columns, success_streak, fail_streak, score, distance, tile: float, rows: int, cols: int
+):
     """The author's curriculum rule for the worlds given: (levels, columns, success, fail streaks)."""
     long_enough = distance > DISTANCE_SHARE * tile
     passed = (score > 0.6) & long_enough
@@ -78,7 +79,9 @@ class AuthorTerrain:
 
     def __init__(self, cfg: TerrainConfig, device: torch.device):
         if cfg.in_observation:
-            raise ValueError("terrain=author has no terrain parameters to observe: set terrain.in_observation=false")
+            raise ValueError(
+                "terrain=author has no terrain parameters to observe: set terrain.in_observation=false"
+            )
         self.cfg, self.device = cfg, device
         self.levels, self.columns = cfg.levels, cfg.columns
         self.tile, self.res = float(cfg.tile_size), float(cfg.resolution)
@@ -87,11 +90,13 @@ class AuthorTerrain:
         h = np.zeros((self.levels * n, self.columns * n))
         for i in range(self.levels):
             for j in range(self.columns):
-                h[i * n:(i + 1) * n, j * n:(j + 1) * n] = tile_heights(COLUMN_KIND[j % 3], n, self.res, rng)
-        h = np.concatenate((h, h[-1:]), 0)            # one more vertex row/column: spacing exactly res
+                h[i * n : (i + 1) * n, j * n : (j + 1) * n] = tile_heights(
+                    COLUMN_KIND[j % 3], n, self.res, rng
+                )
+        h = np.concatenate((h, h[-1:]), 0)  # one more vertex row/column: spacing exactly res
         h = np.concatenate((h, h[:, -1:]), 1)
         self.offset = float(-h.min())
-        self.grid = torch.as_tensor(h + self.offset, dtype=torch.float32, device=device)   # [x, y] vertices
+        self.grid = torch.as_tensor(h + self.offset, dtype=torch.float32, device=device)  # [x, y] vertices
         self.size = ((h.shape[0] - 1) * self.res, (h.shape[1] - 1) * self.res)
         self._streaks = None
 
@@ -116,12 +121,16 @@ class AuthorTerrain:
         j0 = v.floor().long().clamp(0, ny - 2)
         fu, fv = (u - i0).clamp(0, 1), (v - j0).clamp(0, 1)
         g = self.grid
-        h = (g[i0, j0] * (1 - fu) * (1 - fv) + g[i0 + 1, j0] * fu * (1 - fv)
-             + g[i0, j0 + 1] * (1 - fu) * fv + g[i0 + 1, j0 + 1] * fu * fv)
+        h = (
+            g[i0, j0] * (1 - fu) * (1 - fv)
+            + g[i0 + 1, j0] * fu * (1 - fv)
+            + g[i0, j0 + 1] * (1 - fu) * fv
+            + g[i0 + 1, j0 + 1] * fu * fv
+        )
         return h * inside
 
     def params_at(self, xy: torch.Tensor) -> torch.Tensor:
-        """(amplitude, wavelength) [N, 2] of the tile kind under each xy: bumps (0.03, 0.2), wave (0.15, 12)."""
+        """(amplitude, wavelength) [N, 2] of the tile under each xy: bumps (0.03, 0.2), wave (0.15, 12)."""
         col = (xy[:, 1] / self.tile).floor().long().clamp(0, self.columns - 1)
         wave = (col % 3 == 2).float()
         return torch.stack((0.03 + 0.12 * wave, BUMP_GRID + (self.tile - BUMP_GRID) * wave), -1)
@@ -132,8 +141,11 @@ class AuthorTerrain:
         if self._streaks is None:
             self._streaks = torch.zeros(2, n, dtype=torch.long, device=env.device)
         if env._first_reset:
-            env.levels.copy_(torch.randint(0, MAX_INIT_ROW + 1, (n,), generator=env.rng, device=env.device)
-                             .clamp(max=self.levels - 1))
+            env.levels.copy_(
+                torch.randint(0, MAX_INIT_ROW + 1, (n,), generator=env.rng, device=env.device).clamp(
+                    max=self.levels - 1
+                )
+            )
             env.columns.zero_()
             return
         if not self.cfg.curriculum:
@@ -141,8 +153,17 @@ class AuthorTerrain:
         xy = env.physics.qpos[:, :2].to(env.device, torch.float32)
         distance = (xy - self.origin(env.levels, env.columns)).norm(dim=-1)
         score = env.tracking_sum / env.cfg.max_episode_steps
-        lv, col, s, f = update_rows(env.levels, env.columns, self._streaks[0], self._streaks[1], score, distance,
-                                    self.tile, self.levels, self.columns)
+        lv, col, s, f = update_rows(
+            env.levels,
+            env.columns,
+            self._streaks[0],
+            self._streaks[1],
+            score,
+            distance,
+            self.tile,
+            self.levels,
+            self.columns,
+        )
         env.levels.copy_(where(lv, env.levels))
         env.columns.copy_(where(col, env.columns))
         self._streaks[0].copy_(where(s, self._streaks[0]))

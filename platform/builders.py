@@ -15,6 +15,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ampbench.errors import UserError
+
 # register_learner also by the name plugins import it under here (ampbench.builders)
 from ampbench.plugins import register_learner, registered_learner  # noqa: F401
 
@@ -46,8 +47,10 @@ def resolve_backend(cfg: DictConfig) -> str:
     except ValueError as e:
         raise UserError(str(e)) from None
     if name == "mjwarp" and not torch.cuda.is_available() and cfg.backend.device != "cpu":
-        raise UserError("backend=mjwarp needs CUDA, which this machine lacks "
-                        "(backend.device=cpu runs MuJoCo Warp's slow CPU device on purpose)")
+        raise UserError(
+            "backend=mjwarp needs CUDA, which this machine lacks "
+            "(backend.device=cpu runs MuJoCo Warp's slow CPU device on purpose)"
+        )
     return name
 
 
@@ -69,8 +72,9 @@ def build_motion_library(cfg: DictConfig, device: torch.device):
     return MotionLibrary.from_names(m.clips, m.weights, device=device, transition_dt=robot.CONTROL_DT)
 
 
-def build_env(cfg: DictConfig, device: torch.device, motion_lib=None, n: int | None = None,
-              seed: int | None = None):
+def build_env(
+    cfg: DictConfig, device: torch.device, motion_lib=None, n: int | None = None, seed: int | None = None
+):
     """``env`` (+ ``terrain``, ``backend``) group -> TorchRL env emitting episode_reward and step_count."""
     from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 
@@ -85,8 +89,15 @@ def build_env(cfg: DictConfig, device: torch.device, motion_lib=None, n: int | N
 
         backend = typed(cfg.backend)
         backend.name = resolve_backend(cfg)
-        base = Go2Env(typed(cfg.env), typed(cfg.terrain), backend, num_envs=n, device=device,
-                      motion_lib=motion_lib, seed=seed)
+        base = Go2Env(
+            typed(cfg.env),
+            typed(cfg.terrain),
+            backend,
+            num_envs=n,
+            device=device,
+            motion_lib=motion_lib,
+            seed=seed,
+        )
     else:
         raise UserError(f"unknown env {cfg.env.name!r}: choose go2 or gym")
     if cfg.env.name == "go2":
@@ -106,8 +117,10 @@ def build_amp(cfg: DictConfig, env, motion_lib, device: torch.device):
     if not amp_cfg.enabled:
         return None
     if motion_lib is None or "amp_obs" not in env.observation_spec.keys():
-        raise UserError(f"algo={cfg.algo.name} uses AMP, which needs an env with AMP observations "
-                        f"(env=go2); got env={cfg.env.name}")
+        raise UserError(
+            f"algo={cfg.algo.name} uses AMP, which needs an env with AMP observations "
+            f"(env=go2); got env={cfg.env.name}"
+        )
     from ampbench.algorithms.amp import AMPComponent
     from ampbench.envs.features import AMP_LAYOUT
     from ampbench.envs.motions.library import ExpertBuffer
@@ -130,8 +143,10 @@ def build_learner(cfg: DictConfig, env, amp):
     algo = typed(cfg.algo)
     entry = registered_learner(type(algo))
     if entry is None:
-        raise UserError(f"algo={cfg.algo.name}: no learner for schema {type(algo).__name__} "
-                        f"(a plugin registers one with ampbench.plugins.register_learner)")
+        raise UserError(
+            f"algo={cfg.algo.name}: no learner for schema {type(algo).__name__} "
+            f"(a plugin registers one with ampbench.plugins.register_learner)"
+        )
     return entry.factory(env, algo, amp, cfg.seed, **{g: typed(cfg[g]) for g in entry.groups})
 
 

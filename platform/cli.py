@@ -10,7 +10,21 @@ import sys
 from ampbench.errors import RunFailed, UserError
 
 # Order shown in `ampbench --help`. A module that is not there (a feature not built) is skipped.
-SUBCOMMANDS = ("run", "resume", "unlock", "ls", "eval", "study", "export", "sweep", "dashboard", "report", "view", "bench", "motions")
+SUBCOMMANDS = (
+    "run",
+    "resume",
+    "unlock",
+    "ls",
+    "eval",
+    "study",
+    "export",
+    "sweep",
+    "dashboard",
+    "report",
+    "view",
+    "bench",
+    "motions",
+)
 
 
 class _PipeSafe:
@@ -54,9 +68,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ampbench",
         description="Experiment management and benchmarking for adversarial imitation learning on "
-                    "legged robots: AMP+SAC vs AMP+PPO on a Unitree Go2 (MuJoCo / MuJoCo Warp).",
+        "legged robots: AMP+SAC vs AMP+PPO on a Unitree Go2 (MuJoCo / MuJoCo Warp).",
         epilog="Example: ampbench run algo=sac_amp terrain=wave seed=0..4   "
-               "(see `ampbench <command> --help` and docs/)")
+        "(see `ampbench <command> --help` and docs/)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="<command>")
     for name in SUBCOMMANDS:
         try:
@@ -65,8 +80,12 @@ def build_parser() -> argparse.ArgumentParser:
             if e.name == f"ampbench.cmd_{name}":
                 continue
             raise
-        p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP),
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p = sub.add_parser(
+            mod.NAME,
+            help=mod.HELP,
+            description=getattr(mod, "DESCRIPTION", mod.HELP),
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         mod.add_arguments(p)
         p.set_defaults(_main=mod.main)
     return parser
@@ -82,13 +101,18 @@ def main(argv: list[str] | None = None) -> int:
     args, extra = parser.parse_known_args(argv)
     # argparse ends a positional list at the first option: `bench train algo=x --seconds 5 seed=1`
     # leaves `seed=1` over. Overrides after options belong to the command's override list.
-    if extra and isinstance(getattr(args, "overrides", None), list) and all(
-            "=" in a and not a.startswith("-") for a in extra):
+    if (
+        extra
+        and isinstance(getattr(args, "overrides", None), list)
+        and all("=" in a and not a.startswith("-") for a in extra)
+    ):
         args.overrides.extend(extra)
     elif extra:
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     # Hydra's launchers see a rewritten argv: keep the user's command for provenance.
-    os.environ.setdefault("AMPBENCH_COMMAND", " ".join(["ampbench", *(sys.argv[1:] if argv is None else argv)]))
+    os.environ.setdefault(
+        "AMPBENCH_COMMAND", " ".join(["ampbench", *(sys.argv[1:] if argv is None else argv)])
+    )
     if not getattr(args, "_main", None):
         parser.print_help()
         return 2

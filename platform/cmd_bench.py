@@ -7,8 +7,10 @@ import json
 from pathlib import Path
 
 NAME = "bench"
-HELP = ("benchmarks (JSON): `bench env` physics vs env step rates, `bench train [overrides]` learner rates, "
-        "`bench replay` samplers")
+HELP = (
+    "benchmarks (JSON): `bench env` physics vs env step rates, `bench train [overrides]` learner rates, "
+    "`bench replay` samplers"
+)
 DESCRIPTION = """Throughput benchmarks; results are printed as JSON (and written with --out).
 
   ampbench bench env --num-envs 1024 4096 --terrain flat wave
@@ -29,8 +31,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     e = sub.add_parser("env", help="physics and env step rates of the Go2 env")
     e.add_argument("--num-envs", type=int, nargs="+", default=[256, 1024, 4096])
     e.add_argument("--terrain", nargs="+", default=["flat", "wave"], choices=["flat", "wave"])
-    e.add_argument("--actions", nargs="+", default=["hold", "random", "reference"],
-                   choices=["hold", "random", "reference"])
+    e.add_argument(
+        "--actions",
+        nargs="+",
+        default=["hold", "random", "reference"],
+        choices=["hold", "random", "reference"],
+    )
     e.add_argument("--steps", type=int, default=100, help="timed control steps per case")
     e.add_argument("--backend", default="auto", choices=["auto", "mujoco", "mjwarp"])
     e.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: cuda when present)")
@@ -39,10 +45,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     t.add_argument("overrides", nargs="*")
     t.add_argument("--seconds", type=float, default=30.0, help="timed seconds after warm-up")
     t.add_argument("--out", type=Path, default=None)
-    t.add_argument("--profile", type=Path, default=None, metavar="DIR",
-                   help="after timing, profile --profile-iterations iterations into DIR (ops.txt, trace.json)")
+    t.add_argument(
+        "--profile",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="after timing, profile --profile-iterations iterations into DIR (ops.txt, trace.json)",
+    )
     t.add_argument("--profile-iterations", type=int, default=3)
-    r = sub.add_parser("replay", help="uniform vs prioritized (device tree, TorchRL CPU tree) replay sampling")
+    r = sub.add_parser(
+        "replay", help="uniform vs prioritized (device tree, TorchRL CPU tree) replay sampling"
+    )
     r.add_argument("--capacity", type=int, default=1_000_000)
     r.add_argument("--batch-size", type=int, default=16384)
     r.add_argument("--seconds", type=float, default=5.0, help="timed seconds per sampler")
@@ -64,8 +77,14 @@ def _bench_env(args: argparse.Namespace) -> dict:
     if name == "mjwarp" and not torch.cuda.is_available() and args.device != "cpu":
         raise UserError("--backend mjwarp needs CUDA (or --device cpu for MuJoCo Warp's slow CPU device)")
     device = args.device or ("cuda" if name == "mjwarp" else "cpu")
-    return bench_env(num_envs=args.num_envs, terrains=args.terrain, actions=args.actions, steps=args.steps,
-                     backend=BackendConfig(name=name, device=device), device=device)
+    return bench_env(
+        num_envs=args.num_envs,
+        terrains=args.terrain,
+        actions=args.actions,
+        steps=args.steps,
+        backend=BackendConfig(name=name, device=device),
+        device=device,
+    )
 
 
 def _bench_train(args: argparse.Namespace) -> dict:
@@ -84,8 +103,14 @@ def _bench_train(args: argparse.Namespace) -> dict:
     result.update(_physics_baseline(objs.learner, result["env_steps_per_s"]))
     if args.profile is not None:
         result["profile"] = profile_learner(objs.learner, args.profile_iterations, args.profile)
-    return {"algo": cfg.algo.name, "env": cfg.env.name, "num_envs": objs.learner.num_envs,
-            "device": device_name(str(objs.device)), "overrides": list(args.overrides), **result}
+    return {
+        "algo": cfg.algo.name,
+        "env": cfg.env.name,
+        "num_envs": objs.learner.num_envs,
+        "device": device_name(str(objs.device)),
+        "overrides": list(args.overrides),
+        **result,
+    }
 
 
 def _bench_replay(args: argparse.Namespace) -> dict:
@@ -95,8 +120,10 @@ def _bench_replay(args: argparse.Namespace) -> dict:
     from ampbench.errors import UserError
 
     if args.capacity <= 0 or args.batch_size <= 0 or args.seconds <= 0:
-        raise UserError(f"--capacity {args.capacity}, --batch-size {args.batch_size} and --seconds "
-                        f"{args.seconds} must be positive")
+        raise UserError(
+            f"--capacity {args.capacity}, --batch-size {args.batch_size} and --seconds "
+            f"{args.seconds} must be positive"
+        )
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     rows = compare_prioritized(args.capacity, args.batch_size, device, args.seconds)
     return {"device": rows[0]["device"], "results": rows}

@@ -11,7 +11,9 @@ HOST = "127.0.0.1"  # local only: the dashboard can edit studies and has no auth
 
 def add_arguments(parser) -> None:
     """Register the target (folder or URL) and the port."""
-    parser.add_argument("target", help="sweep folder (runs/sweeps/<study>) or storage URL (sqlite:///..., journal:<file>)")
+    parser.add_argument(
+        "target", help="sweep folder (runs/sweeps/<study>) or storage URL (sqlite:///..., journal:<file>)"
+    )
     parser.add_argument("--port", type=int, default=8080, help="port on 127.0.0.1 (default 8080)")
 
 
@@ -22,12 +24,12 @@ def storage_url(target: str) -> str:
     from ampbench.sweeps.worker import SPEC_FILE, read_spec, storage_with_secret
 
     if target.startswith("sqlite:///"):
-        db = Path(target[len("sqlite:///"):].split("?")[0])
+        db = Path(target[len("sqlite:///") :].split("?")[0])
         if str(db) not in ("", ":memory:") and not db.is_file():  # SQLite would create an empty one
             raise UserError(f"{target}: no database file {db} (a typo? the dashboard does not create one)")
         return target
     if is_journal(target):
-        path = Path(target[len("journal:"):]).expanduser()
+        path = Path(target[len("journal:") :]).expanduser()
         if not path.is_file():
             raise UserError(f"{target}: no journal file {path}")
         return target

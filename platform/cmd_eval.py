@@ -10,9 +10,15 @@ HELP = "record a deterministic rollout of a run's checkpoint (walk speed, then t
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", type=Path, help="run or experiment folder (every seed), or its name as `ampbench ls` shows it")
-    p.add_argument("overrides", nargs="*", help="eval.* settings, e.g. eval.terrain_level=0 eval.terrain_column=2")
-    p.add_argument("--out", type=Path, default=None, help="output file (default <run>/eval.npz; one run only)")
+    p.add_argument(
+        "run", type=Path, help="run or experiment folder (every seed), or its name as `ampbench ls` shows it"
+    )
+    p.add_argument(
+        "overrides", nargs="*", help="eval.* settings, e.g. eval.terrain_level=0 eval.terrain_column=2"
+    )
+    p.add_argument(
+        "--out", type=Path, default=None, help="output file (default <run>/eval.npz; one run only)"
+    )
     p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where experiment names are looked up")
 
 

@@ -24,8 +24,13 @@ SLIM_PARTS = ("actor", "norm", "amp", "step")
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("source", type=Path, help="a run folder, an experiment folder or a study folder")
-    p.add_argument("--slim", type=Path, required=True, metavar="OUT",
-                   help="output folder (the same layout as the source; must not exist)")
+    p.add_argument(
+        "--slim",
+        type=Path,
+        required=True,
+        metavar="OUT",
+        help="output folder (the same layout as the source; must not exist)",
+    )
 
 
 def run_folders(source: Path) -> list[Path]:

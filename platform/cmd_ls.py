@@ -13,8 +13,12 @@ _METRICS = ("task_reward", "disc_reward", "episode_return", "eval_return")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("experiment", nargs="?", default=None,
-                   help="experiment name or folder (default: every experiment under --runs-dir)")
+    p.add_argument(
+        "experiment",
+        nargs="?",
+        default=None,
+        help="experiment name or folder (default: every experiment under --runs-dir)",
+    )
     p.add_argument("--runs-dir", type=Path, default=Path("runs"))
 
 
@@ -55,11 +59,22 @@ def main(args: argparse.Namespace) -> int:
             rows = []
         last = rows[-1] if rows else {}
         per_experiment.setdefault(_experiment_of(run, root, meta), []).append(_last_scores(rows))
-        updated = (run / "metrics.csv").stat().st_mtime if (run / "metrics.csv").exists() else meta.get("start_time", 0)
+        updated = (
+            (run / "metrics.csv").stat().st_mtime
+            if (run / "metrics.csv").exists()
+            else meta.get("start_time", 0)
+        )
         algo, task = _algo_task(store)
-        table.add_row(str(run.relative_to(root)) if run != root else run.name, _status(run, meta), algo, task,
-                      _fmt(last.get("step")), _fmt(last.get("env_steps")), *(_fmt(last.get(m)) for m in _METRICS),
-                      time.strftime("%Y-%m-%d %H:%M", time.localtime(updated)))
+        table.add_row(
+            str(run.relative_to(root)) if run != root else run.name,
+            _status(run, meta),
+            algo,
+            task,
+            _fmt(last.get("step")),
+            _fmt(last.get("env_steps")),
+            *(_fmt(last.get(m)) for m in _METRICS),
+            time.strftime("%Y-%m-%d %H:%M", time.localtime(updated)),
+        )
     # piped output (scripts, tests) gets a wide table rather than rich's 80-column default
     Console(width=None if sys.stdout.isatty() else 200).print(table)
     if not runs:
@@ -112,8 +127,13 @@ def _experiment_table(per_experiment: dict[str, list[dict]]):
         for key in _SCORES:
             vals = np.array([s[key] for s in scores if key in s])
             # std over runs (ddof=1); one run has no spread to show
-            cells.append("-" if not len(vals) else f"{vals.mean():.3g}" if len(vals) == 1
-                         else f"{vals.mean():.3g} ± {vals.std(ddof=1):.2g} (n={len(vals)})")
+            cells.append(
+                "-"
+                if not len(vals)
+                else f"{vals.mean():.3g}"
+                if len(vals) == 1
+                else f"{vals.mean():.3g} ± {vals.std(ddof=1):.2g} (n={len(vals)})"
+            )
         table.add_row(name, str(len(scores)), *cells)
     return table
 

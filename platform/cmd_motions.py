@@ -28,11 +28,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r = sub.add_parser("retarget", help="retarget a keypoint clip (.npz) or BVH mocap to a Go2 clip")
     r.add_argument("input", type=Path, help="keypoint clip .npz or .bvh file")
     r.add_argument("--out", type=Path, required=True, help="Go2 motion clip .npz to write")
-    r.add_argument("--mapping", type=Path, default=None, help="BVH joint-name mapping (yaml; needed for .bvh)")
+    r.add_argument(
+        "--mapping", type=Path, default=None, help="BVH joint-name mapping (yaml; needed for .bvh)"
+    )
     r.add_argument("--name", default=None, help="clip name (default: the output file's stem)")
     r.add_argument("--no-loop", action="store_true", help="BVH: the clip does not loop")
-    i = sub.add_parser("import", help="AMP_for_hardware motion file (JSON) -> Go2 clip .npz, with the toe check")
-    i.add_argument("input", type=Path, help="AMP_for_hardware motion file (.json, or .txt as in its repository)")
+    i = sub.add_parser(
+        "import", help="AMP_for_hardware motion file (JSON) -> Go2 clip .npz, with the toe check"
+    )
+    i.add_argument(
+        "input", type=Path, help="AMP_for_hardware motion file (.json, or .txt as in its repository)"
+    )
     i.add_argument("--out", type=Path, required=True, help="Go2 motion clip .npz to write")
     i.add_argument("--name", default=None, help="clip name (default: the output file's stem)")
     e = sub.add_parser("export", help="write a clip as an AMP_for_hardware motion file (JSON)")
@@ -47,8 +53,10 @@ def _build(args) -> int:
 
     for path in build_all(args.out or CLIP_DIR):
         clip = load_clip(str(path))
-        print(f"{path}: {clip.num_frames} frames, {clip.duration:.3f} s, "
-              f"{clip.mean_forward_speed:.3f} m/s, {int(clip.ik_clamped.sum())} IK targets clamped")
+        print(
+            f"{path}: {clip.num_frames} frames, {clip.duration:.3f} s, "
+            f"{clip.mean_forward_speed:.3f} m/s, {int(clip.ik_clamped.sum())} IK targets clamped"
+        )
     return 0
 
 
@@ -72,7 +80,9 @@ def _retarget(args) -> int:
         from ampbench.envs.motions.bvh import load_bvh, load_mapping
 
         if args.mapping is None:
-            raise ValueError(f"{args.input}: a BVH needs --mapping (joint names per leg, see docs/motions.md)")
+            raise ValueError(
+                f"{args.input}: a BVH needs --mapping (joint names per leg, see docs/motions.md)"
+            )
         mapping = load_mapping(args.mapping)
         keypoints = load_bvh(args.input, mapping, loop=not args.no_loop)
         cfg = mapping.retarget
@@ -81,8 +91,10 @@ def _retarget(args) -> int:
         cfg = RetargetConfig()
     clip = retarget(keypoints, cfg, args.name or args.out.stem)
     clip.save(args.out)
-    print(f"{args.out}: {clip.num_frames} frames, {clip.duration:.3f} s, {clip.mean_forward_speed:.3f} m/s, "
-          f"{int(clip.ik_clamped.sum())} of {clip.ik_clamped.size} leg targets clamped")
+    print(
+        f"{args.out}: {clip.num_frames} frames, {clip.duration:.3f} s, {clip.mean_forward_speed:.3f} m/s, "
+        f"{int(clip.ik_clamped.sum())} of {clip.ik_clamped.size} leg targets clamped"
+    )
     return 0
 
 
@@ -95,8 +107,10 @@ def _import(args) -> int:
         raise ValueError(f"{args.out}: --out must be a .npz file")
     clip, check = read_amp_hardware(args.input, name=args.name or args.out.stem)
     clip.save(args.out)
-    print(f"{args.out}: {clip.num_frames} frames, {clip.duration:.3f} s, {clip.mean_forward_speed:.3f} m/s, "
-          f"LoopMode {'Wrap' if clip.loop else 'Clamp'}, MotionWeight {clip.weight:g}")
+    print(
+        f"{args.out}: {clip.num_frames} frames, {clip.duration:.3f} s, {clip.mean_forward_speed:.3f} m/s, "
+        f"LoopMode {'Wrap' if clip.loop else 'Clamp'}, MotionWeight {clip.weight:g}"
+    )
     print(check.summary())
     if not check.ok:
         print(f"warning: {check.warning(str(args.input))}", file=sys.stderr)
@@ -109,8 +123,10 @@ def _export(args) -> int:
 
     clip = load_clip(args.clip)
     write_amp_hardware(clip, args.out)
-    print(f"{args.out}: {clip.num_frames} frames, FrameDuration {clip.dt:.6g} s, "
-          f"LoopMode {'Wrap' if clip.loop else 'Clamp'}, MotionWeight {clip.weight:g}")
+    print(
+        f"{args.out}: {clip.num_frames} frames, FrameDuration {clip.dt:.6g} s, "
+        f"LoopMode {'Wrap' if clip.loop else 'Clamp'}, MotionWeight {clip.weight:g}"
+    )
     return 0
 
 

@@ -30,21 +30,45 @@ def _threshold(text: str) -> tuple[str, float]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("folders", nargs="+", type=Path, help="experiment, run or sweep folders (or names as `ampbench ls` shows them)")
+    p.add_argument(
+        "folders",
+        nargs="+",
+        type=Path,
+        help="experiment, run or sweep folders (or names as `ampbench ls` shows them)",
+    )
     p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where experiment names are looked up")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: <first folder>/report)")
-    p.add_argument("--metric", action="append", default=None,
-                   help="metric to plot (repeatable; default task_reward and disc_reward)")
-    p.add_argument("--x", default="step", choices=("step", "env_steps", "wall_time", "episodes"),
-                   help="curve axis (default step = vectorised env steps)")
-    p.add_argument("--grid-step", type=float, default=None,
-                   help="interpolation grid spacing in x units (default 100 steps)")
+    p.add_argument(
+        "--metric",
+        action="append",
+        default=None,
+        help="metric to plot (repeatable; default task_reward and disc_reward)",
+    )
+    p.add_argument(
+        "--x",
+        default="step",
+        choices=("step", "env_steps", "wall_time", "episodes"),
+        help="curve axis (default step = vectorised env steps)",
+    )
+    p.add_argument(
+        "--grid-step",
+        type=float,
+        default=None,
+        help="interpolation grid spacing in x units (default 100 steps)",
+    )
     p.add_argument("--raw", action="store_true", help="plot raw values instead of globally normalised ones")
-    p.add_argument("--threshold", action="append", type=_threshold, default=[],
-                   help="METRIC=VALUE for steps/time to threshold (default 80%% of the metric's range)")
+    p.add_argument(
+        "--threshold",
+        action="append",
+        type=_threshold,
+        default=[],
+        help="METRIC=VALUE for steps/time to threshold (default 80%% of the metric's range)",
+    )
     p.add_argument("--last-n", type=int, default=5, help="final score = mean of the last N logged values")
     p.add_argument("--contact-force", type=float, default=1.0, help="rollout stance threshold (N)")
-    p.add_argument("--ref-height", type=float, default=0.02, help="reference stance threshold, foot height (m)")
+    p.add_argument(
+        "--ref-height", type=float, default=0.02, help="reference stance threshold, foot height (m)"
+    )
     p.add_argument("--no-snapshots", action="store_true", help="skip MuJoCo offscreen snapshots")
 
 
@@ -55,9 +79,15 @@ def main(args: argparse.Namespace) -> int:
 
     if args.last_n < 1:
         raise UserError(f"--last-n must be at least 1, got {args.last_n}")
-    cfg = AnalysisConfig(x=args.x, grid_step=args.grid_step, normalise=not args.raw,
-                         thresholds=dict(args.threshold), final_last_n=args.last_n,
-                         contact_force_threshold=args.contact_force, ref_height_threshold=args.ref_height)
+    cfg = AnalysisConfig(
+        x=args.x,
+        grid_step=args.grid_step,
+        normalise=not args.raw,
+        thresholds=dict(args.threshold),
+        final_last_n=args.last_n,
+        contact_force_threshold=args.contact_force,
+        ref_height_threshold=args.ref_height,
+    )
     from ampbench.runstore import resolve_folder
 
     args.folders = [resolve_folder(f, args.runs_dir) for f in args.folders]

@@ -15,7 +15,7 @@ NAME = "run"
 HELP = "train: one run per seed / swept value, e.g. `ampbench run algo=sac_amp terrain=wave seed=0..4`"
 DESCRIPTION = """Compose the config from Hydra overrides and train.
 
-  ampbench run                                   the default (AMP+SAC, Go2, flat; small settings without a GPU)
+  ampbench run                                  the default (AMP+SAC, Go2, flat; small settings without a GPU)
   ampbench run algo=ppo_amp terrain=wave seed=0..4      5 runs, seeds 0 to 4 (inclusive)
   ampbench run seed=0,3,7 algo.batch_size=4096,8192      every combination (6 runs)
   ampbench run env=gym env.id=Pendulum-v1 algo=sac total_env_steps=15000
@@ -31,20 +31,33 @@ Runs go to runs/<experiment>/<swept overrides>/ (runs_dir=, experiment=)."""
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     # REMAINDER so that --quiet may stand anywhere among the overrides (taken out in main).
-    p.add_argument("overrides", nargs=argparse.REMAINDER, help="Hydra overrides (key=value, group=option, key=a,b, seed=A..B)")
+    p.add_argument(
+        "overrides",
+        nargs=argparse.REMAINDER,
+        help="Hydra overrides (key=value, group=option, key=a,b, seed=A..B)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar: one log line per metrics row")
     # Hydra's habits: --cfg job prints the composed config; -m is accepted (every run is a multirun)
-    p.add_argument("--cfg", choices=["job"], default=None, help="print the composed config of each job, train nothing")
-    p.add_argument("--dry-run", action="store_true", help="print the planned run folders, train and write nothing")
-    p.add_argument("-m", "--multirun", action="store_true", help="accepted for Hydra's habit; runs are always a multirun")
-    p.add_argument("--allow-changes", action="store_true",
-                   help="with resume=true: accept overrides that differ from the stored run's (recorded in meta.json)")
+    p.add_argument(
+        "--cfg", choices=["job"], default=None, help="print the composed config of each job, train nothing"
+    )
+    p.add_argument(
+        "--dry-run", action="store_true", help="print the planned run folders, train and write nothing"
+    )
+    p.add_argument(
+        "-m", "--multirun", action="store_true", help="accepted for Hydra's habit; runs are always a multirun"
+    )
+    p.add_argument(
+        "--allow-changes",
+        action="store_true",
+        help="with resume=true: accept overrides that differ from the stored run's (recorded in meta.json)",
+    )
 
 
 @dataclass
 class Plan:
-    jobs: list[list[str]]          # concrete overrides per job (used for validation and resume)
-    sweep: list[str]               # Hydra sweep overrides (seed always swept)
+    jobs: list[list[str]]  # concrete overrides per job (used for validation and resume)
+    sweep: list[str]  # Hydra sweep overrides (seed always swept)
     fixed_keys: list[str]
     configs: list[DictConfig]
     run_dirs: list[Path]
@@ -68,7 +81,9 @@ def plan(overrides: list[str]) -> Plan:
         name = f"{cfg0.algo.name}-{_task_name(cfg0)}-{time.strftime('%Y%m%d-%H%M%S')}"
         fixed.append(f"experiment={name}")
         jobs = [j + [f"experiment={name}"] for j in jobs]
-    sweep = [o for o in overrides if not o.startswith("experiment=")] + [f for f in fixed if f.startswith("experiment=")]
+    sweep = [o for o in overrides if not o.startswith("experiment=")] + [
+        f for f in fixed if f.startswith("experiment=")
+    ]
     if "seed" not in swept_keys:
         seed = next(o for o in overrides if o.startswith("seed=")).split("=", 1)[1]
         sweep = [o for o in sweep if not o.startswith("seed=")] + [f"seed=choice({seed})"]
@@ -113,7 +128,9 @@ def _check_run_dir(cfg: DictConfig, run_dir: Path) -> None:
     if cfg.resume and store.checkpoint_path.exists():  # none: killed before it, started over
         store.load_checkpoint()  # a corrupt checkpoint fails here, before anything runs
     elif store.exists():
-        raise UserError(f"run folder {run_dir} exists: pass resume=true to continue it, or choose another experiment=")
+        raise UserError(
+            f"run folder {run_dir} exists: pass resume=true to continue it, or choose another experiment="
+        )
     from ampbench.builders import resolve_device
 
     resolve_device(cfg)  # backend=mjwarp without CUDA, cuda:N on a CPU machine: fail before launching
@@ -162,11 +179,18 @@ def packing_slots(p: Plan) -> list:
     if (rc.runs_per_gpu if cuda else rc.max_parallel) <= 1 or len(p.jobs) <= 1:
         return []
     if p.configs[0].launcher.name != "local":
-        raise UserError(f"{knob} runs the runs on this machine; launcher={p.configs[0].launcher.name} "
-                        "launches them itself: choose one")
+        raise UserError(
+            f"{knob} runs the runs on this machine; launcher={p.configs[0].launcher.name} "
+            "launches them itself: choose one"
+        )
     slots = slots_for(rc.max_parallel, rc.runs_per_gpu, None)
-    check_memory(rc.runs_per_gpu, sorted({s.gpu for s in slots if s.gpu is not None}), lambda: _run_peak(p),
-                 gpu_free_bytes, knob)
+    check_memory(
+        rc.runs_per_gpu,
+        sorted({s.gpu for s in slots if s.gpu is not None}),
+        lambda: _run_peak(p),
+        gpu_free_bytes,
+        knob,
+    )
     return slots
 
 
@@ -255,7 +279,9 @@ def _take_flags(args: argparse.Namespace) -> tuple[list[str], set[str]]:
         if o == "--cfg":
             value = items.pop(0) if items else ""
             if value != "job":
-                raise UserError(f"--cfg {value}: only --cfg job is supported (the composed config of each job)")
+                raise UserError(
+                    f"--cfg {value}: only --cfg job is supported (the composed config of each job)"
+                )
             flags.add("--cfg=job")
         elif o in _FLAGS:
             flags.add(o)

@@ -30,13 +30,24 @@ See docs/studies.md."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("overrides", nargs="*", help="study=<name>, study.<key>=..., run overrides; or `status <folder>`")
-    p.add_argument("--retry-failed", action="store_true", help="start failed runs over (the old folder is kept in .failed/)")
+    p.add_argument(
+        "overrides", nargs="*", help="study=<name>, study.<key>=..., run overrides; or `status <folder>`"
+    )
+    p.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="start failed runs over (the old folder is kept in .failed/)",
+    )
     p.add_argument("--force", action="store_true", help="continue a study folder whose plan changed")
     p.add_argument("--no-report", action="store_true", help="do not build the study's reports")
-    p.add_argument("--only", action="append", default=None, metavar="PATTERN",
-                   help="run only runs whose id matches (shell pattern, e.g. 'flat/sac_amp/*'; repeatable); "
-                        "the plan stays whole")
+    p.add_argument(
+        "--only",
+        action="append",
+        default=None,
+        metavar="PATTERN",
+        help="run only runs whose id matches (shell pattern, e.g. 'flat/sac_amp/*'; repeatable); "
+        "the plan stays whole",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -63,7 +74,7 @@ def main(args: argparse.Namespace) -> int:
         if sys.stdout.isatty():  # the status table live; log lines print above it
             with LiveStatus(plan.folder) as live:
                 states = Scheduler(plan, log=live.log, only=args.only, on_poll=live.refresh).run()
-        else:                    # a pipe or a file (a device call, nohup): plain log lines
+        else:  # a pipe or a file (a device call, nohup): plain log lines
             states = Scheduler(plan, log=_log, only=args.only).run()
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -74,8 +85,12 @@ def main(args: argparse.Namespace) -> int:
     if bad:
         failed = sorted(i for i, s in bad.items() if s == FAILED)
         hint = " (--retry-failed reruns the failed ones)" if failed else " (run the command again to resume)"
-        print(f"ampbench: {len(bad)} of {len(states)} runs not done: " +
-              ", ".join(f"{i} {s}" for i, s in sorted(bad.items())) + hint, file=sys.stderr)
+        print(
+            f"ampbench: {len(bad)} of {len(states)} runs not done: "
+            + ", ".join(f"{i} {s}" for i, s in sorted(bad.items()))
+            + hint,
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -101,8 +116,13 @@ def build_reports(plan, states: dict[str, str]) -> None:
             _log(f"report {rep.name}: skipped, not every run of {', '.join(stages)} is done")
             continue
         out = plan.folder / "reports" / rep.name
-        html = build_report([plan.folder / s for s in stages], out, list(rep.metrics) or None,
-                            AnalysisConfig(), snapshots=rep.snapshots)
+        html = build_report(
+            [plan.folder / s for s in stages],
+            out,
+            list(rep.metrics) or None,
+            AnalysisConfig(),
+            snapshots=rep.snapshots,
+        )
         _log(f"report {rep.name}: {html}")
 
 
@@ -131,8 +151,19 @@ def status_rows(folder: Path) -> list[tuple[str, ...]]:
             status = "killed (resumable)"
         elif status == "completed" and run.rollout and not (d / "eval.npz").is_file():
             status = "completed, eval pending"
-        rows.append((run.id, run.stage, run.arm, str(run.seed), status, _fmt(last.get("env_steps")),
-                     _fmt(last.get("tracking_ratio")), _fmt(last.get("style_score")), _fmt(last.get("wall_time"))))
+        rows.append(
+            (
+                run.id,
+                run.stage,
+                run.arm,
+                str(run.seed),
+                status,
+                _fmt(last.get("env_steps")),
+                _fmt(last.get("tracking_ratio")),
+                _fmt(last.get("style_score")),
+                _fmt(last.get("wall_time")),
+            )
+        )
     return rows
 
 
@@ -142,7 +173,9 @@ def status_table(folder: Path):
 
     table = Table(title=f"study {folder}")
     for col in _COLUMNS:
-        table.add_column(col, justify="right" if col in ("seed", "env steps", "tracking", "style", "wall s") else "left")
+        table.add_column(
+            col, justify="right" if col in ("seed", "env steps", "tracking", "style", "wall s") else "left"
+        )
     for row in status_rows(folder):
         table.add_row(*row)
     return table

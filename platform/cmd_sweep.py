@@ -16,9 +16,11 @@ HELP = "Optuna study over hyper-parameters (sweep=<config> [workers=N] [storage=
 def add_arguments(parser) -> None:
     """Register the sweep's arguments: Hydra-style key=value tokens."""
     parser.add_argument(
-        "overrides", nargs="*", metavar="key=value",
+        "overrides",
+        nargs="*",
+        metavar="key=value",
         help="sweep=<name> (platform/config/sweep), sweep.<field>=..., workers=N, storage=URL "
-             "(sqlite:///..., postgresql://..., journal:<file>); any other override goes to every trial",
+        "(sqlite:///..., postgresql://..., journal:<file>); any other override goes to every trial",
     )
 
 
@@ -30,16 +32,26 @@ def sweep_platform():
 
     def train(cfg, run_dir, callbacks=(), quiet=False, overrides=None):
         # the trial's already composed config, its overrides as given (no default scale added)
-        return train_job(list(overrides or []), run_dir=run_dir, callbacks=callbacks, quiet=quiet,
-                         cfg=cfg, default_scale=False)
+        return train_job(
+            list(overrides or []),
+            run_dir=run_dir,
+            callbacks=callbacks,
+            quiet=quiet,
+            cfg=cfg,
+            default_scale=False,
+        )
 
     def worker_gpu(index: int):
         # the launcher's round robin; one GPU (or none) is left as it is
         gpus = visible_gpus()
         return int(device_for_worker(index, gpus).split(":")[1]) if len(gpus) > 1 else None
 
-    return SweepPlatform(compose=compose_run, train=train, worker_gpu=worker_gpu,
-                         worker_command=(sys.executable, "-m", "ampbench.cmd_sweep"))
+    return SweepPlatform(
+        compose=compose_run,
+        train=train,
+        worker_gpu=worker_gpu,
+        worker_command=(sys.executable, "-m", "ampbench.cmd_sweep"),
+    )
 
 
 def main(args) -> int:

@@ -33,8 +33,10 @@ def main(args: argparse.Namespace) -> int:
         print(f"ampbench: {args.run} is not locked")
         return 0
     if current.host == socket.gethostname() and current.pid and pid_alive(current.pid) and not args.force:
-        raise UserError(f"{args.run} is locked by live process {current.pid} on this host: stop it first "
-                        "(SIGTERM checkpoints it), or pass --force")
+        raise UserError(
+            f"{args.run} is locked by live process {current.pid} on this host: stop it first "
+            "(SIGTERM checkpoints it), or pass --force"
+        )
     force_unlock(args.run)
     print(f"ampbench: removed the lock of {args.run} held by {current.describe()}")
     return 0

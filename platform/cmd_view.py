@@ -18,7 +18,9 @@ the discriminator output, the command and the base velocity over time. Examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", type=Path, help="run folder runs/<experiment>/<run>, or its name as `ampbench ls` shows it")
+    p.add_argument(
+        "run", type=Path, help="run folder runs/<experiment>/<run>, or its name as `ampbench ls` shows it"
+    )
     p.add_argument("--out", type=Path, default=None, help="output .rrd (default <run>/view.rrd)")
     p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where run names are looked up")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer on the recording")
@@ -31,7 +33,9 @@ def _spawn(path: Path) -> None:
     import subprocess
     import sys
 
-    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or sys.platform in ("darwin", "win32")):
+    if not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or sys.platform in ("darwin", "win32")
+    ):
         print(f"ampbench: no display for the viewer; open the recording elsewhere with `rerun {path}`")
         return
     subprocess.Popen([sys.executable, "-m", "rerun", str(path)], start_new_session=True)

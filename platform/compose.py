@@ -47,8 +47,10 @@ def expand_ranges(overrides: list[str]) -> list[str]:
         if lo > hi:
             raise UserError(f"bad range {ov!r}: start {lo} is greater than end {hi}")
         if hi - lo + 1 > cap:
-            raise UserError(f"range {ov!r} makes {hi - lo + 1} runs, more than run.max_jobs={cap} "
-                            "(pass run.max_jobs=N to allow more)")
+            raise UserError(
+                f"range {ov!r} makes {hi - lo + 1} runs, more than run.max_jobs={cap} "
+                "(pass run.max_jobs=N to allow more)"
+            )
         out.append(f"{key}=" + ",".join(str(i) for i in range(lo, hi + 1)))
     return out
 
@@ -82,8 +84,10 @@ def split_sweeps(overrides: list[str]) -> tuple[list[str], list[str], list[list[
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
     except HydraException as e:
-        raise UserError(f"bad override: {_one_line(e)} (quote values holding spaces, '=', brackets "
-                        "or commas that are not a sweep: key='a value')") from None
+        raise UserError(
+            f"bad override: {_one_line(e)} (quote values holding spaces, '=', brackets "
+            "or commas that are not a sweep: key='a value')"
+        ) from None
     fixed, swept_keys, choices = [], [], []
     for ov, text in zip(parsed, overrides):
         if ov.is_sweep_override():
@@ -146,8 +150,11 @@ def _override_files(loader, overrides: list[str]) -> list[str]:
     from hydra.types import RunMode
 
     defaults = loader.compute_defaults_list("config", list(overrides), RunMode.RUN).defaults
-    return [f"{d.config_path}.yaml" for d in defaults
-            if d.config_path and not d.is_self and d.config_path.split("/", 1)[0].endswith("_overrides")]
+    return [
+        f"{d.config_path}.yaml"
+        for d in defaults
+        if d.config_path and not d.is_self and d.config_path.split("/", 1)[0].endswith("_overrides")
+    ]
 
 
 def _refuse_interpolated_names(cfg: DictConfig) -> None:
@@ -193,8 +200,11 @@ def _explain(e: BaseException, overrides: list[str]) -> str | None:
         node = OmegaConf.select(cfg, parent) if parent else cfg
         keys = [str(k) for k in node.keys()] if isinstance(node, DictConfig) else []
         close = difflib.get_close_matches(leaf, keys, n=1)
-        hint = f"did you mean {parent + '.' if parent else ''}{close[0]}?" if close else \
-            f"keys there: {', '.join(keys[:30])}"
+        hint = (
+            f"did you mean {parent + '.' if parent else ''}{close[0]}?"
+            if close
+            else f"keys there: {', '.join(keys[:30])}"
+        )
         return f"{key}: no such config key ({hint})"
     return None
 
@@ -204,8 +214,11 @@ def _plugin_options(group: str) -> list[str]:
     from hydra.core.config_store import ConfigStore
 
     repo = ConfigStore.instance().repo.get(group.split("/")[0], {})
-    return [k.removesuffix(".yaml") for k in repo if isinstance(k, str) and not k.endswith("_schema.yaml")
-            and k.endswith(".yaml")]
+    return [
+        k.removesuffix(".yaml")
+        for k in repo
+        if isinstance(k, str) and not k.endswith("_schema.yaml") and k.endswith(".yaml")
+    ]
 
 
 def _one_line(e: BaseException) -> str:

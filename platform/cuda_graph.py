@@ -21,7 +21,9 @@ from typing import Any, Callable
 
 import torch
 
-_PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the project root (frames of tests too)
+_PACKAGE_ROOT = os.path.dirname(
+    os.path.dirname(os.path.abspath(__file__))
+)  # the project root (frames of tests too)
 TRACE_ENV = "AMPBENCH_CAPTURE_TRACE"
 _PREVIOUS_ERROR = "previous error during capture"
 
@@ -30,8 +32,9 @@ class CaptureError(RuntimeError):
     """A CUDA graph capture failed; the message names the first error and where it happened."""
 
 
-def capture(fn: Callable[[], Any], generators: tuple = (), stream: torch.cuda.Stream | None = None
-            ) -> tuple[torch.cuda.CUDAGraph, Any]:
+def capture(
+    fn: Callable[[], Any], generators: tuple = (), stream: torch.cuda.Stream | None = None
+) -> tuple[torch.cuda.CUDAGraph, Any]:
     """``(graph, outputs)`` of ``fn()`` captured on ``stream``; raises :class:`CaptureError` on failure.
 
     ``generators``: non-default generators ``fn`` draws from (they advance on replay only if
@@ -70,7 +73,7 @@ def capture(fn: Callable[[], Any], generators: tuple = (), stream: torch.cuda.St
 def _describe(err: BaseException, tracer: "_InvalidationTracer | None") -> str:
     first = err
     while _PREVIOUS_ERROR in str(first) and first.__context__ is not None:
-        first = first.__context__   # the error raised inside the capture, under capture_end's
+        first = first.__context__  # the error raised inside the capture, under capture_end's
     text = f"{type(first).__name__}: {str(first).strip().splitlines()[0]} at {_project_frame(first)}"
     if tracer is not None and tracer.broken_after:
         text += f"; capture broke after {tracer.broken_after}"
@@ -80,7 +83,7 @@ def _describe(err: BaseException, tracer: "_InvalidationTracer | None") -> str:
 class _InvalidationTracer:
     """``sys.settrace`` hook: the Python line after which the capture stream's status turned invalidated."""
 
-    _INVALIDATED = 2    # cudaStreamCaptureStatusInvalidated / CU_STREAM_CAPTURE_STATUS_INVALIDATED
+    _INVALIDATED = 2  # cudaStreamCaptureStatusInvalidated / CU_STREAM_CAPTURE_STATUS_INVALIDATED
 
     def __init__(self, stream: torch.cuda.Stream) -> None:
         self._is_capturing = ctypes.CDLL("libcuda.so.1").cuStreamIsCapturing
@@ -97,8 +100,10 @@ class _InvalidationTracer:
             self.broken_after = " <- ".join(self._last) or "the start of the capture"
             return None
         if event == "line":
-            self._last = [f"{os.path.relpath(f.filename)}:{f.lineno}"
-                          for f in reversed(traceback.extract_stack(frame, limit=3))]
+            self._last = [
+                f"{os.path.relpath(f.filename)}:{f.lineno}"
+                for f in reversed(traceback.extract_stack(frame, limit=3))
+            ]
         return self
 
 
@@ -109,7 +114,7 @@ def _release_generators(generators: tuple) -> None:
         if g.device.type != "cuda" or not hasattr(g, "graphsafe_set_state"):
             continue
         try:
-            g.graphsafe_set_state(g.clone_state())   # a cloned state is not in capture mode
+            g.graphsafe_set_state(g.clone_state())  # a cloned state is not in capture mode
         except RuntimeError as err:
             warnings.warn(f"could not restore CUDA generator {g} after a failed capture: {err}")
 
@@ -123,8 +128,14 @@ class TorchGraph:
     ``buffers`` run during the warm-up too; they are undone before capture so each replay applies them once.
     """
 
-    def __init__(self, fn: Callable[[], dict], buffers: list[torch.Tensor], warmup: int = 2,
-                 generators: tuple = (), eager: bool = False):
+    def __init__(
+        self,
+        fn: Callable[[], dict],
+        buffers: list[torch.Tensor],
+        warmup: int = 2,
+        generators: tuple = (),
+        eager: bool = False,
+    ):
         self.fn, self.buffers, self.warmup, self.generators = fn, buffers, warmup, tuple(generators)
         self.graph: torch.cuda.CUDAGraph | None = None
         self.outputs = None
@@ -132,10 +143,10 @@ class TorchGraph:
 
     def _capture(self) -> None:
         saved = [b.clone() for b in self.buffers]
-        side = torch.cuda.Stream()   # warm-up and capture on one stream
+        side = torch.cuda.Stream()  # warm-up and capture on one stream
         side.wait_stream(torch.cuda.current_stream())
         with torch.cuda.stream(side):
-            for _ in range(self.warmup):   # compile lazy kernels and settle the allocator before capture
+            for _ in range(self.warmup):  # compile lazy kernels and settle the allocator before capture
                 self.fn()
             for b, s in zip(self.buffers, saved):
                 b.copy_(s)
@@ -148,7 +159,7 @@ class TorchGraph:
         if self.graph is None:
             try:
                 self._capture()
-            except RuntimeError as err:   # e.g. an op that syncs or is not capturable on this torch/driver
+            except RuntimeError as err:  # e.g. an op that syncs or is not capturable on this torch/driver
                 warnings.warn(f"CUDA graph capture of the env's task code failed ({err}); running it eagerly")
                 self.eager, self.graph = True, None
                 return self.fn()

@@ -35,7 +35,9 @@ def mean_episode_return(env, policy, episodes: int, max_steps: int) -> float:
     return float(np.mean(returns[:episodes]))
 
 
-def command_schedule(cfg, command_range: tuple[float, float], clip_speeds: list[float]) -> list[tuple[float, float]]:
+def command_schedule(
+    cfg, command_range: tuple[float, float], clip_speeds: list[float]
+) -> list[tuple[float, float]]:
     """[(vx, seconds)]: the configured schedule, else each clip's speed in turn (walk, then trot)."""
     if cfg.eval.schedule:
         return [(float(v), float(s)) for v, s in cfg.eval.schedule]
@@ -85,13 +87,17 @@ def terrain_cell(cfg, terrain) -> tuple[int, int] | None:
 
 
 def _terrain_frame(env, base_xy: torch.Tensor) -> dict[str, float]:
-    """Terrain parameters under world 0's base: amplitude A (m), wavelength (m), level, column (zeros on flat)."""
+    """Terrain parameters under world 0's base: amplitude A (m), wavelength (m), level, column (0 on flat)."""
     if env.terrain is None:
         return {"terrain_amplitude": 0.0, "terrain_wavelength": 0.0, "terrain_level": 0, "terrain_column": 0}
     amp, lam = env.terrain.params_at(base_xy)[0].tolist()
     level, column, _ = env.terrain.tile_of(base_xy)
-    return {"terrain_amplitude": amp, "terrain_wavelength": lam, "terrain_level": int(level[0]),
-            "terrain_column": int(column[0])}
+    return {
+        "terrain_amplitude": amp,
+        "terrain_wavelength": lam,
+        "terrain_level": int(level[0]),
+        "terrain_column": int(column[0]),
+    }
 
 
 def _append_frame(frames: dict[str, list], env, out, amp) -> None:
@@ -129,11 +135,15 @@ def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | 
         raise UserError(f"ampbench eval takes eval.* overrides only, got {bad[0]!r}")
     # algo.num_envs and algo.replay_capacity: recorded by runs made before env.num_envs and
     # replay.capacity were those values' only keys; a rollout steps one world and fills no replay
-    stored = [o for o in meta.get("overrides", [])
-              if not o.startswith(("env.num_envs=", "backend.", "algo.num_envs=", "algo.replay_capacity="))]
+    stored = [
+        o
+        for o in meta.get("overrides", [])
+        if not o.startswith(("env.num_envs=", "backend.", "algo.num_envs=", "algo.replay_capacity="))
+    ]
     # the one composition path (launchers), with the run's recorded overrides as they are
-    cfg = compose_job(stored + ["env.num_envs=1", "env.randomization.enabled=false",
-                                *overrides], default_scale=False)
+    cfg = compose_job(
+        stored + ["env.num_envs=1", "env.randomization.enabled=false", *overrides], default_scale=False
+    )
     if cfg.env.name != "go2":
         raise UserError(f"ampbench eval records Go2 rollouts; run {run_dir} trained env={cfg.env.name}")
     objs = build_run(cfg)
@@ -152,7 +162,7 @@ def evaluate_run(run_dir: Path, out: Path | None = None, overrides: list[str] | 
         objs.env.set_terrain_cell(*cell)
     rec = record_rollout(objs.env, objs.learner.policy(), objs.amp, schedule)
     rec["terrain_name"] = np.asarray(cfg.terrain.name)
-    rec["terrain_cell"] = np.asarray(cell if cell is not None else (0, 0))   # (level, column) it ran on
+    rec["terrain_cell"] = np.asarray(cell if cell is not None else (0, 0))  # (level, column) it ran on
     out = Path(out) if out else store.path / "eval.npz"
     import io
 

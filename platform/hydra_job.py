@@ -53,11 +53,19 @@ def launch(job_overrides: list[str], fixed_keys: list[str], cfg0: DictConfig, n_
     """Run the sweep ``job_overrides`` (Hydra syntax, seed always swept) with Hydra's launcher."""
     exp_dir = Path(cfg0.runs_dir) / cfg0.experiment
     exclude = "[" + ",".join(sorted(set(fixed_keys))) + "]"
-    argv = ["ampbench", "--multirun", *job_overrides, *hydra_launcher_overrides(cfg0, n_jobs),
-            f"hydra.sweep.dir={exp_dir}", "hydra.sweep.subdir=${hydra.job.override_dirname}",
-            f"hydra.job.config.override_dirname.exclude_keys={exclude}",
-            "hydra.output_subdir=null", "hydra.job.chdir=false",
-            "hydra/job_logging=none", "hydra/hydra_logging=none"]
+    argv = [
+        "ampbench",
+        "--multirun",
+        *job_overrides,
+        *hydra_launcher_overrides(cfg0, n_jobs),
+        f"hydra.sweep.dir={exp_dir}",
+        "hydra.sweep.subdir=${hydra.job.override_dirname}",
+        f"hydra.job.config.override_dirname.exclude_keys={exclude}",
+        "hydra.output_subdir=null",
+        "hydra.job.chdir=false",
+        "hydra/job_logging=none",
+        "hydra/hydra_logging=none",
+    ]
     saved = sys.argv
     sys.argv = argv
     try:

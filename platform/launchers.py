@@ -51,8 +51,12 @@ def hydra_launcher_overrides(cfg: DictConfig, n_jobs: int) -> list[str]:
         return ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={min(lc.n_jobs, n_jobs)}"]
     if lc.name == "slurm":
         _require("hydra_plugins.hydra_submitit_launcher", "launcher=slurm", "slurm")
-        common = [f"hydra.launcher.timeout_min={lc.timeout_min}", f"hydra.launcher.cpus_per_task={lc.cpus_per_task}",
-                  f"hydra.launcher.gpus_per_node={lc.gpus_per_node}", f"hydra.launcher.mem_gb={lc.mem_gb}"]
+        common = [
+            f"hydra.launcher.timeout_min={lc.timeout_min}",
+            f"hydra.launcher.cpus_per_task={lc.cpus_per_task}",
+            f"hydra.launcher.gpus_per_node={lc.gpus_per_node}",
+            f"hydra.launcher.mem_gb={lc.mem_gb}",
+        ]
         if lc.local_executor:
             return ["hydra/launcher=submitit_local", *common]
         part = [f"hydra.launcher.partition={lc.partition}"] if lc.partition else []
@@ -70,6 +74,7 @@ def _require(module: str, what: str, extra: str) -> None:
 # -- one way to launch a job ------------------------------------------------------------------
 # `run` (through Hydra's launchers), `resume`, the study's run processes (and, through
 # compose_job, planning) go through these: a run folder's path is computed in run_dir_of only.
+
 
 def with_default_scale(overrides: list[str]) -> list[str]:
     """Without CUDA and without an explicit scale=, use the small CPU settings."""
@@ -105,9 +110,15 @@ def compose_job(overrides: list[str], resume: bool = False, default_scale: bool 
     return compose_run(overrides + (["resume=true"] if resume else []))
 
 
-def train_job(overrides: list[str], resume: bool = False, run_dir: Path | None = None,
-              callbacks=(), quiet: bool = False, cfg: DictConfig | None = None,
-              default_scale: bool = True) -> str:
+def train_job(
+    overrides: list[str],
+    resume: bool = False,
+    run_dir: Path | None = None,
+    callbacks=(),
+    quiet: bool = False,
+    cfg: DictConfig | None = None,
+    default_scale: bool = True,
+) -> str:
     """Compose and train one job into its folder (``run_dir`` for a folder moved elsewhere).
 
     ``cfg``: the config Hydra's launcher already composed from these overrides (not composed
@@ -134,5 +145,6 @@ def resume_job(run_dir: Path, quiet: bool = False) -> str:
     if not meta:
         raise UserError(f"cannot resume {run_dir}: no run there (meta.json missing)")
     # exactly the recorded overrides: the run already ran at its scale (no default added here)
-    return train_job(list(meta.get("overrides", [])), resume=True, run_dir=Path(run_dir), quiet=quiet,
-                     default_scale=False)
+    return train_job(
+        list(meta.get("overrides", [])), resume=True, run_dir=Path(run_dir), quiet=quiet, default_scale=False
+    )

@@ -27,11 +27,11 @@ _loaded: set[str] = set()
 
 @dataclass(frozen=True)
 class LearnerEntry:
-    factory: Callable                 # factory(env, algo_cfg, amp, seed, **groups) -> Learner
-    groups: tuple[str, ...] = ()      # config groups beside ``algo`` that the learner reads
+    factory: Callable  # factory(env, algo_cfg, amp, seed, **groups) -> Learner
+    groups: tuple[str, ...] = ()  # config groups beside ``algo`` that the learner reads
 
 
-_LEARNERS: dict[type, LearnerEntry] = {}   # algo schema class -> its learner
+_LEARNERS: dict[type, LearnerEntry] = {}  # algo schema class -> its learner
 
 
 def register_learner(schema_cls: type, factory: Callable, groups: tuple[str, ...] = ()) -> None:

@@ -6,7 +6,14 @@ import logging
 import sys
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 _log = logging.getLogger("ampbench.run")
 _SHOWN = ("task_reward", "disc_reward", "episode_return", "eval_return")
@@ -22,9 +29,15 @@ class TrainProgress:
         self.total = total_steps
         self._bar = None
         if self.enabled:
-            self._bar = Progress(TextColumn("[bold]train"), BarColumn(), MofNCompleteColumn(),
-                                 TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                                 TimeRemainingColumn(), console=self.console)
+            self._bar = Progress(
+                TextColumn("[bold]train"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[info]}"),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                console=self.console,
+            )
             self._task = self._bar.add_task("train", total=total_steps, info="")
 
     def __enter__(self) -> "TrainProgress":

@@ -11,8 +11,18 @@ import subprocess
 import sys
 from pathlib import Path
 
-_PACKAGES = ("ampbench", "torch", "torchrl", "tensordict", "mujoco", "mujoco-warp", "warp-lang",
-             "hydra-core", "optuna", "numpy")
+_PACKAGES = (
+    "ampbench",
+    "torch",
+    "torchrl",
+    "tensordict",
+    "mujoco",
+    "mujoco-warp",
+    "warp-lang",
+    "hydra-core",
+    "optuna",
+    "numpy",
+)
 
 
 def git_state(where: Path | None = None) -> dict[str, object]:
@@ -46,7 +56,10 @@ def device_name(device: str) -> str:
 
     if str(device).startswith("cuda") and torch.cuda.is_available():
         return torch.cuda.get_device_name(torch.device(device))
-    return f"cpu ({_stdlib_platform.processor() or _stdlib_platform.machine()}, {torch.get_num_threads()} threads)"
+    return (
+        f"cpu ({_stdlib_platform.processor() or _stdlib_platform.machine()}, "
+        f"{torch.get_num_threads()} threads)"
+    )
 
 
 # ``scheme://user:password@host``: the password of a storage URL (a sweep's PostgreSQL)
@@ -66,6 +79,12 @@ def command() -> str:
 
 
 def collect(device: str) -> dict[str, object]:
-    return {**git_state(), "versions": versions(), "device": str(device),
-            "device_name": device_name(device), "host": socket.gethostname(),
-            "command": command(), "pid": os.getpid()}
+    return {
+        **git_state(),
+        "versions": versions(),
+        "device": str(device),
+        "device_name": device_name(device),
+        "host": socket.gethostname(),
+        "command": command(),
+        "pid": os.getpid(),
+    }

@@ -69,8 +69,8 @@ def pid_alive(pid: int) -> bool:
 class LockOwner:
     host: str
     pid: int
-    started: float          # when the lock was taken (time.time())
-    heartbeat: float        # last refresh (time.time() of the owner's host)
+    started: float  # when the lock was taken (time.time())
+    heartbeat: float  # last refresh (time.time() of the owner's host)
     proc_start: str = ""
     command: str = ""
     token: str = ""
@@ -122,16 +122,22 @@ def _command() -> str:
 class RunLock:
     """The exclusive writer's lock of one run folder (see the module docstring)."""
 
-    def __init__(self, run_dir: str | Path, stale_s: float = DEFAULT_STALE_S,
-                 refresh_s: float | None = None) -> None:
+    def __init__(
+        self, run_dir: str | Path, stale_s: float = DEFAULT_STALE_S, refresh_s: float | None = None
+    ) -> None:
         self.path = Path(run_dir) / LOCK_FILE
         self.stale_s = float(stale_s)
         # refresh often enough that a live owner never looks stale, rarely enough to cost nothing
         self.refresh_s = refresh_s if refresh_s is not None else max(0.5, min(30.0, self.stale_s / 10))
-        self.me = LockOwner(host=socket.gethostname(), pid=os.getpid(), started=0.0, heartbeat=0.0,
-                            proc_start=proc_start(os.getpid()),
-                            command=_command()[:300],  # redacted first: no storage password in the lock
-                            token=uuid.uuid4().hex)
+        self.me = LockOwner(
+            host=socket.gethostname(),
+            pid=os.getpid(),
+            started=0.0,
+            heartbeat=0.0,
+            proc_start=proc_start(os.getpid()),
+            command=_command()[:300],  # redacted first: no storage password in the lock
+            token=uuid.uuid4().hex,
+        )
         self.held = False
         self._last = 0.0
 
@@ -147,8 +153,10 @@ class RunLock:
                 continue  # released between our create and our read: try again
             reason = current.stale_reason(self.stale_s)
             if reason is None:
-                raise RunLocked(f"run {self.path.parent} is being written by {current.describe()}; "
-                                f"wait for it, stop it, or `ampbench unlock {self.path.parent}` if it is dead")
+                raise RunLocked(
+                    f"run {self.path.parent} is being written by {current.describe()}; "
+                    f"wait for it, stop it, or `ampbench unlock {self.path.parent}` if it is dead"
+                )
             if self._take_over(current, reason, note):
                 return self
         raise RunLocked(f"could not lock {self.path.parent}: its lock keeps changing hands")
@@ -205,7 +213,9 @@ class RunLock:
         if current is None or current.token != self.me.token:
             self.held = False
             who = current.describe() if current else "nobody (the lock file was removed)"
-            raise LockLost(f"the lock of {self.path.parent} was taken over by {who}: stopping without writing")
+            raise LockLost(
+                f"the lock of {self.path.parent} was taken over by {who}: stopping without writing"
+            )
         self.me.heartbeat = time.time()
         tmp = self.path.with_name(f".{LOCK_FILE}.tmp{os.getpid()}")
         tmp.write_text(json.dumps(asdict(self.me)))
@@ -239,5 +249,7 @@ def ensure_free(run_dir: str | Path, stale_s: float = DEFAULT_STALE_S) -> None:
     writer's acquire() is what excludes a second writer)."""
     current = owner(run_dir)
     if current is not None and current.stale_reason(stale_s) is None:
-        raise RunLocked(f"run {run_dir} is being written by {current.describe()}; "
-                        f"wait for it, stop it, or `ampbench unlock {run_dir}` if it is dead")
+        raise RunLocked(
+            f"run {run_dir} is being written by {current.describe()}; "
+            f"wait for it, stop it, or `ampbench unlock {run_dir}` if it is dead"
+        )

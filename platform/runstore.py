@@ -118,8 +118,10 @@ def read_metrics(path: Path) -> list[dict[str, Any]]:
             reader = csv.DictReader(f)
             if not reader.fieldnames or "step" not in reader.fieldnames:
                 raise UserError(f"corrupt metrics file {path}: no 'step' column")
-            return [{k: float(v) for k, v in row.items() if k is not None and v not in ("", None)}
-                    for row in reader]
+            return [
+                {k: float(v) for k, v in row.items() if k is not None and v not in ("", None)}
+                for row in reader
+            ]
     except (ValueError, csv.Error) as e:
         raise UserError(f"corrupt metrics file {path}: {e}") from None
 
@@ -135,14 +137,17 @@ class RunStore:
     def create(cls, path: Path, cfg: DictConfig, provenance: dict[str, Any]) -> "RunStore":
         store = cls(path)
         if store.exists():
-            raise UserError(f"run folder {path} exists: pass resume=true to continue it, "
-                            "or choose another experiment=")
+            raise UserError(
+                f"run folder {path} exists: pass resume=true to continue it, or choose another experiment="
+            )
         store.path.mkdir(parents=True, exist_ok=True)
         # backend=auto says what was asked; the header says what ran (also meta.json's "backend")
         used = f"# backend used: {provenance['backend']}\n" if provenance.get("backend") else ""
         atomic_write_text(store.path / "config.yaml", used + OmegaConf.to_yaml(cfg, resolve=True))
         now = time.time()
-        store.write_meta({"status": "running", "start_time": now, "start_time_iso": iso_time(now), **provenance})
+        store.write_meta(
+            {"status": "running", "start_time": now, "start_time_iso": iso_time(now), **provenance}
+        )
         return store
 
     def exists(self) -> bool:
@@ -267,7 +272,14 @@ def load_learner_state(learner, state: dict[str, Any], path: Path, parts: str = 
 
 
 # overrides that may differ between a run and its resume without changing what it trains
-_RESUME_FREE = ("resume", "run_name", "log.progress", "run.allow_changes", "backend.device", "hydra.searchpath")
+_RESUME_FREE = (
+    "resume",
+    "run_name",
+    "log.progress",
+    "run.allow_changes",
+    "backend.device",
+    "hydra.searchpath",
+)
 
 
 def _as_dict(overrides: list[str]) -> dict[str, str]:
@@ -283,8 +295,11 @@ def _as_dict(overrides: list[str]) -> dict[str, str]:
 def override_changes(stored: list[str], given: list[str]) -> list[str]:
     """``key: old -> new`` for every override a resume changes (added or dropped ones included)."""
     a, b = _as_dict(stored), _as_dict(given)
-    return [f"{k}: {a.get(k, '(unset)')} -> {b.get(k, '(unset)')}" for k in sorted(set(a) | set(b))
-            if a.get(k) != b.get(k)]
+    return [
+        f"{k}: {a.get(k, '(unset)')} -> {b.get(k, '(unset)')}"
+        for k in sorted(set(a) | set(b))
+        if a.get(k) != b.get(k)
+    ]
 
 
 def check_resume_overrides(store: RunStore, given: list[str] | None, allow: bool) -> list[str]:
@@ -293,13 +308,15 @@ def check_resume_overrides(store: RunStore, given: list[str] | None, allow: bool
         return []
     changes = override_changes(store.meta()["overrides"], given)
     if changes and not allow:
-        raise UserError(f"resume of {store.path} with overrides that differ from the run's: "
-                        f"{'; '.join(changes)} (pass --allow-changes or run.allow_changes=true to accept and record them)")
+        raise UserError(
+            f"resume of {store.path} with overrides that differ from the run's: "
+            f"{'; '.join(changes)} (pass --allow-changes or run.allow_changes=true to accept and record them)"
+        )
     return changes
 
 
 def resolve_folder(given: str | Path, runs_dir: str | Path = "runs") -> Path:
-    """A folder as given, else the experiment or run of that name under ``runs_dir`` (as `ampbench ls` shows it).
+    """A folder as given, else the experiment/run of that name under ``runs_dir`` (as `ampbench ls` shows it).
 
     Unchanged when neither exists: the caller's own error names the value the user gave.
     """

@@ -25,7 +25,7 @@ class StopSignals:
 
     def __init__(self, lock=None) -> None:
         self.signum: int | None = None
-        self.store = None          # the RunStore, once the folder exists: the second signal writes its status
+        self.store = None  # the RunStore, once the folder exists: the second signal writes its status
         self.lock = lock
         self._previous: dict[int, object] = {}
 
@@ -46,13 +46,20 @@ class StopSignals:
     def _handler(self, signum, frame) -> None:
         if self.signum is None:
             self.signum = signum
-            print(f"ampbench: {signal.Signals(signum).name}: stopping after this iteration with a "
-                  "checkpoint (send it again to stop at once)", file=sys.stderr, flush=True)
+            print(
+                f"ampbench: {signal.Signals(signum).name}: stopping after this iteration with a "
+                "checkpoint (send it again to stop at once)",
+                file=sys.stderr,
+                flush=True,
+            )
             return
         try:
             if self.store is not None:
-                self.store.set_status("interrupted", error=f"{self.name} then {signal.Signals(signum).name}: "
-                                      "stopped at once, without a new checkpoint")
+                self.store.set_status(
+                    "interrupted",
+                    error=f"{self.name} then {signal.Signals(signum).name}: "
+                    "stopped at once, without a new checkpoint",
+                )
             if self.lock is not None:
                 self.lock.release()
         finally:

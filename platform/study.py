@@ -30,20 +30,20 @@ PLAN_FILE = "study.yaml"
 
 @dataclass
 class RunSpec:
-    id: str                              # <stage>/<arm>/seed=<k>, also its folder under the study
+    id: str  # <stage>/<arm>/seed=<k>, also its folder under the study
     stage: str
     arm: str
     seed: int
-    overrides: list[str]                 # the run's complete override list
-    depends_on: Optional[str] = None     # id of the run it warm-starts from
-    rollout: bool = True                 # `ampbench eval` once completed
+    overrides: list[str]  # the run's complete override list
+    depends_on: Optional[str] = None  # id of the run it warm-starts from
+    rollout: bool = True  # `ampbench eval` once completed
     control_of: Optional[str] = None
 
 
 @dataclass
 class StudyPlan:
     cfg: StudyConfig
-    extra: list[str]                     # run overrides given on the command line
+    extra: list[str]  # run overrides given on the command line
     runs: list[RunSpec] = field(default_factory=list)
     launcher: list[str] = field(default_factory=list)  # launcher=slurm ...: execution only, not hashed
 
@@ -128,8 +128,10 @@ def _check(cfg: StudyConfig) -> None:
     seen: list[str] = []
     for stage in cfg.stages:
         if stage.init_from is not None and stage.init_from not in seen:
-            raise UserError(f"study {cfg.name}: stage {stage.name} init_from={stage.init_from!r} "
-                            f"is not an earlier stage (earlier: {seen or 'none'})")
+            raise UserError(
+                f"study {cfg.name}: stage {stage.name} init_from={stage.init_from!r} "
+                f"is not an earlier stage (earlier: {seen or 'none'})"
+            )
         seen.append(stage.name)
     for arm in cfg.arms:
         for ref, what in ((arm.init_from_arm, "init_from_arm"), (arm.control_of, "control_of")):
@@ -139,8 +141,10 @@ def _check(cfg: StudyConfig) -> None:
         if bad:
             raise UserError(f"study {cfg.name}: arm {arm.name} names unknown stage {bad[0]!r}")
     if cfg.max_parallel < 1 or cfg.runs_per_gpu < 1:
-        raise UserError(f"study.max_parallel and study.runs_per_gpu must be >= 1, "
-                        f"got {cfg.max_parallel} and {cfg.runs_per_gpu}")
+        raise UserError(
+            f"study.max_parallel and study.runs_per_gpu must be >= 1, "
+            f"got {cfg.max_parallel} and {cfg.runs_per_gpu}"
+        )
 
 
 def _run_spec(plan: StudyPlan, stage, arm, seed: int) -> RunSpec:
@@ -152,22 +156,49 @@ def _run_spec(plan: StudyPlan, stage, arm, seed: int) -> RunSpec:
     if stage.seconds is not None:
         budget.append(f"budget.seconds={stage.seconds}")
     ev = stage.eval
-    evals = [f"eval.interval={ev.interval}", f"eval.episodes={ev.episodes}",
-             f"eval.seconds_per_command={ev.seconds_per_command}"]
+    evals = [
+        f"eval.interval={ev.interval}",
+        f"eval.episodes={ev.episodes}",
+        f"eval.seconds_per_command={ev.seconds_per_command}",
+    ]
     depends = None
     wiring = []
     if stage.init_from is not None:
         src_arm = arm.init_from_arm or arm.name
         depends = f"{stage.init_from}/{src_arm}/seed={seed}"
         wiring.append(f"init_from='{plan.folder / depends}'")
-    managed = [f"seed={seed}", f"runs_dir={cfg.runs_dir}", f"experiment={stage_dir.relative_to(cfg.runs_dir)}",
-               f"run_name='seed={seed}'", f"++tags.study={cfg.name}", f"++tags.stage={stage.name}",
-               f"++tags.arm={arm.name}", "log.progress=false"]
+    managed = [
+        f"seed={seed}",
+        f"runs_dir={cfg.runs_dir}",
+        f"experiment={stage_dir.relative_to(cfg.runs_dir)}",
+        f"run_name='seed={seed}'",
+        f"++tags.study={cfg.name}",
+        f"++tags.stage={stage.name}",
+        f"++tags.arm={arm.name}",
+        "log.progress=false",
+    ]
     if arm.control_of is not None:  # the report tells a control group from the learner it controls
         managed.append(f"++tags.control_of={arm.control_of}")
-    overrides = [*cfg.overrides, *plan.extra, *arm.overrides, *stage.overrides, *budget, *evals, *wiring, *managed]
-    return RunSpec(id=f"{stage.name}/{arm.name}/seed={seed}", stage=stage.name, arm=arm.name, seed=seed,
-                   overrides=overrides, depends_on=depends, rollout=ev.rollout, control_of=arm.control_of)
+    overrides = [
+        *cfg.overrides,
+        *plan.extra,
+        *arm.overrides,
+        *stage.overrides,
+        *budget,
+        *evals,
+        *wiring,
+        *managed,
+    ]
+    return RunSpec(
+        id=f"{stage.name}/{arm.name}/seed={seed}",
+        stage=stage.name,
+        arm=arm.name,
+        seed=seed,
+        overrides=overrides,
+        depends_on=depends,
+        rollout=ev.rollout,
+        control_of=arm.control_of,
+    )
 
 
 def validate(plan: StudyPlan) -> None:
@@ -195,8 +226,11 @@ def validate(plan: StudyPlan) -> None:
 def write_plan(plan: StudyPlan) -> Path:
     from ampbench.runstore import atomic_write_text
 
-    doc = {"hash": plan.hash(), **plan.document(),
-           "execution": {**{k: getattr(plan.cfg, k) for k in EXEC_KEYS}, "launcher": list(plan.launcher)}}
+    doc = {
+        "hash": plan.hash(),
+        **plan.document(),
+        "execution": {**{k: getattr(plan.cfg, k) for k in EXEC_KEYS}, "launcher": list(plan.launcher)},
+    }
     path = plan.folder / PLAN_FILE
     atomic_write_text(path, yaml.safe_dump(doc, sort_keys=False, width=200))
     return path
@@ -224,10 +258,18 @@ def check_against_folder(plan: StudyPlan, force: bool) -> None:
     old = read_plan_file(plan.folder)
     if old.get("hash") == plan.hash() or force:
         return
-    before = yaml.safe_dump({k: v for k, v in old.items() if k not in ("hash", "execution")}, sort_keys=False, width=200)
+    before = yaml.safe_dump(
+        {k: v for k, v in old.items() if k not in ("hash", "execution")}, sort_keys=False, width=200
+    )
     after = yaml.safe_dump(plan.document(), sort_keys=False, width=200)
-    diff = [ln for ln in difflib.unified_diff(before.splitlines(), after.splitlines(), "study.yaml", "new plan",
-                                              lineterm="", n=1)]
+    diff = [
+        ln
+        for ln in difflib.unified_diff(
+            before.splitlines(), after.splitlines(), "study.yaml", "new plan", lineterm="", n=1
+        )
+    ]
     shown = "\n".join(diff[:40]) + ("\n..." if len(diff) > 40 else "")
-    raise UserError(f"the plan of {plan.folder} changed (hash {old.get('hash')} -> {plan.hash()}); "
-                    f"pass --force to continue with the new plan (its runs that exist are kept):\n{shown}")
+    raise UserError(
+        f"the plan of {plan.folder} changed (hash {old.get('hash')} -> {plan.hash()}); "
+        f"pass --force to continue with the new plan (its runs that exist are kept):\n{shown}"
+    )

@@ -26,7 +26,7 @@ from ampbench.runlock import DEFAULT_STALE_S, owner, pid_alive, proc_start
 from ampbench.runstore import RunStore, atomic_write_text
 from ampbench.study import RunSpec, StudyPlan
 
-JOB_FILE = "study_job.json"   # who runs a study's run: host, pid, start, exit code
+JOB_FILE = "study_job.json"  # who runs a study's run: host, pid, start, exit code
 DONE, FAILED, BLOCKED, PENDING, RUNNING = "done", "failed", "blocked", "pending", "running"
 INTERRUPTED, NOT_SELECTED = "interrupted", "not selected"
 
@@ -90,7 +90,7 @@ def run_state(plan: StudyPlan, run: RunSpec) -> str:
     code = read_job(d).get("exit_code")
     if code is not None and code > 0 and status != "interrupted":
         return FAILED  # the job ended badly without a status (e.g. its config failed to build)
-    return PENDING     # new, interrupted, or killed by a signal (status still `running`): resume
+    return PENDING  # new, interrupted, or killed by a signal (status still `running`): resume
 
 
 def retry(plan: StudyPlan, run: RunSpec) -> None:
@@ -103,9 +103,9 @@ def retry(plan: StudyPlan, run: RunSpec) -> None:
 
 @dataclass
 class Slot:
-    gpu: Optional[int] = None            # CUDA_VISIBLE_DEVICES of the process, None on CPU
+    gpu: Optional[int] = None  # CUDA_VISIBLE_DEVICES of the process, None on CPU
     proc: Optional[subprocess.Popen] = None
-    run: Any = None                      # the study's RunSpec, or `ampbench run`'s job index
+    run: Any = None  # the study's RunSpec, or `ampbench run`'s job index
 
 
 def slots_for(max_parallel: int, runs_per_gpu: int, gpus: Optional[list[int]]) -> list[Slot]:
@@ -147,8 +147,13 @@ def make_slots(plan: StudyPlan, only: Optional[list[str]] = None) -> list[Slot]:
     gpus = sorted({s.gpu for s in slots if s.gpu is not None})
     if gpus:
         runs = [r for r in plan.runs if not only or any(fnmatch(r.id, p) for p in only)]
-        check_memory(cfg.runs_per_gpu, gpus, lambda: study_peak(plan, runs, lambda ov: probe_peak(ov, gpus[0])),
-                     gpu_free_bytes, "study.runs_per_gpu")
+        check_memory(
+            cfg.runs_per_gpu,
+            gpus,
+            lambda: study_peak(plan, runs, lambda ov: probe_peak(ov, gpus[0])),
+            gpu_free_bytes,
+            "study.runs_per_gpu",
+        )
     return slots
 
 
@@ -162,8 +167,13 @@ def gpu_free_bytes(gpu: int) -> int:
     return int(torch.cuda.mem_get_info(gpu)[0])
 
 
-def check_memory(k: int, gpus: list[int], peak: Callable[[], Optional[tuple[int, str]]],
-                 free: Callable[[int], int], knob: str) -> None:
+def check_memory(
+    k: int,
+    gpus: list[int],
+    peak: Callable[[], Optional[tuple[int, str]]],
+    free: Callable[[int], int],
+    knob: str,
+) -> None:
     """A clear error when k runs of ``peak()`` bytes each exceed a card's ``free(gpu)`` bytes.
 
     ``peak()`` is asked only when there is a card: (bytes, where the number comes from: a
@@ -179,13 +189,17 @@ def check_memory(k: int, gpus: list[int], peak: Callable[[], Optional[tuple[int,
     for g in gpus:
         have = free(g)
         if need > have:
-            raise UserError(f"{knob}={k} runs of {one / 2**30:.1f} GiB each ({source}) need {need / 2**30:.1f} GiB, "
-                            f"GPU {g} has {have / 2**30:.1f} GiB free: lower {knob}")
+            raise UserError(
+                f"{knob}={k} runs of {one / 2**30:.1f} GiB each ({source}) need {need / 2**30:.1f} GiB, "
+                f"GPU {g} has {have / 2**30:.1f} GiB free: lower {knob}"
+            )
 
 
 def recorded_peak(run_dirs) -> Optional[int]:
     """The largest peak GPU memory the finished runs among these folders recorded in meta.json."""
-    peaks = [RunStore(d).meta().get("peak_gpu_memory_bytes") for d in run_dirs if (Path(d) / "meta.json").is_file()]
+    peaks = [
+        RunStore(d).meta().get("peak_gpu_memory_bytes") for d in run_dirs if (Path(d) / "meta.json").is_file()
+    ]
     peaks = [int(p) for p in peaks if p]
     return max(peaks) if peaks else None
 
@@ -210,18 +224,38 @@ def probe_peak(overrides: list[str], gpu: int = 0) -> int:
     """Train the run's config for PROBE_SECONDS in a throw-away folder on ``gpu``; its peak memory."""
     import tempfile
 
-    dropped = ("runs_dir", "experiment", "run_name", "init_from", "resume", "budget.seconds", "eval.interval",
-               "log.progress")
+    dropped = (
+        "runs_dir",
+        "experiment",
+        "run_name",
+        "init_from",
+        "resume",
+        "budget.seconds",
+        "eval.interval",
+        "log.progress",
+    )
     keep = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") not in dropped]
     with tempfile.TemporaryDirectory(prefix="ampbench-probe-") as tmp:
-        ov = [*keep, f"runs_dir={tmp}", "experiment=probe", f"budget.seconds={PROBE_SECONDS}", "eval.interval=0",
-              "log.progress=false"]
-        proc = subprocess.run([sys.executable, "-m", "ampbench.cmd_run", "probe", *ov], capture_output=True, text=True,
-                              env={**os.environ, "CUDA_VISIBLE_DEVICES": visible_device(gpu)})
+        ov = [
+            *keep,
+            f"runs_dir={tmp}",
+            "experiment=probe",
+            f"budget.seconds={PROBE_SECONDS}",
+            "eval.interval=0",
+            "log.progress=false",
+        ]
+        proc = subprocess.run(
+            [sys.executable, "-m", "ampbench.cmd_run", "probe", *ov],
+            capture_output=True,
+            text=True,
+            env={**os.environ, "CUDA_VISIBLE_DEVICES": visible_device(gpu)},
+        )
         peak = RunStore(Path(tmp) / "probe" / "probe").meta().get("peak_gpu_memory_bytes")
         if proc.returncode != 0 or not peak:
             last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
-            raise UserError(f"the GPU memory probe (a {PROBE_SECONDS:.0f}-s run of the config) failed: {last}")
+            raise UserError(
+                f"the GPU memory probe (a {PROBE_SECONDS:.0f}-s run of the config) failed: {last}"
+            )
         return int(peak)
 
 
@@ -230,11 +264,11 @@ class Scheduler:
     plan: StudyPlan
     log: Callable[[str], None] = print
     slots: list[Slot] = field(default_factory=list)
-    stopped: set[str] = field(default_factory=set)   # ended badly in this invocation: not restarted
-    only: Optional[list[str]] = None                 # shell patterns of the run ids to execute
-    on_poll: Optional[Callable[[], None]] = None     # called once per poll (the live status table)
-    executor: Any = None                             # launcher=slurm: submitit's executor
-    cluster: str = ""                                # its kind: slurm or local
+    stopped: set[str] = field(default_factory=set)  # ended badly in this invocation: not restarted
+    only: Optional[list[str]] = None  # shell patterns of the run ids to execute
+    on_poll: Optional[Callable[[], None]] = None  # called once per poll (the live status table)
+    executor: Any = None  # launcher=slurm: submitit's executor
+    cluster: str = ""  # its kind: slurm or local
 
     def _setup(self) -> None:
         """Slots of this machine (make_slots), or, with launcher=slurm, submissions: one slot per run
@@ -267,11 +301,21 @@ class Scheduler:
     def _spawn(self, slot: Slot, run: RunSpec) -> None:
         d = self.plan.run_dir(run)
         d.mkdir(parents=True, exist_ok=True)
-        slot.proc = start_process(slot, [sys.executable, "-m", "ampbench.study_job", str(self.plan.folder), run.id],
-                                  d / "study_job.log")
+        slot.proc = start_process(
+            slot,
+            [sys.executable, "-m", "ampbench.study_job", str(self.plan.folder), run.id],
+            d / "study_job.log",
+        )
         slot.run = run
-        _write_job(d, host=socket.gethostname(), pid=slot.proc.pid, proc_start=proc_start(slot.proc.pid),
-                   started=time.time(), exit_code=None, gpu=slot.gpu)
+        _write_job(
+            d,
+            host=socket.gethostname(),
+            pid=slot.proc.pid,
+            proc_start=proc_start(slot.proc.pid),
+            started=time.time(),
+            exit_code=None,
+            gpu=slot.gpu,
+        )
         where = f" on GPU {slot.gpu}" if slot.gpu is not None else ""
         self.log(f"start {run.id}{where} (pid {slot.proc.pid})")
 
@@ -282,8 +326,10 @@ class Scheduler:
                 self._record_exit(slot, code)
                 if code != 0:
                     self.stopped.add(slot.run.id)
-                self.log(f"{'done' if code == 0 else 'stopped'} {slot.run.id} (exit {code}, "
-                         f"{RunStore(self.plan.run_dir(slot.run)).meta().get('status', 'no status')})")
+                self.log(
+                    f"{'done' if code == 0 else 'stopped'} {slot.run.id} (exit {code}, "
+                    f"{RunStore(self.plan.run_dir(slot.run)).meta().get('status', 'no status')})"
+                )
                 slot.proc = slot.run = None
 
     def _record_exit(self, slot: Slot, code: int) -> None:
@@ -338,7 +384,11 @@ class Scheduler:
                     states[i] = INTERRUPTED
             for r in runs:  # a stage-2 run whose stage-1 run failed can never start
                 dep = r.depends_on
-                if states[r.id] == PENDING and dep and states.get(dep) in (FAILED, BLOCKED, INTERRUPTED, NOT_SELECTED):
+                if (
+                    states[r.id] == PENDING
+                    and dep
+                    and states.get(dep) in (FAILED, BLOCKED, INTERRUPTED, NOT_SELECTED)
+                ):
                     states[r.id] = BLOCKED
             others = [i for i, s in states.items() if s == RUNNING and i not in mine]
             for i in others:
@@ -348,7 +398,11 @@ class Scheduler:
             if not mine and not others and all(s != PENDING for s in states.values()):
                 return {r.id: states[r.id] for r in runs}
             free = [s for s in self.slots if s.proc is None][: max(0, len(self.slots) - len(others))]
-            ready = [r for r in runs if states[r.id] == PENDING and (r.depends_on is None or states[r.depends_on] == DONE)]
+            ready = [
+                r
+                for r in runs
+                if states[r.id] == PENDING and (r.depends_on is None or states[r.depends_on] == DONE)
+            ]
             if free and ready:
                 self._start(list(zip(free, ready)))
             if self.on_poll is not None:

@@ -30,10 +30,22 @@ from typing import Optional
 
 from ampbench.errors import UserError
 
-SUBMIT_FILE = "study_submit.json"   # the submission of a run: cluster, job id, submitit folder, time
+SUBMIT_FILE = "study_submit.json"  # the submission of a run: cluster, job id, submitit folder, time
 # SLURM states of a job that still holds, or will hold, the run (squeue/sacct names)
-_LIVE = {"PENDING", "RUNNING", "REQUEUED", "REQUEUE_HOLD", "REQUEUE_FED", "CONFIGURING", "COMPLETING",
-         "SUSPENDED", "RESIZING", "STAGE_OUT", "SIGNALING", "RESV_DEL_HOLD"}
+_LIVE = {
+    "PENDING",
+    "RUNNING",
+    "REQUEUED",
+    "REQUEUE_HOLD",
+    "REQUEUE_FED",
+    "CONFIGURING",
+    "COMPLETING",
+    "SUSPENDED",
+    "RESIZING",
+    "STAGE_OUT",
+    "SIGNALING",
+    "RESV_DEL_HOLD",
+}
 
 
 def split_launcher(overrides: list[str]) -> tuple[list[str], list[str]]:
@@ -49,8 +61,10 @@ def split_launcher(overrides: list[str]) -> tuple[list[str], list[str]]:
     names = [o.split("=", 1)[1] for o in launcher if o.split("=", 1)[0].lstrip("+~") == "launcher"]
     bad = [n for n in names if n not in ("local", "slurm")]
     if bad:
-        raise UserError(f"launcher={bad[0]}: a study starts its runs itself (study.max_parallel, "
-                        "study.runs_per_gpu) or submits them with launcher=slurm; choose local or slurm")
+        raise UserError(
+            f"launcher={bad[0]}: a study starts its runs itself (study.max_parallel, "
+            "study.runs_per_gpu) or submits them with launcher=slurm; choose local or slurm"
+        )
     return keep, launcher
 
 
@@ -70,8 +84,13 @@ def make_executor(lc, folder: Path, name: str):
 
     cluster = "local" if lc.local_executor else "slurm"
     executor = submitit.AutoExecutor(folder=str(Path(folder) / ".submitit" / "%j"), cluster=cluster)
-    params = dict(name=f"ampbench-{name}", timeout_min=lc.timeout_min, cpus_per_task=lc.cpus_per_task,
-                  gpus_per_node=lc.gpus_per_node, mem_gb=lc.mem_gb)
+    params = dict(
+        name=f"ampbench-{name}",
+        timeout_min=lc.timeout_min,
+        cpus_per_task=lc.cpus_per_task,
+        gpus_per_node=lc.gpus_per_node,
+        mem_gb=lc.mem_gb,
+    )
     if lc.partition:
         params["slurm_partition"] = lc.partition
     executor.update_parameters(**params)
@@ -135,9 +154,18 @@ def submit(executor, cluster: str, folder: Path, run_ids: list[str]) -> list[Sub
     for run_id, job in zip(run_ids, jobs):
         run_dir = Path(folder) / run_id
         run_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(run_dir / SUBMIT_FILE, json.dumps(
-            {"cluster": cluster, "job_id": str(job.job_id), "folder": str(Path(job.paths.folder).resolve()),
-             "host": socket.gethostname(), "submitted": time.time()}))
+        atomic_write_text(
+            run_dir / SUBMIT_FILE,
+            json.dumps(
+                {
+                    "cluster": cluster,
+                    "job_id": str(job.job_id),
+                    "folder": str(Path(job.paths.folder).resolve()),
+                    "host": socket.gethostname(),
+                    "submitted": time.time(),
+                }
+            ),
+        )
         out.append(SubmittedJob(job, run_dir, cluster))
     return out
 
@@ -183,13 +211,24 @@ def run_submitted(folder: str, run_id: str) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     with open(run_dir / "study_job.log", "ab") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "ampbench.study_job", folder, run_id],
-                                stdout=out, stderr=subprocess.STDOUT, env=env)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "ampbench.study_job", folder, run_id],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env=env,
+        )
     # SLURM signals every process of the job; the local executor only this one: pass it on
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda s, f: proc.send_signal(signal.SIGTERM))
-    _write_job(run_dir, host=socket.gethostname(), pid=proc.pid, proc_start=proc_start(proc.pid),
-               started=time.time(), exit_code=None, job_id=str(submitit.JobEnvironment().job_id))
+    _write_job(
+        run_dir,
+        host=socket.gethostname(),
+        pid=proc.pid,
+        proc_start=proc_start(proc.pid),
+        started=time.time(),
+        exit_code=None,
+        job_id=str(submitit.JobEnvironment().job_id),
+    )
     code = proc.wait()
     _write_job(run_dir, exit_code=code, ended=time.time())
     return code

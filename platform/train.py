@@ -23,12 +23,19 @@ from ampbench import provenance
 from ampbench.builders import build_env, build_run, resolve_device
 from ampbench.compose import override_files
 from ampbench.envs.errors import NonFiniteActionError
-from ampbench.errors import RunFailed, RunInterrupted, RunPruned, TrainingDiverged, UserError
+from ampbench.errors import RunFailed, RunPruned, TrainingDiverged, UserError
 from ampbench.progress import TrainProgress
 from ampbench.runlock import LockLost, RunLock
 from ampbench.runlog import run_log
-from ampbench.runstore import (RunStore, atomic_write_text, check_resume_overrides, iso_time, load_learner_state,
-                               one_line, remove_temp_files)
+from ampbench.runstore import (
+    RunStore,
+    atomic_write_text,
+    check_resume_overrides,
+    iso_time,
+    load_learner_state,
+    one_line,
+    remove_temp_files,
+)
 from ampbench.stop import StopSignals
 from ampbench.warmstart import warm_start
 
@@ -37,8 +44,13 @@ class Callback(Protocol):
     def on_log(self, step: int, row: dict[str, float]) -> None: ...
 
 
-def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = (),
-              quiet: bool = False, overrides: list[str] | None = None) -> dict[str, float]:
+def train_run(
+    cfg: DictConfig,
+    run_dir: Path,
+    callbacks: Iterable[Callback] = (),
+    quiet: bool = False,
+    overrides: list[str] | None = None,
+) -> dict[str, float]:
     """Train one run into ``run_dir`` (resuming it when ``cfg.resume``); returns the last row.
 
     ``overrides`` (the job's Hydra overrides) are kept in meta.json, so that `ampbench resume`
@@ -63,9 +75,12 @@ def train_run(cfg: DictConfig, run_dir: Path, callbacks: Iterable[Callback] = ()
                     return row
                 except BaseException as e:
                     _record_end(store, e)
-                    log.info("%s: %s", store.meta().get("status"), store.meta().get("error", type(e).__name__))
-                    if isinstance(e, Exception) and not isinstance(e, (UserError, RunFailed, RunPruned,
-                                                                       TrainingDiverged, LockLost)):
+                    log.info(
+                        "%s: %s", store.meta().get("status"), store.meta().get("error", type(e).__name__)
+                    )
+                    if isinstance(e, Exception) and not isinstance(
+                        e, (UserError, RunFailed, RunPruned, TrainingDiverged, LockLost)
+                    ):
                         raise RunFailed(one_line(e), run_dir) from e
                     raise
     finally:
@@ -86,9 +101,19 @@ def _open_store(cfg: DictConfig, run_dir: Path, device, overrides) -> tuple[RunS
         meta = provenance.collect(str(device))
         # the per-combination files its overrides applied (without overrides: not known here)
         files = {"override_files": override_files(list(overrides))} if overrides is not None else {}
-        store = RunStore.create(run_dir, cfg, {**meta, **files, "overrides": list(overrides or []),
-                                               "experiment": cfg.experiment, "seed": cfg.seed,
-                                               "tags": dict(cfg.tags), "backend": _backend_used(cfg)})
+        store = RunStore.create(
+            run_dir,
+            cfg,
+            {
+                **meta,
+                **files,
+                "overrides": list(overrides or []),
+                "experiment": cfg.experiment,
+                "seed": cfg.seed,
+                "tags": dict(cfg.tags),
+                "backend": _backend_used(cfg),
+            },
+        )
         return store, None
     if not store.exists():
         raise UserError(f"cannot resume {run_dir}: no run there")
@@ -100,23 +125,43 @@ def _open_store(cfg: DictConfig, run_dir: Path, device, overrides) -> tuple[RunS
         store.set_status("failed", error=str(e))
         raise
     if state is None:
-        print(f"ampbench: {run_dir} has no checkpoint (stopped before its first one): starting it over",
-              flush=True)
-    meta = {k: v for k, v in store.meta().items() if k not in ("error", "traceback", "end_time", "end_time_iso")}
+        print(
+            f"ampbench: {run_dir} has no checkpoint (stopped before its first one): starting it over",
+            flush=True,
+        )
+    meta = {
+        k: v for k, v in store.meta().items() if k not in ("error", "traceback", "end_time", "end_time_iso")
+    }
     now = time.time()
     if changes:  # accepted with run.allow_changes=true: the run's record says what changed, when
         meta["override_history"] = meta.get("override_history", []) + [
-            {"time": now, "time_iso": iso_time(now), "previous": meta.get("overrides", []), "changes": changes}]
+            {
+                "time": now,
+                "time_iso": iso_time(now),
+                "previous": meta.get("overrides", []),
+                "changes": changes,
+            }
+        ]
         meta["overrides"] = list(overrides or [])
-        meta["override_files"] = override_files(list(overrides or []))   # those the new overrides apply
+        meta["override_files"] = override_files(list(overrides or []))  # those the new overrides apply
         atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
         print(f"ampbench: {run_dir}: resuming with changed overrides: {'; '.join(changes)}", flush=True)
-    store.write_meta({**meta, "resumed_at": now, "resumed_at_iso": iso_time(now),
-                      "command": provenance.command(), "pid": os.getpid(), "host": socket.gethostname()})
+    store.write_meta(
+        {
+            **meta,
+            "resumed_at": now,
+            "resumed_at_iso": iso_time(now),
+            "command": provenance.command(),
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+        }
+    )
     return store, state
 
 
-def _train(cfg, store: RunStore, state, callbacks, quiet, stop: StopSignals, lock: RunLock) -> dict[str, float]:
+def _train(
+    cfg, store: RunStore, state, callbacks, quiet, stop: StopSignals, lock: RunLock
+) -> dict[str, float]:
     objs = build_run(cfg)
     stop.check("during the build: no checkpoint (resume starts the run over)")
     lock.refresh(force=True)
@@ -141,8 +186,16 @@ def _record_end(store: RunStore, e: BaseException) -> None:
 
 
 class _Trainer:
-    def __init__(self, cfg: DictConfig, store: RunStore, objs, callbacks: list, quiet: bool,
-                 stop: StopSignals, lock: RunLock) -> None:
+    def __init__(
+        self,
+        cfg: DictConfig,
+        store: RunStore,
+        objs,
+        callbacks: list,
+        quiet: bool,
+        stop: StopSignals,
+        lock: RunLock,
+    ) -> None:
         self.cfg, self.store, self.objs, self.callbacks = cfg, store, objs, callbacks
         self.stop, self.lock = stop, lock
         self.learner = objs.learner
@@ -150,7 +203,7 @@ class _Trainer:
         self.total_steps = max(1, math.ceil(cfg.total_env_steps / self.n))  # vectorised steps
         self.writer = store.metrics_writer()
         self.wall_offset = 0.0
-        self.episodes = 0              # finished training episodes, cumulative
+        self.episodes = 0  # finished training episodes, cumulative
         self.progress = TrainProgress(self.total_steps, self.n, enabled=cfg.log.progress and not quiet)
         self.tb = _tensorboard(store.path) if cfg.log.tensorboard else None
         self.eval_env = None
@@ -161,8 +214,9 @@ class _Trainer:
         elif self.cfg.resume:  # killed before its first checkpoint: start over, rows included
             self.writer.truncate_after(0)
         elif self.cfg.init_from:
-            src = warm_start(self.learner, self.cfg.init_from, self.cfg.seed, self.cfg.init_parts,
-                             self.cfg.runs_dir)
+            src = warm_start(
+                self.learner, self.cfg.init_from, self.cfg.seed, self.cfg.init_parts, self.cfg.runs_dir
+            )
             self.store.update_meta(init_from=str(src), init_parts=self.cfg.init_parts)
         self.stop.check("before the training loop: no checkpoint (resume starts the run over)")
         self.store.set_status("running")
@@ -172,7 +226,7 @@ class _Trainer:
             with self.progress:
                 row = self._loop()
         except (RunPruned, KeyboardInterrupt):
-            self._checkpoint()    # a pruned or interrupted run can be resumed or inspected
+            self._checkpoint()  # a pruned or interrupted run can be resumed or inspected
             raise
         self._checkpoint()
         self._record_stop()
@@ -204,10 +258,12 @@ class _Trainer:
             try:
                 learner.iterate()
             except NonFiniteActionError as e:
-                raise TrainingDiverged(f"the policy's actions became NaN or inf at step {learner.step} ({e}); "
-                                       "the losses before it are in metrics.csv") from None
+                raise TrainingDiverged(
+                    f"the policy's actions became NaN or inf at step {learner.step} ({e}); "
+                    "the losses before it are in metrics.csv"
+                ) from None
             self.progress.advance(learner.step)
-            if self._over_budget():   # decided once per iteration: the last one logs and evaluates
+            if self._over_budget():  # decided once per iteration: the last one logs and evaluates
                 self.stopped_by = "budget"
             done = learner.step >= self.total_steps or self.stopped_by is not None
             extra = {}
@@ -228,9 +284,21 @@ class _Trainer:
         metrics = self.learner.metrics.pop()
         self.episodes += int(self.learner.metrics.last_counts.get("episode_return", 0))
         prev = self.writer.rows[-1] if self.writer.rows else None
-        rate = ((step - prev["step"]) * self.n / max(wall - prev["wall_time"], 1e-9)) if prev else step * self.n / max(wall, 1e-9)
-        row = {"step": step, "env_steps": step * self.n, "episodes": self.episodes, "wall_time": round(wall, 3),
-               "steps_per_s": round(rate, 1), **metrics, **_env_stats(self.learner.env), **extra}
+        rate = (
+            ((step - prev["step"]) * self.n / max(wall - prev["wall_time"], 1e-9))
+            if prev
+            else step * self.n / max(wall, 1e-9)
+        )
+        row = {
+            "step": step,
+            "env_steps": step * self.n,
+            "episodes": self.episodes,
+            "wall_time": round(wall, 3),
+            "steps_per_s": round(rate, 1),
+            **metrics,
+            **_env_stats(self.learner.env),
+            **extra,
+        }
         self.writer.append(row)
         self.progress.show(row)
         if self.tb is not None:
@@ -241,9 +309,10 @@ class _Trainer:
         for cb in self.callbacks:
             cb.on_log(step, row)
         bad = non_finite_losses(metrics)
-        if bad:   # the row is written first: it shows the blow-up
-            raise TrainingDiverged(f"training diverged at step {step}: " +
-                                   ", ".join(f"{k} = {v}" for k, v in bad.items()))
+        if bad:  # the row is written first: it shows the blow-up
+            raise TrainingDiverged(
+                f"training diverged at step {step}: " + ", ".join(f"{k} = {v}" for k, v in bad.items())
+            )
         return row
 
     def _evaluate(self) -> float:
@@ -251,10 +320,12 @@ class _Trainer:
 
         if self.eval_env is None:
             n = max(1, min(self.cfg.eval.episodes, 16))
-            self.eval_env = build_env(self.cfg, self.objs.device, self.objs.motion_lib, n=n,
-                                      seed=self.cfg.seed + 10_000)
-        return mean_episode_return(self.eval_env, self.learner.policy(), self.cfg.eval.episodes,
-                                   self.cfg.eval.max_steps)
+            self.eval_env = build_env(
+                self.cfg, self.objs.device, self.objs.motion_lib, n=n, seed=self.cfg.seed + 10_000
+            )
+        return mean_episode_return(
+            self.eval_env, self.learner.policy(), self.cfg.eval.episodes, self.cfg.eval.max_steps
+        )
 
     def _checkpoint(self) -> None:
         """Save, unless a parameter is NaN or inf: then the last finite checkpoint stays."""
@@ -262,13 +333,21 @@ class _Trainer:
         learner_state = self.learner.state_dict()
         bad = non_finite_entry(learner_state)
         if bad is not None:
-            raise TrainingDiverged(f"training diverged by step {self.learner.step}: {bad} holds NaN or inf; "
-                                   "the last finite checkpoint is kept")
-        self.store.save_checkpoint({
-            "learner": learner_state,
-            "trainer": {"step": self.learner.step, "wall_time": wall, "episodes": self.episodes,
-                        "torch_rng": torch.get_rng_state()},
-        })
+            raise TrainingDiverged(
+                f"training diverged by step {self.learner.step}: {bad} holds NaN or inf; "
+                "the last finite checkpoint is kept"
+            )
+        self.store.save_checkpoint(
+            {
+                "learner": learner_state,
+                "trainer": {
+                    "step": self.learner.step,
+                    "wall_time": wall,
+                    "episodes": self.episodes,
+                    "torch_rng": torch.get_rng_state(),
+                },
+            }
+        )
         self.lock.refresh()
 
     def _restore(self, state: dict[str, Any]) -> None:
@@ -335,6 +414,7 @@ def _tensorboard(path: Path):
     try:
         from torch.utils.tensorboard import SummaryWriter
     except ImportError as e:
-        raise UserError("log.tensorboard=true needs the tensorboard package: "
-                        "pip install 'ampbench[tensorboard]'") from e
+        raise UserError(
+            "log.tensorboard=true needs the tensorboard package: pip install 'ampbench[tensorboard]'"
+        ) from e
     return SummaryWriter(str(path / "tensorboard"))

@@ -19,16 +19,30 @@ from ampbench.errors import UserError
 
 # key -> (lowest allowed, lowest included?): checked where the key exists (per algorithm)
 _AT_LEAST = {
-    "total_env_steps": 1, "log.interval": 1, "log.checkpoint_interval": 0, "eval.interval": 0,
-    "eval.episodes": 1, "eval.max_steps": 1, "seed": 0, "env.max_episode_steps": 1,
-    "env.num_envs": 1, "algo.batch_size": 1, "algo.warmup_steps": 0, "algo.n_step": 1,
-    "algo.collect_steps": 1, "algo.num_steps": 1, "algo.epochs": 1, "algo.minibatches": 1,
+    "total_env_steps": 1,
+    "log.interval": 1,
+    "log.checkpoint_interval": 0,
+    "eval.interval": 0,
+    "eval.episodes": 1,
+    "eval.max_steps": 1,
+    "seed": 0,
+    "env.max_episode_steps": 1,
+    "env.num_envs": 1,
+    "algo.batch_size": 1,
+    "algo.warmup_steps": 0,
+    "algo.n_step": 1,
+    "algo.collect_steps": 1,
+    "algo.num_steps": 1,
+    "algo.epochs": 1,
+    "algo.minibatches": 1,
     "algo.amp.batch_size": 0,  # 0: the PPO minibatch size
-    "algo.amp.expert_transitions": 1, "replay.capacity": 1,
-    "run.max_jobs": 1, "algo.updates_per_step": 0,
+    "algo.amp.expert_transitions": 1,
+    "replay.capacity": 1,
+    "run.max_jobs": 1,
+    "algo.updates_per_step": 0,
 }
 _POSITIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.lr", "algo.amp.lr", "run.lock_stale_s")
-_UNIT = ("algo.gamma", "algo.tau", "algo.gae_lambda")        # in (0, 1]
+_UNIT = ("algo.gamma", "algo.tau", "algo.gae_lambda")  # in (0, 1]
 _CHOICES = {"replay.kind": ("uniform", "prioritized", "recent"), "init_parts": ("actor", "all")}
 _DEVICE = re.compile(r"^(auto|cpu|cuda(:\d+)?)$")
 _NAMES = ("experiment", "run_name")
@@ -74,7 +88,9 @@ def _check_known_keys(node: Any, prefix: str) -> None:
     for k in node.keys():
         key = f"{prefix}{k}"
         if fields is not None and k not in fields and key != "hydra":
-            raise UserError(f"{key}: no such config key in {kind.__name__} (a '+' override adds keys nothing reads)")
+            raise UserError(
+                f"{key}: no such config key in {kind.__name__} (a '+' override adds keys nothing reads)"
+            )
         if key != "tags":
             _check_known_keys(node._get_node(k), f"{key}.")
 

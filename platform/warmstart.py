@@ -9,7 +9,7 @@ from ampbench.runstore import RunStore, load_learner_state
 
 
 def resolve_init_from(init_from: str | Path, seed: int, runs_dir: str | Path = "runs") -> Path:
-    """A run folder as given, or in an experiment folder the run of the same seed (names as `ls` shows them)."""
+    """A run folder as given, or in an experiment folder the run of the same seed (names as `ls` shows)."""
     from ampbench.runstore import resolve_folder
 
     src = resolve_folder(init_from, runs_dir)

@@ -24,11 +24,11 @@ from ampbench.envs.go2 import robot
 
 
 def collect(env, mode: str, horizon: int, rounds: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """AMP pairs of ``rounds`` x ``horizon`` steps from reference-state resets (pairs of fallen worlds dropped)."""
+    """AMP pairs of ``rounds`` x ``horizon`` steps from reference-state resets (fallen worlds dropped)."""
     lib, seen = env.motion_lib, {}
     state_at = lib.state_at
 
-    def recording_state_at(clip, time):   # the reset's clip and phase, to track the clip from there
+    def recording_state_at(clip, time):  # the reset's clip and phase, to track the clip from there
         seen["clip"], seen["time"] = clip.clone(), time.clone()
         return state_at(clip, time)
 
@@ -50,7 +50,7 @@ def collect(env, mode: str, horizon: int, rounds: int) -> tuple[torch.Tensor, to
                 td["action"] = action
                 out = env.step(td)
                 alive &= ~out["next", "done"].reshape(-1)
-                if k >= 2:   # skip the first steps after the reset
+                if k >= 2:  # skip the first steps after the reset
                     s_all.append(out["amp_obs"][alive])
                     s_next_all.append(out["next", "amp_obs"][alive])
                 td = out["next"].clone()
@@ -59,8 +59,16 @@ def collect(env, mode: str, horizon: int, rounds: int) -> tuple[torch.Tensor, to
     return torch.cat(s_all), torch.cat(s_next_all)
 
 
-def probe(amp_template: AMPComponent, data: dict, grad_penalty: float, normalizer: str, steps: int,
-          batch: int, lr: float, input_noise: float = 0.0) -> dict[str, float]:
+def probe(
+    amp_template: AMPComponent,
+    data: dict,
+    grad_penalty: float,
+    normalizer: str,
+    steps: int,
+    batch: int,
+    lr: float,
+    input_noise: float = 0.0,
+) -> dict[str, float]:
     """Train a fresh discriminator on expert vs ``track``; mean style score of each held-out source."""
     torch.manual_seed(0)
     cfg = copy.deepcopy(amp_template.cfg)
@@ -79,7 +87,9 @@ def probe(amp_template: AMPComponent, data: dict, grad_penalty: float, normalize
         opt.zero_grad()
         (out["loss_amp"] + out["loss_grad"]).backward()
         opt.step()
-    scores = {m: amp.style_score(s[split[m]:], s_next[split[m]:]).mean().item() for m, (s, s_next) in data.items()}
+    scores = {
+        m: amp.style_score(s[split[m] :], s_next[split[m] :]).mean().item() for m, (s, s_next) in data.items()
+    }
     scores["expert"] = amp.style_score(*amp.sample_expert(5000)).mean().item()
     return scores
 
@@ -93,9 +103,18 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--num-envs", type=int, default=64)
     args = ap.parse_args()
-    run = build_run(compose_run(["algo=sac_amp", "scale=cpu", "backend=mujoco", "seed=0",
-                                 f"env.num_envs={args.num_envs}",
-                                 f"algo.amp.discriminator.hidden=[{','.join(map(str, args.hidden))}]"]))
+    run = build_run(
+        compose_run(
+            [
+                "algo=sac_amp",
+                "scale=cpu",
+                "backend=mujoco",
+                "seed=0",
+                f"env.num_envs={args.num_envs}",
+                f"algo.amp.discriminator.hidden=[{','.join(map(str, args.hidden))}]",
+            ]
+        )
+    )
     env, amp = run.learner.env, run.learner.amp
     torch.manual_seed(0)
     data = {m: collect(env, m, horizon=40, rounds=10) for m in ("track", "stand", "random")}
@@ -104,8 +123,11 @@ def main() -> None:
         for gp in args.grad_penalty:
             for noise in args.input_noise:
                 scores = probe(amp, data, gp, norm, args.steps, batch=1024, lr=1e-3, input_noise=noise)
-                print(f"normalizer={norm} grad_penalty={gp} input_noise={noise}: "
-                      + " ".join(f"{k}={v:.3f}" for k, v in scores.items()), flush=True)
+                print(
+                    f"normalizer={norm} grad_penalty={gp} input_noise={noise}: "
+                    + " ".join(f"{k}={v:.3f}" for k, v in scores.items()),
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

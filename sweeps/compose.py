@@ -93,7 +93,9 @@ def compose_sweep(req: SweepRequest) -> SweepConfig:
     finally:
         GlobalHydra.instance().clear()
     if not isinstance(cfg, SweepConfig):
-        raise UserError(f"sweep config {req.sweep} does not start from sweep_schema (defaults: [sweep_schema, _self_])")
+        raise UserError(
+            f"sweep config {req.sweep} does not start from sweep_schema (defaults: [sweep_schema, _self_])"
+        )
     cfg.name = cfg.name or req.sweep
     if req.workers is not None:
         cfg.workers = req.workers

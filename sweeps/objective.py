@@ -26,7 +26,9 @@ def check_objective(reduce: str, fraction: float, bounds) -> None:
 def reduce_metric(table: pd.DataFrame, metric: str, reduce: str, fraction: float) -> float:
     """The raw objective: mean over the last fraction of rows, mean-over-steps AUC, or last row."""
     if metric not in table.columns:
-        raise KeyError(f"metric {metric!r} is not in the metrics table (columns: {', '.join(map(str, table.columns))})")
+        raise KeyError(
+            f"metric {metric!r} is not in the metrics table (columns: {', '.join(map(str, table.columns))})"
+        )
     rows = table[[c for c in ("env_steps", metric) if c in table.columns]].dropna(subset=[metric])
     if rows.empty:
         raise ValueError(f"metric {metric!r} has no values yet")
@@ -102,5 +104,7 @@ class TimeLimitCallback:
     def on_log(self, step: int, row: dict) -> None:
         elapsed = self._clock() - self.t0
         if elapsed > self.limit_s:
-            raise RunPruned(f"trial time limit sweep.trial_timeout_s={self.limit_s:g} reached at step {step} "
-                            f"({elapsed:.0f} s)")
+            raise RunPruned(
+                f"trial time limit sweep.trial_timeout_s={self.limit_s:g} reached at step {step} "
+                f"({elapsed:.0f} s)"
+            )

@@ -51,6 +51,7 @@ def params_for_scale(cfg, overrides: list[str]) -> dict:
             is_group = isinstance(v, dict) and "type" not in v and isinstance(out.get(k), dict)
             out[k] = merge(out[k], v) if is_group else v
         return out
+
     return merge(dict(cfg.params), dict(cfg.cpu_params))
 
 
@@ -106,8 +107,18 @@ def launch_workers(folder: Path, n: int, platform: SweepPlatform, study=None) ->
         cmd = [*platform.worker_command, str(folder), "--index", str(i)]
         # own session: a terminal's Ctrl-C reaches the parent only, which forwards it once
         # (a worker signalled twice would stop at once, without its checkpoint)
-        procs.append((subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=worker_env(i, platform),
-                                       start_new_session=True), out))
+        procs.append(
+            (
+                subprocess.Popen(
+                    cmd,
+                    stdout=out,
+                    stderr=subprocess.STDOUT,
+                    env=worker_env(i, platform),
+                    start_new_session=True,
+                ),
+                out,
+            )
+        )
     print(f"sweep: {n} workers started (logs in {logs})", file=sys.stderr)
     with _forward_signals([p for p, _ in procs]):
         seen: set[int] = set()
@@ -143,8 +154,10 @@ def _forward_signals(procs):
         return
 
     def forward(signum, frame):
-        print(f"sweep: {signal.Signals(signum).name}: stopping the workers (their runs checkpoint)",
-              file=sys.stderr)
+        print(
+            f"sweep: {signal.Signals(signum).name}: stopping the workers (their runs checkpoint)",
+            file=sys.stderr,
+        )
         for p in procs:
             if p.poll() is None:
                 p.send_signal(signum)
@@ -181,8 +194,10 @@ def run_sweep(tokens: list[str], platform: SweepPlatform) -> int:
         codes = launch_workers(folder, cfg.workers, platform, study)
         dead = [f"worker {i} (exit {c})" for i, c in enumerate(codes) if c != 0]
         if dead:
-            print(f"sweep: {', '.join(dead)} stopped abnormally; re-run the command to continue the study",
-                  file=sys.stderr)
+            print(
+                f"sweep: {', '.join(dead)} stopped abnormally; re-run the command to continue the study",
+                file=sys.stderr,
+            )
             status = 1
     outputs = write_sensitivity(study, folder, cfg)
     print(summary(study))

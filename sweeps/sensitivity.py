@@ -54,10 +54,13 @@ def write_plots(study: optuna.Study, folder: Path, name: str) -> dict[str, Path]
     matplotlib.use("Agg")
     from optuna.visualization import matplotlib as ovm
 
-    out = {"slice": _save(ovm.plot_slice(study), folder / "slice.png"),
-           "parallel_coordinate": _save(ovm.plot_parallel_coordinate(study), folder / "parallel_coordinate.png")}
-    out["importances_png"] = _save(ovm.plot_param_importances(study, evaluator=evaluator(name)),
-                                   folder / "importances.png")
+    out = {
+        "slice": _save(ovm.plot_slice(study), folder / "slice.png"),
+        "parallel_coordinate": _save(ovm.plot_parallel_coordinate(study), folder / "parallel_coordinate.png"),
+    }
+    out["importances_png"] = _save(
+        ovm.plot_param_importances(study, evaluator=evaluator(name)), folder / "importances.png"
+    )
     return out
 
 
@@ -66,8 +69,7 @@ def best_trials_table(study: optuna.Study, top_k: int) -> list[str]:
     done = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
     done.sort(key=lambda t: t.value, reverse=study.direction == optuna.study.StudyDirection.MAXIMIZE)
     names = sorted({k for t in done for k in t.params})
-    rows = ["| trial | objective | raw | " + " | ".join(names) + " | run |",
-            "|---" * (len(names) + 4) + "|"]
+    rows = ["| trial | objective | raw | " + " | ".join(names) + " | run |", "|---" * (len(names) + 4) + "|"]
     for t in done[:top_k]:
         raw = ", ".join(f"{v:.4g}" for v in t.user_attrs.get("raw", []))
         cells = [_fmt(t.params.get(n, "")) for n in names]
@@ -86,9 +88,14 @@ def write_sensitivity(study: optuna.Study, folder: Path, cfg) -> dict[str, Path]
     folder = Path(folder)
     trials = study.get_trials(deepcopy=False)
     counts = Counter(t.state.name for t in trials)
-    lines = [f"# Sensitivity: study `{study.study_name}`", "",
-             f"Objective ({cfg.direction}): {study.user_attrs.get('objective', '')}.", "",
-             "Trials: " + (", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none") + ".", ""]
+    lines = [
+        f"# Sensitivity: study `{study.study_name}`",
+        "",
+        f"Objective ({cfg.direction}): {study.user_attrs.get('objective', '')}.",
+        "",
+        "Trials: " + (", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none") + ".",
+        "",
+    ]
     out: dict[str, Path] = {}
     n_done = counts.get("COMPLETE", 0)
     if n_done >= 2:
@@ -97,7 +104,12 @@ def write_sensitivity(study: optuna.Study, folder: Path, cfg) -> dict[str, Path]
             (folder / "importances.json").write_text(json.dumps(imp, indent=2))
             out["importances"] = folder / "importances.json"
             out.update(write_plots(study, folder, cfg.importance))
-            lines += [f"## Parameter importances ({cfg.importance})", "", "| parameter | importance |", "|---|---|"]
+            lines += [
+                f"## Parameter importances ({cfg.importance})",
+                "",
+                "| parameter | importance |",
+                "|---|---|",
+            ]
             lines += [f"| {k} | {v:.3f} |" for k, v in imp.items()]
             lines += ["", "Plots: `importances.png`, `slice.png`, `parallel_coordinate.png`.", ""]
         except Exception as exc:  # noqa: BLE001 - e.g. too few distinct values: say so, don't invent numbers
@@ -108,8 +120,11 @@ def write_sensitivity(study: optuna.Study, folder: Path, cfg) -> dict[str, Path]
     failed = [t for t in trials if t.state == TrialState.FAIL]
     if failed:
         lines += ["## Failed trials", ""]
-        lines += [f"- trial {t.number}: {t.user_attrs.get('error', 'no error recorded (worker stopped: heartbeat went stale)')}"
-                  for t in failed]
+        lines += [
+            f"- trial {t.number}: "
+            f"{t.user_attrs.get('error', 'no error recorded (worker stopped: heartbeat went stale)')}"
+            for t in failed
+        ]
         lines.append("")
     out["md"] = folder / "sensitivity.md"
     out["md"].write_text("\n".join(lines))

@@ -16,14 +16,14 @@ _KEYS = {"type", "low", "high", "log", "step", "choices", "times"}
 class Param:
     """One searched value: the config key it sets and how it is drawn."""
 
-    key: str                         # Hydra override key, e.g. algo.actor_lr or replay
-    kind: str                        # float | int | categorical
+    key: str  # Hydra override key, e.g. algo.actor_lr or replay
+    kind: str  # float | int | categorical
     low: Optional[float] = None
     high: Optional[float] = None
     log: bool = False
     step: Optional[float] = None
     choices: Optional[tuple] = None
-    times: Optional[str] = None      # the drawn value is a ratio: key = value * config[times]
+    times: Optional[str] = None  # the drawn value is a ratio: key = value * config[times]
 
     @property
     def name(self) -> str:
@@ -44,7 +44,9 @@ class Param:
         if self.kind == "int":
             return list(range(int(self.low), int(self.high) + 1, int(self.step or 1)))
         if self.step is None:
-            raise UserError(f"sweep.params.{self.key}: the grid sampler needs 'step' (or choices) for a float")
+            raise UserError(
+                f"sweep.params.{self.key}: the grid sampler needs 'step' (or choices) for a float"
+            )
         n = int(math.floor((self.high - self.low) / self.step + 1e-9)) + 1
         return [self.low + i * self.step for i in range(n)]
 
@@ -53,7 +55,9 @@ class Param:
         if self.kind == "categorical":
             return trial.suggest_categorical(self.name, list(self.choices))
         if self.kind == "int":
-            return trial.suggest_int(self.name, int(self.low), int(self.high), step=int(self.step or 1), log=self.log)
+            return trial.suggest_int(
+                self.name, int(self.low), int(self.high), step=int(self.step or 1), log=self.log
+            )
         return trial.suggest_float(self.name, self.low, self.high, step=self.step, log=self.log)
 
 
@@ -72,10 +76,14 @@ def parse_param(key: str, spec: Any) -> Param:
     if isinstance(spec, (list, tuple)):
         spec = {"type": "categorical", "choices": list(spec)}
     if not isinstance(spec, dict):
-        raise UserError(f"sweep.params.{key}: expected a mapping (type, low, high...) or a list of choices, got {spec!r}")
+        raise UserError(
+            f"sweep.params.{key}: expected a mapping (type, low, high...) or a list of choices, got {spec!r}"
+        )
     unknown = sorted(set(spec) - _KEYS)
     if unknown:
-        raise UserError(f"sweep.params.{key}: unknown field(s) {', '.join(unknown)} (allowed: {', '.join(sorted(_KEYS))})")
+        raise UserError(
+            f"sweep.params.{key}: unknown field(s) {', '.join(unknown)} (allowed: {', '.join(sorted(_KEYS))})"
+        )
     kind = spec.get("type", "categorical" if "choices" in spec else "float")
     if kind not in _KINDS:
         raise UserError(f"sweep.params.{key}: type must be one of {', '.join(_KINDS)}, got {kind!r}")
@@ -87,7 +95,9 @@ def parse_param(key: str, spec: Any) -> Param:
         return Param(key, kind, choices=tuple(choices), times=times)
     low, high = _number(key, spec, "low"), _number(key, spec, "high")
     if not low < high:
-        raise UserError(f"sweep.params.{key}: empty range [{spec['low']}, {spec['high']}] (low must be < high)")
+        raise UserError(
+            f"sweep.params.{key}: empty range [{spec['low']}, {spec['high']}] (low must be < high)"
+        )
     log = bool(spec.get("log", False))
     if log and low <= 0:
         raise UserError(f"sweep.params.{key}: a log range needs low > 0, got {spec['low']}")
@@ -95,7 +105,10 @@ def parse_param(key: str, spec: Any) -> Param:
     if step is not None:
         step = _number(key, spec, "step")
         if step <= 0 or step > high - low:
-            raise UserError(f"sweep.params.{key}: step {spec['step']} must be > 0 and fit in [{spec['low']}, {spec['high']}]")
+            raise UserError(
+                f"sweep.params.{key}: step {spec['step']} must be > 0 "
+                f"and fit in [{spec['low']}, {spec['high']}]"
+            )
         if log:
             raise UserError(f"sweep.params.{key}: 'step' and 'log' cannot be combined")
     if kind == "int" and any(float(v) != int(v) for v in (low, high) if v is not None):

@@ -47,7 +47,7 @@ def engine_url(url: str) -> str:
     import importlib.util
 
     if importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2") is not None:
-        return "postgresql+psycopg2://" + url[len("postgresql://"):]
+        return "postgresql+psycopg2://" + url[len("postgresql://") :]
     return url
 
 
@@ -59,7 +59,7 @@ def open_storage(
 ) -> optuna.storages.BaseStorage:
     """Open (and check) a storage; an unreachable one is a UserError and nothing is written."""
     if is_journal(url):
-        path = Path(url[len(JOURNAL_PREFIX):]).expanduser()
+        path = Path(url[len(JOURNAL_PREFIX) :]).expanduser()
         if not path.parent.is_dir():
             raise UserError(f"storage {url} is unreachable: folder {path.parent} does not exist")
         try:
@@ -68,7 +68,7 @@ def open_storage(
         except Exception as exc:  # noqa: BLE001 - any failure to open is the user's storage problem
             raise UserError(f"storage {url} is unreachable: {_one_line(exc)}") from None
     if url.startswith("sqlite:///"):
-        db = Path(url[len("sqlite:///"):].split("?")[0])
+        db = Path(url[len("sqlite:///") :].split("?")[0])
         if str(db) not in ("", ":memory:") and not db.parent.is_dir():
             raise UserError(f"storage {url} is unreachable: folder {db.parent} does not exist")
     kwargs = {}
@@ -76,9 +76,11 @@ def open_storage(
         # Several workers share one SQLite file: wait for its lock instead of failing at once.
         kwargs["engine_kwargs"] = {"connect_args": {"timeout": 60}}
     if heartbeat_interval:
-        kwargs.update(heartbeat_interval=int(heartbeat_interval),
-                      grace_period=int(grace_period) if grace_period else None,
-                      heartbeat_stale_trial_callback=stale_callback)
+        kwargs.update(
+            heartbeat_interval=int(heartbeat_interval),
+            grace_period=int(grace_period) if grace_period else None,
+            heartbeat_stale_trial_callback=stale_callback,
+        )
     try:
         return optuna.storages.RDBStorage(engine_url(url), **kwargs)
     except Exception as exc:  # noqa: BLE001 - driver missing, host down, bad URL: all one-line errors
@@ -96,14 +98,18 @@ class StaleTrialHandler:
     """Heartbeat-stale callback: retry the trial (Optuna) and mark its run folders interrupted."""
 
     def __init__(self, max_retry: int):
-        self.retry = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=max_retry) if max_retry > 0 else None
+        self.retry = (
+            optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=max_retry) if max_retry > 0 else None
+        )
 
     def __call__(self, study, trial) -> None:
         """Called by Optuna for each trial it failed because its heartbeat stopped."""
         for run_dir in trial.user_attrs.get("run_dirs", []):
-            update_meta(Path(run_dir), {"status": "interrupted",
-                                        "error": "worker stopped (Optuna heartbeat went stale)"},
-                        only_if_status="running")
+            update_meta(
+                Path(run_dir),
+                {"status": "interrupted", "error": "worker stopped (Optuna heartbeat went stale)"},
+                only_if_status="running",
+            )
         if self.retry is not None:
             self.retry(study, trial)
 

@@ -57,25 +57,34 @@ def make_sampler(cfg: SweepConfig, space: list[Param], worker: int = 0) -> optun
 def make_pruner(cfg: SweepConfig) -> optuna.pruners.BasePruner:
     """The configured pruner (median, Hyperband or none)."""
     if cfg.pruner == "median":
-        return optuna.pruners.MedianPruner(n_startup_trials=cfg.n_startup_trials,
-                                           n_warmup_steps=cfg.pruner_warmup_steps)
+        return optuna.pruners.MedianPruner(
+            n_startup_trials=cfg.n_startup_trials, n_warmup_steps=cfg.pruner_warmup_steps
+        )
     if cfg.pruner == "hyperband":
-        return optuna.pruners.HyperbandPruner(min_resource=cfg.hyperband_min_resource,
-                                              reduction_factor=cfg.hyperband_reduction_factor)
+        return optuna.pruners.HyperbandPruner(
+            min_resource=cfg.hyperband_min_resource, reduction_factor=cfg.hyperband_reduction_factor
+        )
     return optuna.pruners.NopPruner()
 
 
 def create_study(cfg: SweepConfig, storage, space: list[Param]) -> optuna.Study:
     """Create the study, or load it when it exists (re-running a sweep continues it)."""
     try:
-        study = optuna.create_study(storage=storage, study_name=cfg.name, direction=cfg.direction,
-                                    sampler=make_sampler(cfg, space), pruner=make_pruner(cfg),
-                                    load_if_exists=True)
+        study = optuna.create_study(
+            storage=storage,
+            study_name=cfg.name,
+            direction=cfg.direction,
+            sampler=make_sampler(cfg, space),
+            pruner=make_pruner(cfg),
+            load_if_exists=True,
+        )
     except Exception as exc:  # noqa: BLE001 - a storage that refuses the study is the user's problem
         raise UserError(f"cannot create or load study {cfg.name!r}: {type(exc).__name__}: {exc}") from None
     if study.direction.name.lower() != cfg.direction:
-        raise UserError(f"study {cfg.name!r} exists with direction {study.direction.name.lower()}, "
-                        f"the config says {cfg.direction}")
+        raise UserError(
+            f"study {cfg.name!r} exists with direction {study.direction.name.lower()}, "
+            f"the config says {cfg.direction}"
+        )
     study.set_user_attr("objective", describe_objective(cfg))
     _name_objective(study, cfg)
     return study
@@ -83,13 +92,21 @@ def create_study(cfg: SweepConfig, storage, space: list[Param]) -> optuna.Study:
 
 def load_study(cfg: SweepConfig, storage, space: list[Param], worker: int) -> optuna.Study:
     """Load an existing study in a worker, with that worker's sampler."""
-    return optuna.load_study(study_name=cfg.name, storage=storage,
-                             sampler=make_sampler(cfg, space, worker), pruner=make_pruner(cfg))
+    return optuna.load_study(
+        study_name=cfg.name,
+        storage=storage,
+        sampler=make_sampler(cfg, space, worker),
+        pruner=make_pruner(cfg),
+    )
 
 
 def describe_objective(cfg: SweepConfig) -> str:
     """The objective in words, e.g. 'task_reward last_fraction(0.2) normalised to [0, 100]'."""
-    how = f"last_fraction({cfg.objective_fraction})" if cfg.objective_reduce == "last_fraction" else cfg.objective_reduce
+    how = (
+        f"last_fraction({cfg.objective_fraction})"
+        if cfg.objective_reduce == "last_fraction"
+        else cfg.objective_reduce
+    )
     low, high = cfg.objective_bounds
     return f"{cfg.objective_metric} {how} normalised to [{low}, {high}]"
 
@@ -107,7 +124,7 @@ def retried_numbers(trials) -> set[int]:
 
 
 def budget_state(study: optuna.Study) -> tuple[int, int, int]:
-    """(counted trials, waiting trials, running trials); a worker starts a new trial while counted < n_trials."""
+    """(counted, waiting, running) trials; a worker starts a new trial while counted < n_trials."""
     trials = study.get_trials(deepcopy=False)
     retried = retried_numbers(trials)
     counted = sum(1 for t in trials if t.number not in retried)

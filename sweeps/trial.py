@@ -26,7 +26,7 @@ class SweepPlatform:
     (``ampbench.cmd_sweep.sweep_platform``): sweeps import only ampbench's core, so composing and
     training a run, and the GPUs of the machine, come in as calls (tests pass stand-ins)."""
 
-    compose: Callable[[list[str]], Any]   # run overrides -> the composed run config
+    compose: Callable[[list[str]], Any]  # run overrides -> the composed run config
     # train(cfg, run_dir, callbacks=(), quiet=False, overrides=None): one run into run_dir
     train: Callable[..., Any]
     # worker index -> the index of its GPU when the machine has several, else None
@@ -52,7 +52,7 @@ def lookup(compose: Callable, overrides: list[str], key: str) -> Any:
 
 
 def validate_space(space: list[Param], overrides: list[str], compose: Callable):
-    """Compose the trial config at both ends of every range (bad key or value -> UserError); returns the base config."""
+    """Compose the trial config at each range's ends (bad key/value -> UserError); returns the base config."""
     base = _compose_checked(compose, overrides, "the trial overrides")
     for p in space:
         for key in filter(None, (p.key, p.times)):
@@ -87,10 +87,17 @@ def _resumable(run_dir: Path) -> bool:
 
 
 class TrialRunner:
-    """Optuna objective: draws the parameters, trains seeds_per_trial runs, returns the mean normalised score."""
+    """Optuna objective: draw the parameters, train seeds_per_trial runs, return the mean normalised score."""
 
-    def __init__(self, cfg: SweepConfig, space: list[Param], overrides: list[str], folder: Path,
-                 compose: Callable, train: Callable):
+    def __init__(
+        self,
+        cfg: SweepConfig,
+        space: list[Param],
+        overrides: list[str],
+        folder: Path,
+        compose: Callable,
+        train: Callable,
+    ):
         self.cfg, self.space, self.overrides, self.folder = cfg, space, list(overrides), Path(folder)
         self.compose, self.train = compose, train
 
@@ -147,8 +154,12 @@ class TrialRunner:
         """One training run of the trial; returns its raw (not normalised) objective."""
         c = self.cfg
         # experiment/run_name/tags make the run folder's config and meta.json name the trial.
-        over = over + [f"experiment=sweeps/{c.name}", f"run_name={run_dir.name}",
-                       f"++tags.sweep={c.name}", f"++tags.trial={trial.number}"]
+        over = over + [
+            f"experiment=sweeps/{c.name}",
+            f"run_name={run_dir.name}",
+            f"++tags.sweep={c.name}",
+            f"++tags.trial={trial.number}",
+        ]
         tag = {"study": c.name, "trial": trial.number, "params": trial.params, "overrides": over}
         if _resumable(run_dir):  # an interrupted trial taken again: continue its run
             over = over + ["resume=true"]
@@ -157,13 +168,23 @@ class TrialRunner:
         # Tagged before training so a killed worker's folder still says which trial it was.
         (run_dir / "trial.json").write_text(json.dumps(tag, indent=2, default=str))
         # Only the first seed reports intermediate values: Optuna keeps one value per step.
-        callback = PruningCallback(trial, c.objective_metric, c.objective_reduce, c.objective_fraction,
-                                   c.objective_bounds, report=report)
+        callback = PruningCallback(
+            trial,
+            c.objective_metric,
+            c.objective_reduce,
+            c.objective_fraction,
+            c.objective_bounds,
+            report=report,
+        )
         try:
             # The trainer re-raises RunPruned after closing the run with status "pruned".
-            self.train(run_cfg, run_dir, callbacks=[callback, *self._time_limit()], quiet=True, overrides=over)
+            self.train(
+                run_cfg, run_dir, callbacks=[callback, *self._time_limit()], quiet=True, overrides=over
+            )
         except RunPruned as exc:
             raise optuna.TrialPruned(str(exc)) from None
         finally:
             update_meta(run_dir, {"sweep": tag})
-        return reduce_metric(read_metrics(run_dir), c.objective_metric, c.objective_reduce, c.objective_fraction)
+        return reduce_metric(
+            read_metrics(run_dir), c.objective_metric, c.objective_reduce, c.objective_fraction
+        )

@@ -39,8 +39,11 @@ def write_spec(folder: Path, cfg: SweepConfig, storage_url: str, trial_overrides
     if sweep.get("storage"):
         sweep["storage"] = redact(sweep["storage"])
     # the storage password stays out of the file: workers take the full URL from the environment
-    spec = {"storage": redact(storage_url), "trial_overrides": [redact(o) for o in trial_overrides],
-            "sweep": sweep}
+    spec = {
+        "storage": redact(storage_url),
+        "trial_overrides": [redact(o) for o in trial_overrides],
+        "sweep": sweep,
+    }
     tmp = path.with_suffix(".yaml.tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w") as f:
@@ -49,7 +52,7 @@ def write_spec(folder: Path, cfg: SweepConfig, storage_url: str, trial_overrides
     return path
 
 
-STORAGE_ENV = "AMPBENCH_STORAGE_URL"       # the full URL (with its password), set by `ampbench sweep`
+STORAGE_ENV = "AMPBENCH_STORAGE_URL"  # the full URL (with its password), set by `ampbench sweep`
 PASSWORD_ENV = "AMPBENCH_STORAGE_PASSWORD"  # or only the password, for workers started by hand
 
 
@@ -63,7 +66,9 @@ def storage_with_secret(url: str) -> str:
     if f":{REDACTED}@" in url:
         password = os.environ.get(PASSWORD_ENV)
         if not password:
-            raise UserError(f"storage {url}: its password is not stored; set {PASSWORD_ENV} (or {STORAGE_ENV})")
+            raise UserError(
+                f"storage {url}: its password is not stored; set {PASSWORD_ENV} (or {STORAGE_ENV})"
+            )
         return url.replace(f":{REDACTED}@", f":{password}@", 1)
     return url
 
@@ -78,15 +83,21 @@ def read_spec(folder: Path) -> tuple[SweepConfig, str, list[str]]:
         return SweepConfig(**spec["sweep"]), spec["storage"], list(spec["trial_overrides"])
     except (yaml.YAMLError, TypeError, KeyError, AttributeError) as exc:
         first = (str(exc).strip().splitlines() or [""])[0]
-        raise UserError(f"corrupt {path}: {type(exc).__name__}: {first} (re-run `ampbench sweep` "
-                        "with the same settings to rewrite it)") from None
+        raise UserError(
+            f"corrupt {path}: {type(exc).__name__}: {first} (re-run `ampbench sweep` "
+            "with the same settings to rewrite it)"
+        ) from None
 
 
 def open_sweep_storage(cfg: SweepConfig, url: str):
     """The study's storage with heartbeat + stale-trial retry where the storage supports it."""
     grace = cfg.grace_period or 2 * cfg.heartbeat_interval
-    return open_storage(url, heartbeat_interval=cfg.heartbeat_interval or None, grace_period=grace,
-                        stale_callback=StaleTrialHandler(cfg.max_retry))
+    return open_storage(
+        url,
+        heartbeat_interval=cfg.heartbeat_interval or None,
+        grace_period=grace,
+        stale_callback=StaleTrialHandler(cfg.max_retry),
+    )
 
 
 def trial_budget(cfg: SweepConfig, space: list[Param]) -> int:
@@ -188,7 +199,9 @@ def requeue_dead_trials(study: optuna.Study, stale_s: float = 600.0) -> list[int
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         if trial_is_dead(t, stale_s):
             study._storage.set_trial_state_values(t._trial_id, TrialState.WAITING)
-            log.warning("trial %d: its worker %s is gone; back to WAITING", t.number, t.user_attrs.get("worker"))
+            log.warning(
+                "trial %d: its worker %s is gone; back to WAITING", t.number, t.user_attrs.get("worker")
+            )
             back.append(t.number)
     return back
 
@@ -198,7 +211,9 @@ def quiet_optuna() -> None:
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     warnings.filterwarnings("ignore", category=FutureWarning, module="optuna")
     # run_one_trial runs ask/tell under optimize()'s own heartbeat thread
-    warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
+    warnings.filterwarnings(
+        "ignore", message="Heartbeat of storage is supposed to be used with Study.optimize"
+    )
 
 
 def main(argv, platform: SweepPlatform) -> int:

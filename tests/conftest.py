@@ -47,11 +47,19 @@ def one_thread():
 def run_cli(*args: str, cwd: Path, timeout: float = 600, check: bool = True) -> subprocess.CompletedProcess:
     """Run ``ampbench <args>`` as a user would (a fresh process), returning its output."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.run([sys.executable, "-m", "ampbench.cli", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ampbench.cli", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
     if check and proc.returncode != 0:
-        raise AssertionError(f"ampbench {' '.join(args)} exited {proc.returncode}\n"
-                             f"stdout:\n{proc.stdout[-4000:]}\nstderr:\n{proc.stderr[-4000:]}")
+        raise AssertionError(
+            f"ampbench {' '.join(args)} exited {proc.returncode}\n"
+            f"stdout:\n{proc.stdout[-4000:]}\nstderr:\n{proc.stderr[-4000:]}"
+        )
     return proc
 
 
@@ -62,8 +70,13 @@ def sigkill_after_first_checkpoint(args: list[str], cwd: Path, run: Path) -> Non
     import time
 
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "ampbench.cli", "run", *args], cwd=cwd, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ampbench.cli", "run", *args],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 300
     while time.time() < deadline and not (run / "checkpoints/last.pt").exists():
         time.sleep(0.2)
@@ -78,9 +91,21 @@ def cli():
 
 
 # Tiny but real settings for CLI runs of SAC on Pendulum (seconds on one CPU core).
-PENDULUM_SAC = ["env=gym", "env.id=Pendulum-v1", "algo=sac", "env.num_envs=2", "algo.batch_size=32",
-                "algo.warmup_steps=10", "algo.updates_per_step=1", "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]",
-                "log.interval=20", "log.checkpoint_interval=40", "total_env_steps=400", "--quiet"]
+PENDULUM_SAC = [
+    "env=gym",
+    "env.id=Pendulum-v1",
+    "algo=sac",
+    "env.num_envs=2",
+    "algo.batch_size=32",
+    "algo.warmup_steps=10",
+    "algo.updates_per_step=1",
+    "algo.actor.hidden=[32,32]",
+    "algo.critic.hidden=[32,32]",
+    "log.interval=20",
+    "log.checkpoint_interval=40",
+    "total_env_steps=400",
+    "--quiet",
+]
 
 
 @pytest.fixture

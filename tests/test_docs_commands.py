@@ -9,7 +9,16 @@ import pytest
 
 from tests.conftest import REPO
 from tests.docs_examples.doc_commands import (
-    DOCS, TAGS, Workspace, cap_ranges, extract, fenced_blocks, repo_paths, run_command, with_flags, with_tiny,
+    DOCS,
+    TAGS,
+    Workspace,
+    cap_ranges,
+    extract,
+    fenced_blocks,
+    repo_paths,
+    run_command,
+    with_flags,
+    with_tiny,
 )
 
 ALL = [c for d in DOCS for c in extract(d)]
@@ -51,10 +60,17 @@ def test_extraction_rules():
     ], got
     assert cmds[-3].env == {"PYTHONPATH": "docs/examples/robot"}
     assert cap_ranges(["seed=0..4", "workers=4"]) == ["seed=0..1", "workers=2"]
-    assert with_flags(["bench", "env", "--num-envs", "1024", "4096", "--out", "x"], {"--num-envs": ["2"], "--steps": ["5"]}) \
-        == ["bench", "env", "--num-envs", "2", "--out", "x", "--steps", "5"]
-    assert with_tiny(["run", "total_env_steps=9"], ["total_env_steps=48", "a=1"]) == ["run", "total_env_steps=48", "a=1"]
-    assert repo_paths(["hydra.searchpath=[file://docs/examples/x]"]) == [f"hydra.searchpath=[file://{REPO}/docs/examples/x]"]
+    assert with_flags(
+        ["bench", "env", "--num-envs", "1024", "4096", "--out", "x"], {"--num-envs": ["2"], "--steps": ["5"]}
+    ) == ["bench", "env", "--num-envs", "2", "--out", "x", "--steps", "5"]
+    assert with_tiny(["run", "total_env_steps=9"], ["total_env_steps=48", "a=1"]) == [
+        "run",
+        "total_env_steps=48",
+        "a=1",
+    ]
+    assert repo_paths(["hydra.searchpath=[file://docs/examples/x]"]) == [
+        f"hydra.searchpath=[file://{REPO}/docs/examples/x]"
+    ]
 
 
 def test_placeholders_pick_matching_experiments(tmp_path):
@@ -62,9 +78,14 @@ def test_placeholders_pick_matching_experiments(tmp_path):
     for name in ("sac_amp-flat-1", "ppo_amp-flat-1"):
         (tmp_path / "runs" / name).mkdir(parents=True)
         os.utime(tmp_path / "runs" / name, (1, 1 if name.startswith("sac") else 2))
-    assert ws.resolve(["run", "algo=sac_amp", "init_from=runs/<flat experiment>"])[-1] == "init_from=runs/sac_amp-flat-1"
-    assert ws.resolve(["report", "runs/<experiment>", "runs/<other experiment>"])[1:] == \
-        ["runs/ppo_amp-flat-1", "runs/sac_amp-flat-1"]
+    assert (
+        ws.resolve(["run", "algo=sac_amp", "init_from=runs/<flat experiment>"])[-1]
+        == "init_from=runs/sac_amp-flat-1"
+    )
+    assert ws.resolve(["report", "runs/<experiment>", "runs/<other experiment>"])[1:] == [
+        "runs/ppo_amp-flat-1",
+        "runs/sac_amp-flat-1",
+    ]
 
 
 @pytest.mark.slow

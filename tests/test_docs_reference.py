@@ -11,7 +11,8 @@ def test_committed_reference_is_up_to_date():
     committed = REFERENCE.read_text()
     assert committed == config_reference.render(), (
         "docs/config-reference.md is out of date: "
-        "python -m ampbench.config_reference > docs/config-reference.md")
+        "python -m ampbench.config_reference > docs/config-reference.md"
+    )
 
 
 def test_reference_names_every_key_of_every_schema():

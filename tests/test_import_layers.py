@@ -11,15 +11,48 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 # source folder -> import package (pyproject's package-dir)
-FOLDERS = {"platform": "ampbench", "algorithms": "ampbench.algorithms", "envs": "ampbench.envs",
-           "sweeps": "ampbench.sweeps", "analysis": "ampbench.analysis"}
+FOLDERS = {
+    "platform": "ampbench",
+    "algorithms": "ampbench.algorithms",
+    "envs": "ampbench.envs",
+    "sweeps": "ampbench.sweeps",
+    "analysis": "ampbench.analysis",
+}
 
 # The layer of every module of platform/ (``ampbench.<name>``; ``cmd_*``: each sub-command).
 PLATFORM_LAYERS = {
-    "command": ("cli", "cmd_*", "hydra_job", "study", "study_exec", "study_job", "study_submit", "config_reference"),
-    "root": ("train", "builders", "evaluate", "warmstart", "launchers", "compose", "validate", "schema",
-             "study_schema"),
-    "core": ("errors", "plugins", "provenance", "runstore", "runlock", "runlog", "progress", "stop", "cuda_graph"),
+    "command": (
+        "cli",
+        "cmd_*",
+        "hydra_job",
+        "study",
+        "study_exec",
+        "study_job",
+        "study_submit",
+        "config_reference",
+    ),
+    "root": (
+        "train",
+        "builders",
+        "evaluate",
+        "warmstart",
+        "launchers",
+        "compose",
+        "validate",
+        "schema",
+        "study_schema",
+    ),
+    "core": (
+        "errors",
+        "plugins",
+        "provenance",
+        "runstore",
+        "runlock",
+        "runlog",
+        "progress",
+        "stop",
+        "cuda_graph",
+    ),
 }
 # Which layers a layer's modules may import (besides the standard library and third-party packages).
 # The other folders are layers of their own: ``ampbench.<folder>.*``.
@@ -75,8 +108,13 @@ def imported(path: Path, module: str, known: set[str]) -> set[str]:
                 base = ".".join(up + ([node.module] if node.module else []))
             for a in node.names:
                 out.add(f"{base}.{a.name}" if f"{base}.{a.name}" in known else base)
-        elif (isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id", "")) == "import_module"
-              and node.args and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
+        elif (
+            isinstance(node, ast.Call)
+            and getattr(node.func, "attr", getattr(node.func, "id", "")) == "import_module"
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+        ):
             out.add(node.args[0].value)
     return {m for m in out if m == "ampbench" or m.startswith("ampbench.")}
 
@@ -99,7 +137,9 @@ def test_every_platform_module_has_a_layer():
     unplaced = sorted(m for m in platform if layer_of(f"ampbench.{m}") is None)
     assert not unplaced, f"decide the layer of these platform modules (PLATFORM_LAYERS): {unplaced}"
     listed = {n for names in PLATFORM_LAYERS.values() for n in names if "*" not in n}
-    assert not listed - platform, f"PLATFORM_LAYERS names modules that do not exist: {sorted(listed - platform)}"
+    assert not listed - platform, (
+        f"PLATFORM_LAYERS names modules that do not exist: {sorted(listed - platform)}"
+    )
     assert set(MAY_IMPORT) == set(PLATFORM_LAYERS) | {f for f in FOLDERS if f != "platform"}
 
 
@@ -111,13 +151,17 @@ def test_imports_only_go_down():
 def test_an_import_inside_a_function_that_goes_up_is_found(tmp_path):
     # the checker itself: analysis may not import the composition root, even lazily
     src = tmp_path / "view.py"
-    src.write_text("from ampbench.errors import UserError\n\n\ndef record():\n"
-                   "    from ampbench.evaluate import evaluate_run\n    from . import gait\n")
+    src.write_text(
+        "from ampbench.errors import UserError\n\n\ndef record():\n"
+        "    from ampbench.evaluate import evaluate_run\n    from . import gait\n"
+    )
     assert violations({"ampbench.analysis.view": src}) == [
-        "ampbench.analysis.view (analysis) imports ampbench.evaluate (root)"]
+        "ampbench.analysis.view (analysis) imports ampbench.evaluate (root)"
+    ]
     src.write_text("def f():\n    import importlib\n    importlib.import_module('ampbench.algorithms.sac')\n")
     assert violations({"ampbench.envs.fake": src}) == [
-        "ampbench.envs.fake (envs) imports ampbench.algorithms.sac (algorithms)"]
+        "ampbench.envs.fake (envs) imports ampbench.algorithms.sac (algorithms)"
+    ]
 
 
 def docs_table() -> dict[str, tuple[set[str], tuple[str, ...]]]:
@@ -128,8 +172,10 @@ def docs_table() -> dict[str, tuple[set[str], tuple[str, ...]]]:
     for line in section.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) == 3 and cells[0] not in ("layer", "") and not set(cells[0]) <= set("-:"):
-            rows[cells[0]] = (set(re.findall(r"`([^`]+)`", cells[1])),
-                              tuple(c.strip() for c in cells[2].split(",")))
+            rows[cells[0]] = (
+                set(re.findall(r"`([^`]+)`", cells[1])),
+                tuple(c.strip() for c in cells[2].split(",")),
+            )
     return rows
 
 

@@ -46,8 +46,9 @@ class PhysicsBackend(abc.ABC):
         """Advance all worlds by ``nsub`` physics steps with the current ``ctrl``."""
 
     @abc.abstractmethod
-    def set_world_params(self, ids: torch.Tensor, base_mass: torch.Tensor, gain_factor: torch.Tensor,
-                         friction: torch.Tensor) -> None:
+    def set_world_params(
+        self, ids: torch.Tensor, base_mass: torch.Tensor, gain_factor: torch.Tensor, friction: torch.Tensor
+    ) -> None:
         """Per-world base mass (kg), PD gain factor and ground friction for worlds ``ids``."""
 
     @property
@@ -55,8 +56,9 @@ class PhysicsBackend(abc.ABC):
         """[N] bool: worlds the simulator itself reset during the last step (NaN checks cover the rest)."""
         return torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
 
-    def set_world_params_masked(self, mask: torch.Tensor, base_mass: torch.Tensor, gain_factor: torch.Tensor,
-                                friction: torch.Tensor) -> None:
+    def set_world_params_masked(
+        self, mask: torch.Tensor, base_mass: torch.Tensor, gain_factor: torch.Tensor, friction: torch.Tensor
+    ) -> None:
         """Like set_world_params for the worlds where ``mask`` [N] is set; arguments hold all N worlds."""
         ids = mask.nonzero().squeeze(-1)
         self.set_world_params(ids, base_mass[ids], gain_factor[ids], friction[ids])
@@ -80,7 +82,9 @@ def pd_base(model: mujoco.MjModel, dtype: torch.dtype, device) -> tuple[torch.Te
     return kp, bias
 
 
-def pd_params(base: tuple[torch.Tensor, torch.Tensor], gain_factor: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def pd_params(
+    base: tuple[torch.Tensor, torch.Tensor], gain_factor: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Scaled (gainprm[:, :, 0], biasprm[:, :, 1:3]) of position servos for per-world gain factors [K].
 
     A [K, 2, nu] factor scales Kp and Kd per joint apart (env.randomization.kp_factor / kd_factor).
@@ -106,7 +110,16 @@ def make_backend(cfg: BackendConfig, model: mujoco.MjModel, num_envs: int, nsub:
     name = resolve_backend_name(cfg)
     if name == "mujoco":
         from ampbench.envs.backends.mujoco_cpu import MujocoBackend
+
         return MujocoBackend(model, num_envs, nsub, threads=cfg.threads)
     from ampbench.envs.backends.mjwarp import MjwarpBackend
-    return MjwarpBackend(model, num_envs, nsub, device=cfg.device, nconmax=cfg.nconmax, njmax=cfg.njmax,
-                         cuda_graph=cfg.cuda_graph)
+
+    return MjwarpBackend(
+        model,
+        num_envs,
+        nsub,
+        device=cfg.device,
+        nconmax=cfg.nconmax,
+        njmax=cfg.njmax,
+        cuda_graph=cfg.cuda_graph,
+    )

@@ -1,4 +1,4 @@
-"""MuJoCo Warp backend: the sub-steps of one control step captured once in a CUDA graph, zero-copy torch views."""
+"""MuJoCo Warp backend: one control step's sub-steps captured once in a CUDA graph, zero-copy torch views."""
 
 from __future__ import annotations
 
@@ -17,8 +17,10 @@ def _resolve_device(device: str) -> str:
     if device == "cpu":
         return "cpu"
     if not torch.cuda.is_available():
-        raise ValueError(f"backend=mjwarp with backend.device={device!r} needs CUDA, which is not available; "
-                         "use backend=mujoco, or backend.device=cpu (slow, for tests)")
+        raise ValueError(
+            f"backend=mjwarp with backend.device={device!r} needs CUDA, which is not available; "
+            "use backend=mujoco, or backend.device=cpu (slow, for tests)"
+        )
     if device in ("auto", "cuda"):
         return f"cuda:{torch.cuda.current_device()}"
     if device.startswith("cuda:"):
@@ -31,11 +33,20 @@ class MjwarpBackend(PhysicsBackend):
 
     name = "mjwarp"
 
-    def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int, device: str = "auto",
-                 nconmax: int = 0, njmax: int = 0, cuda_graph: bool = True):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        num_envs: int,
+        nsub: int,
+        device: str = "auto",
+        nconmax: int = 0,
+        njmax: int = 0,
+        cuda_graph: bool = True,
+    ):
         super().__init__(model, num_envs, nsub)
         import mujoco_warp as mjw
         import warp as wp
+
         wp.config.quiet = True
         self._wp, self._mjw = wp, mjw
         self._wp_device = _resolve_device(device)
@@ -63,11 +74,11 @@ class MjwarpBackend(PhysicsBackend):
         if self._wp_device.startswith("cuda"):
             self._stream = wp.get_stream(self._wp_device)
         if cuda_graph and self._wp_device.startswith("cuda"):
-            self._substeps()          # compile and warm up outside the capture
+            self._substeps()  # compile and warm up outside the capture
             with wp.ScopedCapture(self._wp_device) as cap:
                 self._substeps()
             self._graph = cap.graph
-        wp.synchronize_device(self._wp_device)   # uploads and warm-up done before torch touches the views
+        wp.synchronize_device(self._wp_device)  # uploads and warm-up done before torch touches the views
 
     def _substeps(self) -> None:
         with self._wp.ScopedDevice(self._wp_device):
@@ -101,10 +112,15 @@ class MjwarpBackend(PhysicsBackend):
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
         mask = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         mask[ids.to(self.device)] = True
-        full = lambda x, like: torch.zeros(self.num_envs, dtype=like.dtype, device=self.device).index_put_(
-            (ids.to(self.device),), x.to(self.device, like.dtype))
-        self.set_world_params_masked(mask, full(base_mass, self._mass), full(gain_factor, self._gain),
-                                     full(friction, self._friction))
+
+        def full(x, like):
+            return torch.zeros(self.num_envs, dtype=like.dtype, device=self.device).index_put_(
+                (ids.to(self.device),), x.to(self.device, like.dtype)
+            )
+
+        self.set_world_params_masked(
+            mask, full(base_mass, self._mass), full(gain_factor, self._gain), full(friction, self._friction)
+        )
 
     def set_world_params_masked(self, mask, base_mass, gain_factor, friction) -> None:
         # torch.where on the zero-copy views: fixed shapes, no host sync, so resets can be graph-captured.

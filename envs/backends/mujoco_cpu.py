@@ -34,7 +34,7 @@ class MujocoBackend(PhysicsBackend):
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int, threads: int = 0):
         super().__init__(model, num_envs, nsub)
-        self._pd_base = pd_base(model, torch.float64, "cpu")   # made once, not per reset
+        self._pd_base = pd_base(model, torch.float64, "cpu")  # made once, not per reset
         if threads < 0:
             raise ValueError(f"backend.threads must be >= 0, got {threads}")
         self.nthread = threads or (os.cpu_count() or 1)
@@ -78,13 +78,23 @@ class MujocoBackend(PhysicsBackend):
         models = self._models if self._models is not None else self._shared
         self._ctrl_seq[:] = self._ctrl[:, None, :]
         # Every buffer is preallocated with exact shapes: skip the wrapper's per-call checks and tiling.
-        self._pool.rollout(models, self._datas, self._state, self._ctrl_seq, nstep=self.nsub,
-                           state=self._out_state, sensordata=self._out_sensor, skip_checks=True,
-                           chunk_size=max(1, self.num_envs // (self.nthread * 10)))
+        self._pool.rollout(
+            models,
+            self._datas,
+            self._state,
+            self._ctrl_seq,
+            nstep=self.nsub,
+            state=self._out_state,
+            sensordata=self._out_sensor,
+            skip_checks=True,
+            chunk_size=max(1, self.num_envs // (self.nthread * 10)),
+        )
         # MuJoCo C resets a diverging world (mj_checkPos/Vel/Acc) to qpos0 and time 0: spot it by its clock.
         t0 = self._state[:, 0].copy()
         self._state[:] = self._out_state[:, -1]
-        self._diverged[:] = torch.from_numpy(self._state[:, 0] < t0 + 0.5 * self.nsub * self.model.opt.timestep)
+        self._diverged[:] = torch.from_numpy(
+            self._state[:, 0] < t0 + 0.5 * self.nsub * self.model.opt.timestep
+        )
         self._sensor[:] = self._out_sensor[:, -1]
 
     def world_data(self, i: int) -> tuple[mujoco.MjModel, mujoco.MjData]:

@@ -13,7 +13,7 @@ from ampbench.envs import rotations
 from ampbench.envs.go2 import robot
 
 GO2_XML = Path(__file__).with_name("go2.xml")
-GROUND_FRICTION = 1.0    # nominal ground friction when randomisation is off
+GROUND_FRICTION = 1.0  # nominal ground friction when randomisation is off
 # Sensor layout of go2.xml (touch sensors report the summed normal force inside each site).
 SENSOR_FOOT = slice(0, 4)
 SENSOR_THIGH = slice(4, 8)
@@ -32,25 +32,47 @@ class SolverOptions:
     integrator: str = "Euler"
 
 
-def build_spec(hfield: "np.ndarray | None" = None, hfield_extent: tuple = (1.0, 1.0, 0.1),
-               hfield_center: tuple = (0.0, 0.0)) -> mujoco.MjSpec:
+def build_spec(
+    hfield: "np.ndarray | None" = None,
+    hfield_extent: tuple = (1.0, 1.0, 0.1),
+    hfield_center: tuple = (0.0, 0.0),
+) -> mujoco.MjSpec:
     """Robot plus a ground plane, plus an optional heightfield (nrow x ncol heights in metres >= 0)."""
     spec = mujoco.MjSpec.from_file(str(GO2_XML))
     # Ground has priority over robot geoms so that its (randomised) friction governs every contact.
-    spec.worldbody.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                            pos=[0, 0, -0.0005 if hfield is not None else 0.0],
-                            contype=1, conaffinity=0, priority=1, condim=3,
-                            friction=[GROUND_FRICTION, 0.005, 0.0001])
+    spec.worldbody.add_geom(
+        name="ground",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],
+        pos=[0, 0, -0.0005 if hfield is not None else 0.0],
+        contype=1,
+        conaffinity=0,
+        priority=1,
+        condim=3,
+        friction=[GROUND_FRICTION, 0.005, 0.0001],
+    )
     if hfield is not None:
         if hfield.ndim != 2 or hfield.min() < 0:
             raise ValueError(f"heightfield must be a 2-D array of heights >= 0, got shape {hfield.shape}")
         zmax = max(float(hfield.max()), 1e-4)
-        hf = spec.add_hfield(name="terrain", nrow=hfield.shape[0], ncol=hfield.shape[1],
-                             size=[hfield_extent[0], hfield_extent[1], zmax, hfield_extent[2]])
+        hf = spec.add_hfield(
+            name="terrain",
+            nrow=hfield.shape[0],
+            ncol=hfield.shape[1],
+            size=[hfield_extent[0], hfield_extent[1], zmax, hfield_extent[2]],
+        )
         hf.userdata = (hfield / zmax).astype(np.float32).ravel().tolist()
-        spec.worldbody.add_geom(name="terrain", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="terrain",
-                                pos=[hfield_center[0], hfield_center[1], 0.0], contype=1, conaffinity=0,
-                                priority=1, condim=3, friction=[GROUND_FRICTION, 0.005, 0.0001])
+        spec.worldbody.add_geom(
+            name="terrain",
+            type=mujoco.mjtGeom.mjGEOM_HFIELD,
+            hfieldname="terrain",
+            pos=[hfield_center[0], hfield_center[1], 0.0],
+            contype=1,
+            conaffinity=0,
+            priority=1,
+            condim=3,
+            friction=[GROUND_FRICTION, 0.005, 0.0001],
+        )
     return spec
 
 
@@ -60,8 +82,10 @@ def compile_model(spec: mujoco.MjSpec, solver: SolverOptions = SolverOptions()) 
     model.opt.iterations = solver.iterations
     model.opt.ls_iterations = solver.ls_iterations
     cones = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
-    integrators = {"Euler": mujoco.mjtIntegrator.mjINT_EULER,
-                   "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+    integrators = {
+        "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    }
     if solver.cone not in cones:
         raise ValueError(f"unknown cone {solver.cone!r} (expected one of {sorted(cones)})")
     if solver.integrator not in integrators:
@@ -97,7 +121,9 @@ class TorchKinematics:
         # a device index: indexing with a Python list would copy a CPU index tensor to the GPU on
         # every call, which CUDA-graph capture of the task code refuses
         self.foot_index = torch.tensor(self.foot_body, dtype=torch.long, device=device)
-        self.foot_offset = torch.as_tensor(np.stack([g.pos for g in feet]), dtype=torch.float32, device=device)
+        self.foot_offset = torch.as_tensor(
+            np.stack([g.pos for g in feet]), dtype=torch.float32, device=device
+        )
 
     def bodies(self, qpos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """World positions [N, B, 3] and orientations [N, B, 4] (wxyz) of every body except the world."""
@@ -108,7 +134,9 @@ class TorchKinematics:
             p = self.parent[b]
             q = rotations.quat_mul(quat[p], self.body_quat[b].expand(n, 4))
             if self.jnt[b] >= 0:
-                hinge = rotations.quat_from_axis_angle(self.axis[self.jnt[b]].expand(n, 3), qpos[:, self.qadr[b]])
+                hinge = rotations.quat_from_axis_angle(
+                    self.axis[self.jnt[b]].expand(n, 3), qpos[:, self.qadr[b]]
+                )
                 q = rotations.quat_mul(q, hinge)
             pos.append(pos[p] + rotations.quat_rotate(quat[p], self.body_pos[b].expand(n, 3)))
             quat.append(q)
@@ -139,6 +167,7 @@ class LegKinematics:
             if not np.allclose(model.body_quat[ids], [1, 0, 0, 0]):
                 raise ValueError(f"LegKinematics expects unrotated {suffix} bodies")
             return torch.as_tensor(model.body_pos[ids], dtype=torch.float32, device=device)
+
         self.hip, self.thigh, self.calf = rows("hip"), rows("thigh"), rows("calf")
         feet = np.stack([model.geom(n).pos for n in robot.FOOT_NAMES])
         self.foot = torch.as_tensor(feet, dtype=torch.float32, device=device)

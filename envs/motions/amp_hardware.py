@@ -26,12 +26,20 @@ from ampbench.envs.motions.kinematics import LOWER, UPPER, forward_kinematics
 from ampbench.envs.motions.retarget import RetargetConfig, foot_world
 
 # (name, width) in file order; 61 numbers in all.
-COLUMNS = (("root_pos", 3), ("root_quat_xyzw", 4), ("joint_pos", 12), ("toe_pos", 12),
-           ("base_lin_vel", 3), ("base_ang_vel", 3), ("joint_vel", 12), ("toe_vel", 12))
+COLUMNS = (
+    ("root_pos", 3),
+    ("root_quat_xyzw", 4),
+    ("joint_pos", 12),
+    ("toe_pos", 12),
+    ("base_lin_vel", 3),
+    ("base_ang_vel", 3),
+    ("joint_vel", 12),
+    ("toe_vel", 12),
+)
 NUM_COLUMNS = sum(w for _, w in COLUMNS)
 LOOP_MODES = {"Wrap": True, "Clamp": False}
-SUFFIXES = (".json", ".txt")     # the author's repository names its JSON motion files *.txt
-TOE_TOLERANCE = 0.01             # m: above this the file's toes are not where the Go2's feet would be
+SUFFIXES = (".json", ".txt")  # the author's repository names its JSON motion files *.txt
+TOE_TOLERANCE = 0.01  # m: above this the file's toes are not where the Go2's feet would be
 
 
 def _slices() -> dict[str, slice]:
@@ -49,24 +57,29 @@ SLICES = _slices()
 class ToeCheck:
     """Toe positions of the file against ampbench's Go2 forward kinematics of its joint angles."""
 
-    max_error: float       # m, largest distance over frames and feet
+    max_error: float  # m, largest distance over frames and feet
     frame: int
     leg: str
-    out_of_range: int      # leg-frames with a joint angle outside the Go2's joint ranges
+    out_of_range: int  # leg-frames with a joint angle outside the Go2's joint ranges
 
     @property
     def ok(self) -> bool:
         return self.max_error <= TOE_TOLERANCE
 
     def summary(self) -> str:
-        return (f"toe check against ampbench's Go2 model: largest difference {self.max_error * 1000:.1f} mm "
-                f"(frame {self.frame}, {self.leg}); {self.out_of_range} leg-frames outside the Go2's joint ranges")
+        return (
+            f"toe check against ampbench's Go2 model: largest difference {self.max_error * 1000:.1f} mm "
+            f"(frame {self.frame}, {self.leg}); {self.out_of_range} leg-frames outside the Go2's joint ranges"
+        )
 
     def warning(self, source: str) -> str:
-        return (f"{source}: toe positions differ from ampbench's Go2 forward kinematics of the file's joint angles "
-                f"by up to {self.max_error * 100:.1f} cm (frame {self.frame}, {self.leg}; warning above "
-                f"{TOE_TOLERANCE * 100:.0f} cm): the clip is probably of another robot (e.g. A1) or another "
-                f"joint convention, and the Go2 will not match it")
+        return (
+            f"{source}: toe positions differ from ampbench's Go2 forward kinematics "
+            f"of the file's joint angles "
+            f"by up to {self.max_error * 100:.1f} cm (frame {self.frame}, {self.leg}; warning above "
+            f"{TOE_TOLERANCE * 100:.0f} cm): the clip is probably of another robot (e.g. A1) or another "
+            f"joint convention, and the Go2 will not match it"
+        )
 
 
 def outside_joint_ranges(joint_pos: np.ndarray) -> np.ndarray:
@@ -77,7 +90,9 @@ def outside_joint_ranges(joint_pos: np.ndarray) -> np.ndarray:
 
 def toe_check(clip: MotionClip) -> ToeCheck:
     """Compare a clip's stored foot positions with forward kinematics of its joint angles."""
-    err = np.linalg.norm(forward_kinematics(clip.joint_pos.reshape(-1, 4, 3)) - clip.foot_pos, axis=-1)  # [T, 4]
+    err = np.linalg.norm(
+        forward_kinematics(clip.joint_pos.reshape(-1, 4, 3)) - clip.foot_pos, axis=-1
+    )  # [T, 4]
     frame, leg = np.unravel_index(int(np.argmax(err)), err.shape)
     outside = outside_joint_ranges(clip.joint_pos)
     return ToeCheck(float(err[frame, leg]), int(frame), robot.LEGS[leg], int(outside.sum()))
@@ -94,8 +109,10 @@ def _read_json(path: Path) -> dict:
         where = f"line {exc.lineno} column {exc.colno}"
         raise ValueError(f"{path}: not a JSON motion file ({exc.msg} at {where})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: not an AMP_for_hardware motion file (top level is a {type(data).__name__}, "
-                         f"expected an object with LoopMode, FrameDuration, Frames)")
+        raise ValueError(
+            f"{path}: not an AMP_for_hardware motion file (top level is a {type(data).__name__}, "
+            f"expected an object with LoopMode, FrameDuration, Frames)"
+        )
     return data
 
 
@@ -111,7 +128,7 @@ def _number(path: Path, data: dict, key: str, default=None) -> float:
 
 
 def _flag(path: Path, data: dict, key: str) -> bool:
-    value = data.get(key, False)          # absent = off, as in the format's original loader
+    value = data.get(key, False)  # absent = off, as in the format's original loader
     if not isinstance(value, bool):
         raise ValueError(f"{path}: {key} must be true or false, got {value!r}")
     return value
@@ -125,11 +142,15 @@ def _frames(path: Path, data: dict) -> np.ndarray:
         raise ValueError(f"{path}: Frames must be a list of rows, got {type(rows).__name__}")
     for i, row in enumerate(rows):
         if not isinstance(row, list):
-            raise ValueError(f"{path}: frame {i} is a {type(row).__name__}, expected a list of {NUM_COLUMNS} numbers")
+            raise ValueError(
+                f"{path}: frame {i} is a {type(row).__name__}, expected a list of {NUM_COLUMNS} numbers"
+            )
         if len(row) != NUM_COLUMNS:
-            raise ValueError(f"{path}: frame {i} has {len(row)} numbers, expected {NUM_COLUMNS} "
-                             f"(root pos 3, quat xyzw 4, joints 12, toes 12, lin vel 3, ang vel 3, "
-                             f"joint vel 12, toe vel 12)")
+            raise ValueError(
+                f"{path}: frame {i} has {len(row)} numbers, expected {NUM_COLUMNS} "
+                f"(root pos 3, quat xyzw 4, joints 12, toes 12, lin vel 3, ang vel 3, "
+                f"joint vel 12, toe vel 12)"
+            )
         bad = [j for j, v in enumerate(row) if isinstance(v, bool) or not isinstance(v, (int, float))]
         if bad:
             raise ValueError(f"{path}: frame {i} column {bad[0]} is {row[bad[0]]!r}, not a number")
@@ -162,7 +183,7 @@ def read_amp_hardware(path: str | Path, name: str | None = None) -> tuple[Motion
     s = SLICES
     T = len(x)
     root_pos = x[:, s["root_pos"]]
-    root_quat = np.roll(x[:, s["root_quat_xyzw"]], 1, axis=1)      # x y z w -> w x y z
+    root_quat = np.roll(x[:, s["root_quat_xyzw"]], 1, axis=1)  # x y z w -> w x y z
     foot_pos = x[:, s["toe_pos"]].reshape(T, 4, 3)
     joint_pos = x[:, s["joint_pos"]]
     norm = np.linalg.norm(root_quat, axis=1, keepdims=True)
@@ -172,13 +193,23 @@ def read_amp_hardware(path: str | Path, name: str | None = None) -> tuple[Motion
     # contacts are not in the format: the same rule as retargeting (foot centre near the ground)
     feet = foot_world(root_pos, root_quat, foot_pos)
     clip = MotionClip(
-        name=name or path.stem, fps=1.0 / frame_duration, loop=LOOP_MODES[mode], root_pos=root_pos,
-        root_quat=root_quat, joint_pos=joint_pos, joint_vel=x[:, s["joint_vel"]], foot_pos=foot_pos,
-        base_lin_vel=x[:, s["base_lin_vel"]], base_ang_vel=x[:, s["base_ang_vel"]],
+        name=name or path.stem,
+        fps=1.0 / frame_duration,
+        loop=LOOP_MODES[mode],
+        root_pos=root_pos,
+        root_quat=root_quat,
+        joint_pos=joint_pos,
+        joint_vel=x[:, s["joint_vel"]],
+        foot_pos=foot_pos,
+        base_lin_vel=x[:, s["base_lin_vel"]],
+        base_ang_vel=x[:, s["base_ang_vel"]],
         foot_contact=feet[..., 2] - robot.FOOT_RADIUS < RetargetConfig().contact_height,
-        ik_clamped=outside_joint_ranges(joint_pos), weight=weight,
+        ik_clamped=outside_joint_ranges(joint_pos),
+        weight=weight,
         cycle_offset_pos=_flag(path, data, "EnableCycleOffsetPosition"),
-        cycle_offset_rot=_flag(path, data, "EnableCycleOffsetRotation"), source=str(path))
+        cycle_offset_rot=_flag(path, data, "EnableCycleOffsetRotation"),
+        source=str(path),
+    )
     return clip, toe_check(clip)
 
 
@@ -196,14 +227,24 @@ def write_amp_hardware(clip: MotionClip, path: str | Path) -> Path:
     """Write a clip as an AMP_for_hardware JSON file (full float precision, one frame per line)."""
     path = Path(path)
     T = clip.num_frames
-    cols = {"root_pos": clip.root_pos, "root_quat_xyzw": np.roll(clip.root_quat, -1, axis=1),
-            "joint_pos": clip.joint_pos, "toe_pos": clip.foot_pos.reshape(T, 12),
-            "base_lin_vel": clip.base_lin_vel, "base_ang_vel": clip.base_ang_vel, "joint_vel": clip.joint_vel,
-            "toe_vel": toe_velocities(clip).reshape(T, 12)}
+    cols = {
+        "root_pos": clip.root_pos,
+        "root_quat_xyzw": np.roll(clip.root_quat, -1, axis=1),
+        "joint_pos": clip.joint_pos,
+        "toe_pos": clip.foot_pos.reshape(T, 12),
+        "base_lin_vel": clip.base_lin_vel,
+        "base_ang_vel": clip.base_ang_vel,
+        "joint_vel": clip.joint_vel,
+        "toe_vel": toe_velocities(clip).reshape(T, 12),
+    }
     frames = np.concatenate([cols[name] for name, _ in COLUMNS], axis=1)
-    header = {"LoopMode": "Wrap" if clip.loop else "Clamp", "FrameDuration": clip.dt,
-              "EnableCycleOffsetPosition": bool(clip.cycle_offset_pos),
-              "EnableCycleOffsetRotation": bool(clip.cycle_offset_rot), "MotionWeight": float(clip.weight)}
+    header = {
+        "LoopMode": "Wrap" if clip.loop else "Clamp",
+        "FrameDuration": clip.dt,
+        "EnableCycleOffsetPosition": bool(clip.cycle_offset_pos),
+        "EnableCycleOffsetRotation": bool(clip.cycle_offset_rot),
+        "MotionWeight": float(clip.weight),
+    }
     lines = [f"  {json.dumps(k)}: {json.dumps(v)}," for k, v in header.items()]
     rows = ",\n".join("    " + json.dumps([float(v) for v in row]) for row in frames)
     path.parent.mkdir(parents=True, exist_ok=True)

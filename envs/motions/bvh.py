@@ -24,8 +24,8 @@ class BVHMapping:
     """Which BVH joints are each leg's hip/shoulder, knee/elbow and paw; units and axes."""
 
     legs: dict[str, list[str]] = field(default_factory=dict)  # FL FR RL RR -> [hip, knee, paw]
-    root: str = ""                                   # root joint (empty: the BVH's ROOT)
-    unit_scale: float = 1.0                          # BVH units -> metres (0.01 for cm)
+    root: str = ""  # root joint (empty: the BVH's ROOT)
+    unit_scale: float = 1.0  # BVH units -> metres (0.01 for cm)
     axes: list[str] = field(default_factory=lambda: ["z", "x", "y"])  # BVH axis of our forward, left, up
     retarget: RetargetConfig = field(default_factory=RetargetConfig)
 
@@ -68,12 +68,14 @@ class _Tokens:
     def expect(self, word: str) -> None:
         tok = self.next()
         if tok.upper() != word.upper():
-            raise ValueError(f"{self.source}: line {self.items[self.i - 1][1]}: expected {word!r}, got {tok!r}")
+            raise ValueError(
+                f"{self.source}: line {self.items[self.i - 1][1]}: expected {word!r}, got {tok!r}"
+            )
 
     def floats(self, n: int) -> np.ndarray:
         if self.i + n > len(self.items):
             raise ValueError(f"{self.source}: unexpected end of file (expected {n} more numbers)")
-        toks = self.items[self.i:self.i + n]
+        toks = self.items[self.i : self.i + n]
         self.i += n
         try:
             return np.array([float(tok) for tok, _ in toks])
@@ -114,7 +116,9 @@ def _parse_joint(tk: _Tokens, name: str, parent: int, joints: list[_Joint]) -> N
         elif key == "}":
             return
         else:
-            raise ValueError(f"{tk.source}: line {tk.items[tk.i - 1][1]}: unexpected {tok!r} in joint {name!r}")
+            raise ValueError(
+                f"{tk.source}: line {tk.items[tk.i - 1][1]}: unexpected {tok!r} in joint {name!r}"
+            )
 
 
 def parse_bvh(path: str | Path) -> tuple[list[_Joint], float, np.ndarray]:
@@ -145,7 +149,7 @@ def _world_transforms(joints: list[_Joint], values: np.ndarray):
     T = len(values)
     rots, pos, col = [], [], 0
     for j in joints:
-        ch = values[:, col:col + len(j.channels)]
+        ch = values[:, col : col + len(j.channels)]
         col += len(j.channels)
         trans = np.tile(j.offset, (T, 1))
         order, angles = "", []
@@ -156,7 +160,9 @@ def _world_transforms(joints: list[_Joint], values: np.ndarray):
             else:
                 order += axis
                 angles.append(ch[:, k])
-        local = Rotation.from_euler(order, np.stack(angles, -1), degrees=True) if order else Rotation.identity(T)
+        local = (
+            Rotation.from_euler(order, np.stack(angles, -1), degrees=True) if order else Rotation.identity(T)
+        )
         if j.parent < 0:
             rots.append(local)
             pos.append(trans)
@@ -193,7 +199,9 @@ def _leg_indices(names: dict[str, int], mapping: BVHMapping, source: str) -> lis
         if len(missing) == 3:
             raise ValueError(f"{source}: limb {leg} missing from the skeleton (none of {wanted} found)")
         if missing:
-            raise ValueError(f"{source}: unknown joint names {missing} for {leg} (skeleton has {sorted(names)})")
+            raise ValueError(
+                f"{source}: unknown joint names {missing} for {leg} (skeleton has {sorted(names)})"
+            )
         out.append([names[n] for n in wanted])
     return out
 
@@ -214,11 +222,22 @@ def load_bvh(path: str | Path, mapping: BVHMapping, loop: bool = True) -> Keypoi
         raise ValueError(f"{source}: no motion frames")
     bad = ~np.isfinite(values)
     if bad.any():
-        raise ValueError(f"{source}: motion data has NaN/inf values (first at frame {int(np.argwhere(bad)[0][0])})")
+        raise ValueError(
+            f"{source}: motion data has NaN/inf values (first at frame {int(np.argwhere(bad)[0][0])})"
+        )
     rots, pos = _world_transforms(joints, values)
     s = float(mapping.unit_scale)
-    to_ours = lambda p: s * p @ C.T
+
+    def to_ours(p):
+        return s * p @ C.T
+
     keypoints = np.stack([np.stack([to_ours(pos[i]) for i in leg], axis=1) for leg in legs], axis=1)
     R_root = Rotation.from_matrix(C @ rots[names[root_name]].as_matrix() @ C.T)
-    return KeypointClip(fps=1.0 / frame_time, root_pos=to_ours(pos[names[root_name]]),
-                        root_quat=R_root.as_quat(scalar_first=True), keypoints=keypoints, loop=loop, source=source)
+    return KeypointClip(
+        fps=1.0 / frame_time,
+        root_pos=to_ours(pos[names[root_name]]),
+        root_quat=R_root.as_quat(scalar_first=True),
+        keypoints=keypoints,
+        loop=loop,
+        source=source,
+    )

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-MIN_FRAMES = 3            # central differences need a neighbour on each side
+MIN_FRAMES = 3  # central differences need a neighbour on each side
 KEYPOINT_NAMES = ("hip", "knee", "paw")
 # A fixed timestamp makes the zip bytes depend on the arrays only (np.savez stamps "now").
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
@@ -55,7 +55,9 @@ def _check_array(source: str, name: str, x: np.ndarray, shape_tail: tuple[int, .
     """Float64 copy of x after checking its trailing shape, frame count and finiteness."""
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 1 + len(shape_tail) or x.shape[1:] != shape_tail:
-        raise ValueError(f"{source}: {name} has shape {x.shape}, expected [T, {', '.join(map(str, shape_tail))}]")
+        raise ValueError(
+            f"{source}: {name} has shape {x.shape}, expected [T, {', '.join(map(str, shape_tail))}]"
+        )
     if x.shape[0] < MIN_FRAMES:
         raise ValueError(f"{source}: {name} has {x.shape[0]} frames, at least {MIN_FRAMES} needed")
     bad = ~np.isfinite(x)
@@ -84,20 +86,24 @@ class KeypointClip:
     """Mocap-side clip: root pose and 3-D leg keypoints per frame (world frame)."""
 
     fps: float
-    root_pos: np.ndarray      # [T, 3]
-    root_quat: np.ndarray     # [T, 4] wxyz
-    keypoints: np.ndarray     # [T, 4, 3, 3] leg x (hip, knee, paw) x xyz
+    root_pos: np.ndarray  # [T, 3]
+    root_quat: np.ndarray  # [T, 4] wxyz
+    keypoints: np.ndarray  # [T, 4, 3, 3] leg x (hip, knee, paw) x xyz
     loop: bool = False
     source: str = "<memory>"
 
     def __post_init__(self):
         self.fps = _check_fps(self.source, self.fps)
         self.root_pos = _check_array(self.source, "root_pos", self.root_pos, (3,))
-        self.root_quat = _check_quat(self.source, _check_array(self.source, "root_quat", self.root_quat, (4,)))
+        self.root_quat = _check_quat(
+            self.source, _check_array(self.source, "root_quat", self.root_quat, (4,))
+        )
         self.keypoints = _check_array(self.source, "keypoints", self.keypoints, (4, 3, 3))
         n = {len(self.root_pos), len(self.root_quat), len(self.keypoints)}
         if len(n) != 1:
-            raise ValueError(f"{self.source}: root_pos, root_quat and keypoints have different frame counts {sorted(n)}")
+            raise ValueError(
+                f"{self.source}: root_pos, root_quat and keypoints have different frame counts {sorted(n)}"
+            )
         self.loop = bool(self.loop)
 
     @property
@@ -105,14 +111,28 @@ class KeypointClip:
         return len(self.root_pos)
 
     def save(self, path: str | Path) -> None:
-        write_npz(path, {"fps": np.float64(self.fps), "root_pos": self.root_pos, "root_quat": self.root_quat,
-                         "keypoints": self.keypoints, "loop": np.bool_(self.loop)})
+        write_npz(
+            path,
+            {
+                "fps": np.float64(self.fps),
+                "root_pos": self.root_pos,
+                "root_quat": self.root_quat,
+                "keypoints": self.keypoints,
+                "loop": np.bool_(self.loop),
+            },
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> "KeypointClip":
         a = read_npz(path, ("fps", "root_pos", "root_quat", "keypoints"))
-        return cls(fps=a["fps"], root_pos=a["root_pos"], root_quat=a["root_quat"], keypoints=a["keypoints"],
-                   loop=bool(a.get("loop", False)), source=str(path))
+        return cls(
+            fps=a["fps"],
+            root_pos=a["root_pos"],
+            root_quat=a["root_quat"],
+            keypoints=a["keypoints"],
+            loop=bool(a.get("loop", False)),
+            source=str(path),
+        )
 
 
 @dataclass
@@ -122,30 +142,50 @@ class MotionClip:
     name: str
     fps: float
     loop: bool
-    root_pos: np.ndarray       # [T, 3] world
-    root_quat: np.ndarray      # [T, 4] wxyz world
-    joint_pos: np.ndarray      # [T, 12] actuator order
-    joint_vel: np.ndarray      # [T, 12]
-    foot_pos: np.ndarray       # [T, 4, 3] foot centres relative to the base, base frame
-    base_lin_vel: np.ndarray   # [T, 3] base frame
-    base_ang_vel: np.ndarray   # [T, 3] base frame
-    foot_contact: np.ndarray   # [T, 4] bool (foot centre within contact height of the ground)
+    root_pos: np.ndarray  # [T, 3] world
+    root_quat: np.ndarray  # [T, 4] wxyz world
+    joint_pos: np.ndarray  # [T, 12] actuator order
+    joint_vel: np.ndarray  # [T, 12]
+    foot_pos: np.ndarray  # [T, 4, 3] foot centres relative to the base, base frame
+    base_lin_vel: np.ndarray  # [T, 3] base frame
+    base_ang_vel: np.ndarray  # [T, 3] base frame
+    foot_contact: np.ndarray  # [T, 4] bool (foot centre within contact height of the ground)
     ik_clamped: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), bool))  # [T, 4] bool
-    weight: float = 1.0              # sampling weight when the library is given no weights (MotionWeight)
-    cycle_offset_pos: bool = True    # looping: the root's horizontal travel accumulates over cycles
-    cycle_offset_rot: bool = False   # looping: the heading change over a cycle accumulates too
+    weight: float = 1.0  # sampling weight when the library is given no weights (MotionWeight)
+    cycle_offset_pos: bool = True  # looping: the root's horizontal travel accumulates over cycles
+    cycle_offset_rot: bool = False  # looping: the heading change over a cycle accumulates too
     source: str = "<memory>"
 
-    ARRAYS: ClassVar[tuple[str, ...]] = ("root_pos", "root_quat", "joint_pos", "joint_vel", "foot_pos",
-                                         "base_lin_vel", "base_ang_vel", "foot_contact", "ik_clamped")
+    ARRAYS: ClassVar[tuple[str, ...]] = (
+        "root_pos",
+        "root_quat",
+        "joint_pos",
+        "joint_vel",
+        "foot_pos",
+        "base_lin_vel",
+        "base_ang_vel",
+        "foot_contact",
+        "ik_clamped",
+    )
     # Scalars written only when they differ from these defaults, so files of clips that never
     # set them (the shipped ones) keep their bytes.
-    OPTIONAL: ClassVar[dict[str, object]] = {"weight": 1.0, "cycle_offset_pos": True, "cycle_offset_rot": False}
+    OPTIONAL: ClassVar[dict[str, object]] = {
+        "weight": 1.0,
+        "cycle_offset_pos": True,
+        "cycle_offset_rot": False,
+    }
 
     def __post_init__(self):
         self.fps = _check_fps(self.source, self.fps)
-        shapes = {"root_pos": (3,), "root_quat": (4,), "joint_pos": (12,), "joint_vel": (12,),
-                  "foot_pos": (4, 3), "base_lin_vel": (3,), "base_ang_vel": (3,)}
+        shapes = {
+            "root_pos": (3,),
+            "root_quat": (4,),
+            "joint_pos": (12,),
+            "joint_vel": (12,),
+            "foot_pos": (4, 3),
+            "base_lin_vel": (3,),
+            "base_ang_vel": (3,),
+        }
         for name, tail in shapes.items():
             setattr(self, name, _check_array(self.source, name, getattr(self, name), tail))
         self.root_quat = _check_quat(self.source, self.root_quat)
@@ -156,7 +196,10 @@ class MotionClip:
         self.weight = float(self.weight)
         if not np.isfinite(self.weight) or self.weight < 0:
             raise ValueError(f"{self.source}: weight must be a number >= 0, got {self.weight}")
-        self.cycle_offset_pos, self.cycle_offset_rot = bool(self.cycle_offset_pos), bool(self.cycle_offset_rot)
+        self.cycle_offset_pos, self.cycle_offset_rot = (
+            bool(self.cycle_offset_pos),
+            bool(self.cycle_offset_rot),
+        )
         counts = {name: len(getattr(self, name)) for name in self.ARRAYS}
         if len(set(counts.values())) != 1:
             raise ValueError(f"{self.source}: arrays have different frame counts {counts}")
@@ -186,8 +229,12 @@ class MotionClip:
 
     def save(self, path: str | Path) -> None:
         arrays = {name: getattr(self, name) for name in self.ARRAYS}
-        arrays.update(name=np.str_(self.name), fps=np.float64(self.fps), loop=np.bool_(self.loop),
-                      mean_forward_speed=np.float64(self.mean_forward_speed))
+        arrays.update(
+            name=np.str_(self.name),
+            fps=np.float64(self.fps),
+            loop=np.bool_(self.loop),
+            mean_forward_speed=np.float64(self.mean_forward_speed),
+        )
         for key, default in self.OPTIONAL.items():
             if getattr(self, key) != default:
                 arrays[key] = np.asarray(getattr(self, key))
@@ -199,6 +246,8 @@ class MotionClip:
         keys = tuple(f.name for f in fields(cls) if f.name not in skip)
         a = read_npz(path, keys)
         kwargs = {k: a[k] for k in keys}
-        kwargs.update(name=str(a["name"]), loop=bool(a["loop"]), ik_clamped=a.get("ik_clamped", np.zeros((0, 4), bool)))
+        kwargs.update(
+            name=str(a["name"]), loop=bool(a["loop"]), ik_clamped=a.get("ik_clamped", np.zeros((0, 4), bool))
+        )
         kwargs.update({k: a[k].item() if k in a else default for k, default in cls.OPTIONAL.items()})
         return cls(**kwargs, source=str(path))

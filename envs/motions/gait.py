@@ -3,7 +3,8 @@
 The real mocap of the paper cannot be downloaded here, so the shipped clips come from this
 generator and then go through the same retargeting as real mocap. Each paw is planted in the
 world during stance and moves forward on a cycloid during swing (zero horizontal velocity at
-lift-off and touch-down) while lifting on a half sine; the trunk moves at constant speed with a small bob, pitch and roll.
+lift-off and touch-down) while lifting on a half sine; the trunk moves at constant speed with a
+small bob, pitch and roll.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from scipy.spatial.transform import Rotation
 from ampbench.envs.motions.clip import KeypointClip
 
 # Footfall (touch-down) phases per leg, in the order FL FR RL RR (= LF RF LH RH).
-WALK_FOOTFALLS = [0.25, 0.75, 0.0, 0.5]     # lateral sequence LH, LF, RH, RF a quarter apart
-TROT_FOOTFALLS = [0.0, 0.5, 0.5, 0.0]       # diagonal pairs LF+RH, RF+LH half a cycle apart
+WALK_FOOTFALLS = [0.25, 0.75, 0.0, 0.5]  # lateral sequence LH, LF, RH, RF a quarter apart
+TROT_FOOTFALLS = [0.0, 0.5, 0.5, 0.0]  # diagonal pairs LF+RH, RF+LH half a cycle apart
 
 
 @dataclass
@@ -27,19 +28,19 @@ class GaitConfig:
     name: str = "walk"
     frames: int = 55
     frame_time: float = 0.021
-    duty_factor: float = 0.65                 # share of the cycle a paw is on the ground
-    stride_length: float = 0.85               # body travel per cycle (m)
-    swing_height: float = 0.08                # peak paw lift (m)
+    duty_factor: float = 0.65  # share of the cycle a paw is on the ground
+    stride_length: float = 0.85  # body travel per cycle (m)
+    swing_height: float = 0.08  # peak paw lift (m)
     footfalls: list[float] = field(default_factory=lambda: list(WALK_FOOTFALLS))
-    shoulder_height: float = 0.46             # shoulder joint above the ground
-    hip_height: float = 0.48                  # hip joint above the ground
-    body_length: float = 0.50                 # shoulder joint to hip joint
-    limb_spacing: float = 0.16                # lateral distance between left and right limbs
-    front_limb: list[float] = field(default_factory=lambda: [0.28, 0.28])   # upper, lower length
+    shoulder_height: float = 0.46  # shoulder joint above the ground
+    hip_height: float = 0.48  # hip joint above the ground
+    body_length: float = 0.50  # shoulder joint to hip joint
+    limb_spacing: float = 0.16  # lateral distance between left and right limbs
+    front_limb: list[float] = field(default_factory=lambda: [0.28, 0.28])  # upper, lower length
     hind_limb: list[float] = field(default_factory=lambda: [0.29, 0.29])
-    bob_amplitude: float = 0.01               # vertical trunk oscillation, twice per cycle
-    pitch_amplitude: float = 0.02             # twice per cycle
-    roll_amplitude: float = 0.02              # once per cycle (weight shift side to side)
+    bob_amplitude: float = 0.01  # vertical trunk oscillation, twice per cycle
+    pitch_amplitude: float = 0.02  # twice per cycle
+    roll_amplitude: float = 0.02  # once per cycle (weight shift side to side)
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad parameter."""
@@ -63,9 +64,17 @@ def walk_config() -> GaitConfig:
 
 def trot_config() -> GaitConfig:
     """The shipped trot: 40 frames (0.819 s), diagonal pairs."""
-    return GaitConfig(name="trot", frames=40, duty_factor=0.45, stride_length=1.1, swing_height=0.10,
-                      footfalls=list(TROT_FOOTFALLS), bob_amplitude=0.015, pitch_amplitude=0.03,
-                      roll_amplitude=0.015)
+    return GaitConfig(
+        name="trot",
+        frames=40,
+        duty_factor=0.45,
+        stride_length=1.1,
+        swing_height=0.10,
+        footfalls=list(TROT_FOOTFALLS),
+        bob_amplitude=0.015,
+        pitch_amplitude=0.03,
+        roll_amplitude=0.015,
+    )
 
 
 GAITS = {"walk": walk_config, "trot": trot_config}
@@ -93,8 +102,9 @@ def _root_motion(cfg: GaitConfig, t: np.ndarray, period: float) -> tuple[np.ndar
     w = 2 * np.pi / period
     root_h = 0.5 * (cfg.shoulder_height + cfg.hip_height)
     pos = np.stack((speed * t, np.zeros_like(t), root_h + cfg.bob_amplitude * np.cos(2 * w * t)), -1)
-    euler = np.stack((cfg.roll_amplitude * np.sin(w * t), cfg.pitch_amplitude * np.sin(2 * w * t),
-                      np.zeros_like(t)), -1)
+    euler = np.stack(
+        (cfg.roll_amplitude * np.sin(w * t), cfg.pitch_amplitude * np.sin(2 * w * t), np.zeros_like(t)), -1
+    )
     quat = Rotation.from_euler("xyz", euler).as_quat(scalar_first=True)
     return pos, quat
 
@@ -115,17 +125,19 @@ def _paws(cfg: GaitConfig, t: np.ndarray, period: float, hips0: np.ndarray) -> n
     return np.stack((x, y, z), -1)
 
 
-def _knees(hips: np.ndarray, paws: np.ndarray, limbs: np.ndarray, bend: np.ndarray, R: Rotation) -> np.ndarray:
+def _knees(
+    hips: np.ndarray, paws: np.ndarray, limbs: np.ndarray, bend: np.ndarray, R: Rotation
+) -> np.ndarray:
     """Knee/elbow positions [T, 4, 3] by two-link geometry in each limb's sagittal plane."""
     inv = R.inv()
     knees = np.empty_like(hips)
     for leg in range(4):
-        v = inv.apply(paws[:, leg] - hips[:, leg])           # root frame
+        v = inv.apply(paws[:, leg] - hips[:, leg])  # root frame
         dist = np.linalg.norm(v[:, [0, 2]], axis=-1)
         l1, l2 = limbs[leg]
         dist_c = np.clip(dist, 1e-6, l1 + l2 - 1e-6)
-        a = np.arccos(np.clip((l1 ** 2 + dist_c ** 2 - l2 ** 2) / (2 * l1 * dist_c), -1.0, 1.0))
-        ang = np.arctan2(v[:, 2], v[:, 0]) + bend[leg] * a   # rotate the hip->paw line by a
+        a = np.arccos(np.clip((l1**2 + dist_c**2 - l2**2) / (2 * l1 * dist_c), -1.0, 1.0))
+        ang = np.arctan2(v[:, 2], v[:, 0]) + bend[leg] * a  # rotate the hip->paw line by a
         k = np.stack((l1 * np.cos(ang), 0.5 * v[:, 1], l1 * np.sin(ang)), -1)
         knees[:, leg] = hips[:, leg] + R.apply(k)
     return knees
@@ -140,11 +152,17 @@ def generate(cfg: GaitConfig) -> KeypointClip:
     R = Rotation.from_quat(root_quat, scalar_first=True)
     offsets = _hip_offsets(cfg)
     hips = root_pos[:, None, :] + np.stack([R.apply(offsets[leg]) for leg in range(4)], axis=1)
-    paws = _paws(cfg, t, period, offsets)                  # root starts at x = y = 0, heading +x
+    paws = _paws(cfg, t, period, offsets)  # root starts at x = y = 0, heading +x
     limbs = np.array([cfg.front_limb] * 2 + [cfg.hind_limb] * 2, dtype=np.float64)
     # elbows point back (knee behind the hip-paw line), stifles forward
     bend = np.array([-1.0, -1.0, 1.0, 1.0])
     knees = _knees(hips, paws, limbs, bend, R)
     keypoints = np.stack((hips, knees, paws), axis=2)
-    return KeypointClip(fps=1.0 / cfg.frame_time, root_pos=root_pos, root_quat=root_quat,
-                        keypoints=keypoints, loop=True, source=f"gait:{cfg.name}")
+    return KeypointClip(
+        fps=1.0 / cfg.frame_time,
+        root_pos=root_pos,
+        root_quat=root_quat,
+        keypoints=keypoints,
+        loop=True,
+        source=f"gait:{cfg.name}",
+    )

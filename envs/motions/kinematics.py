@@ -37,8 +37,14 @@ def leg_points(q: np.ndarray) -> dict[str, np.ndarray]:
     thigh = np.stack((zeros, side * robot.HIP_TO_THIGH_Y + zeros, zeros), -1)
     knee_v = np.stack((-robot.THIGH_LENGTH * np.sin(q2), zeros, -robot.THIGH_LENGTH * np.cos(q2)), -1)
     phi = q2 + q3
-    foot_v = np.stack((robot.FOOT_X_OFFSET * np.cos(phi) - robot.CALF_LENGTH * np.sin(phi), zeros,
-                       -robot.FOOT_X_OFFSET * np.sin(phi) - robot.CALF_LENGTH * np.cos(phi)), -1)
+    foot_v = np.stack(
+        (
+            robot.FOOT_X_OFFSET * np.cos(phi) - robot.CALF_LENGTH * np.sin(phi),
+            zeros,
+            -robot.FOOT_X_OFFSET * np.sin(phi) - robot.CALF_LENGTH * np.cos(phi),
+        ),
+        -1,
+    )
     hip = np.broadcast_to(robot.HIP_OFFSET, thigh.shape)
     return {
         "hip": hip.copy(),
@@ -58,8 +64,8 @@ class IKResult:
     """Joint angles [..., 4, 3] and where targets were clamped (unreachable or beyond a limit)."""
 
     q: np.ndarray
-    unreachable: np.ndarray    # [..., 4] bool: the target lay outside the leg's reach
-    limited: np.ndarray        # [..., 4, 3] bool: a joint angle was clipped to its range
+    unreachable: np.ndarray  # [..., 4] bool: the target lay outside the leg's reach
+    limited: np.ndarray  # [..., 4, 3] bool: a joint angle was clipped to its range
 
     @property
     def clamped(self) -> np.ndarray:
@@ -77,15 +83,15 @@ def inverse_kinematics(foot: np.ndarray) -> IKResult:
     side = robot.LEG_SIDE
     d = robot.HIP_TO_THIGH_Y
     px, py, pz = p[..., 0], p[..., 1], p[..., 2]
-    rho2 = py ** 2 + pz ** 2
-    lateral_short = rho2 < d ** 2
-    z_plane = -np.sqrt(np.maximum(rho2 - d ** 2, 0.0))
+    rho2 = py**2 + pz**2
+    lateral_short = rho2 < d**2
+    z_plane = -np.sqrt(np.maximum(rho2 - d**2, 0.0))
     q1 = np.arctan2(pz, py) - np.arctan2(z_plane, side * d)
     q1 = (q1 + np.pi) % (2 * np.pi) - np.pi
 
     l1, l2 = robot.THIGH_LENGTH, R_CALF
-    dist2 = px ** 2 + z_plane ** 2
-    cos_psi = (dist2 - l1 ** 2 - l2 ** 2) / (2 * l1 * l2)
+    dist2 = px**2 + z_plane**2
+    cos_psi = (dist2 - l1**2 - l2**2) / (2 * l1 * l2)
     out_of_reach = (cos_psi > 1.0) | (cos_psi < -1.0)
     psi = -np.arccos(np.clip(cos_psi, -1.0, 1.0))
     # clip the knee first so the thigh then aims the shortened/lengthened leg at the target

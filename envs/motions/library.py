@@ -31,7 +31,9 @@ def load_clip(name: str) -> MotionClip:
     path = clip_path(name)
     if not path.is_file():
         shipped = sorted(p.stem for p in CLIP_DIR.glob("*.npz"))
-        raise ValueError(f"{path}: no motion clip {name!r} (shipped clips: {shipped}; run `ampbench motions build`)")
+        raise ValueError(
+            f"{path}: no motion clip {name!r} (shipped clips: {shipped}; run `ampbench motions build`)"
+        )
     if path.suffix.lower() in SUFFIXES:
         clip, check = read_amp_hardware(path)
         if not check.ok:
@@ -52,15 +54,15 @@ def cycle_heading(clip: MotionClip) -> float:
 class MotionState:
     """Reference states, batched over the first dim (base-frame quantities as in AMP_LAYOUT)."""
 
-    root_pos: torch.Tensor       # [n, 3] world
-    root_quat: torch.Tensor      # [n, 4] wxyz
-    base_lin_vel: torch.Tensor   # [n, 3] base frame
-    base_ang_vel: torch.Tensor   # [n, 3] base frame
-    joint_pos: torch.Tensor      # [n, 12]
-    joint_vel: torch.Tensor      # [n, 12]
-    foot_pos: torch.Tensor       # [n, 12] base frame, FL FR RL RR x xyz
-    clip: torch.Tensor           # [n] long
-    phase: torch.Tensor          # [n] in [0, 1): time / clip duration
+    root_pos: torch.Tensor  # [n, 3] world
+    root_quat: torch.Tensor  # [n, 4] wxyz
+    base_lin_vel: torch.Tensor  # [n, 3] base frame
+    base_ang_vel: torch.Tensor  # [n, 3] base frame
+    joint_pos: torch.Tensor  # [n, 12]
+    joint_vel: torch.Tensor  # [n, 12]
+    foot_pos: torch.Tensor  # [n, 12] base frame, FL FR RL RR x xyz
+    clip: torch.Tensor  # [n] long
+    phase: torch.Tensor  # [n] in [0, 1): time / clip duration
 
 
 _LERP_FIELDS = ("base_lin_vel", "base_ang_vel", "joint_pos", "joint_vel", "foot_pos")
@@ -69,10 +71,12 @@ _LERP_FIELDS = ("base_lin_vel", "base_ang_vel", "joint_pos", "joint_vel", "foot_
 class MotionLibrary:
     """Clips concatenated frame-wise on the device; clip weights pick which clip a sample uses."""
 
-    def __init__(self, clips: Sequence[MotionClip], weights: Sequence[float] | None, device, transition_dt: float):
+    def __init__(
+        self, clips: Sequence[MotionClip], weights: Sequence[float] | None, device, transition_dt: float
+    ):
         if not clips:
             raise ValueError("motion library: no clips given")
-        if not weights:       # none given: each clip's own weight (an AMP_for_hardware file's MotionWeight)
+        if not weights:  # none given: each clip's own weight (an AMP_for_hardware file's MotionWeight)
             weights = [c.weight for c in clips]
         if len(weights) != len(clips):
             raise ValueError(f"motion library: {len(clips)} clips but {len(weights)} weights")
@@ -81,7 +85,9 @@ class MotionLibrary:
             raise ValueError(f"motion library: weights must be >= 0 with a positive sum, got {list(weights)}")
         for c in clips:
             if not c.loop and c.duration <= transition_dt:
-                raise ValueError(f"{c.source}: clip lasts {c.duration:.3f} s, shorter than transition_dt {transition_dt}")
+                raise ValueError(
+                    f"{c.source}: clip lasts {c.duration:.3f} s, shorter than transition_dt {transition_dt}"
+                )
         self.device = torch.device(device)
         self.transition_dt = float(transition_dt)
         self.clip_names = [c.name for c in clips]
@@ -93,9 +99,10 @@ class MotionLibrary:
         self._build_tensors(clips, w)
 
     @classmethod
-    def from_names(cls, names: Sequence[str], weights: Sequence[float] | None, device,
-                   transition_dt: float) -> "MotionLibrary":
-        """Library of shipped clip names (``walk``, ``trot``) or clip file paths; no weights: the clips' own."""
+    def from_names(
+        cls, names: Sequence[str], weights: Sequence[float] | None, device, transition_dt: float
+    ) -> "MotionLibrary":
+        """Library of shipped clip names (``walk``, ``trot``) or clip paths; no weights: the clips' own."""
         return cls([load_clip(n) for n in names], weights, device, transition_dt)
 
     def _build_tensors(self, clips: Sequence[MotionClip], w: np.ndarray) -> None:
@@ -107,18 +114,30 @@ class MotionLibrary:
 
         self._frames = {name: frames(name) for name in _LERP_FIELDS + ("root_pos", "root_quat")}
         counts = np.array([c.num_frames for c in clips])
-        self._start = torch.as_tensor(np.concatenate(([0], np.cumsum(counts)[:-1])), dtype=torch.long, device=dev)
+        self._start = torch.as_tensor(
+            np.concatenate(([0], np.cumsum(counts)[:-1])), dtype=torch.long, device=dev
+        )
         self._num_frames = torch.as_tensor(counts, dtype=torch.long, device=dev)
         self._dt = torch.as_tensor([c.dt for c in clips], dtype=f32, device=dev)
         self._duration = torch.as_tensor([c.duration for c in clips], dtype=f32, device=dev)
         self._loop = torch.as_tensor([c.loop for c in clips], dtype=torch.bool, device=dev)
         # Looping clips (AMP_for_hardware's EnableCycleOffsetPosition/Rotation): each cycle the root
         # advances by the first-to-last horizontal travel and turns by the first-to-last heading change.
-        self._cycle_offset = torch.as_tensor(np.stack([
-            np.r_[c.root_pos[-1, :2] - c.root_pos[0, :2], 0.0] if c.loop and c.cycle_offset_pos else np.zeros(3)
-            for c in clips]), dtype=f32, device=dev)
+        self._cycle_offset = torch.as_tensor(
+            np.stack(
+                [
+                    np.r_[c.root_pos[-1, :2] - c.root_pos[0, :2], 0.0]
+                    if c.loop and c.cycle_offset_pos
+                    else np.zeros(3)
+                    for c in clips
+                ]
+            ),
+            dtype=f32,
+            device=dev,
+        )
         self._cycle_heading = torch.as_tensor(
-            [cycle_heading(c) if c.loop and c.cycle_offset_rot else 0.0 for c in clips], dtype=f32, device=dev)
+            [cycle_heading(c) if c.loop and c.cycle_offset_rot else 0.0 for c in clips], dtype=f32, device=dev
+        )
         self._first_pos = torch.as_tensor(np.stack([c.root_pos[0] for c in clips]), dtype=f32, device=dev)
         self._weights = torch.as_tensor(w / w.sum(), dtype=f32, device=dev)
         self._cdf = torch.cumsum(self._weights, 0)
@@ -165,7 +184,7 @@ class MotionLibrary:
         return MotionState(root_pos=root_pos, root_quat=root_quat, clip=clip, phase=t / dur, **out)
 
     def _apply_cycles(self, clip, cycles, root_pos, root_quat):
-        """Root pose after ``cycles`` whole cycles: turned by k*h about the first frame, moved by the travel."""
+        """Root pose after ``cycles`` whole cycles: turned k*h about the first frame, moved by the travel."""
         k, h = cycles, self._cycle_heading[clip]
         psi = k * h
         c, s = torch.cos(psi), torch.sin(psi)
@@ -178,13 +197,17 @@ class MotionLibrary:
         ang = (k - 1).clamp(min=0) * h / 2
         d = self._cycle_offset[clip]
         ca, sa = torch.cos(ang), torch.sin(ang)
-        travel = gain.unsqueeze(-1) * torch.stack((ca * d[:, 0] - sa * d[:, 1], sa * d[:, 0] + ca * d[:, 1],
-                                                   torch.zeros_like(k)), -1)
-        yaw = torch.stack((torch.cos(psi / 2), torch.zeros_like(psi), torch.zeros_like(psi), torch.sin(psi / 2)), -1)
+        travel = gain.unsqueeze(-1) * torch.stack(
+            (ca * d[:, 0] - sa * d[:, 1], sa * d[:, 0] + ca * d[:, 1], torch.zeros_like(k)), -1
+        )
+        yaw = torch.stack(
+            (torch.cos(psi / 2), torch.zeros_like(psi), torch.zeros_like(psi), torch.sin(psi / 2)), -1
+        )
         return self._first_pos[clip] + turned + travel, quat_mul(yaw, root_quat)
 
-    def sample_times(self, clip: torch.Tensor, margin: float = 0.0,
-                     generator: torch.Generator | None = None) -> torch.Tensor:
+    def sample_times(
+        self, clip: torch.Tensor, margin: float = 0.0, generator: torch.Generator | None = None
+    ) -> torch.Tensor:
         """Uniform times in each clip; non-looping clips leave ``margin`` s at the end."""
         dur = self._duration[clip]
         span = torch.where(self._loop[clip], dur, dur - margin)
@@ -197,11 +220,18 @@ class MotionLibrary:
 
     def features(self, state: MotionState) -> torch.Tensor:
         """AMP features [n, F] of states (base height = root z above flat ground)."""
-        return AMP_LAYOUT.build(base_height=state.root_pos[:, 2], base_lin_vel=state.base_lin_vel,
-                                base_ang_vel=state.base_ang_vel, joint_pos=state.joint_pos,
-                                joint_vel=state.joint_vel, foot_pos=state.foot_pos)
+        return AMP_LAYOUT.build(
+            base_height=state.root_pos[:, 2],
+            base_lin_vel=state.base_lin_vel,
+            base_ang_vel=state.base_ang_vel,
+            joint_pos=state.joint_pos,
+            joint_vel=state.joint_vel,
+            foot_pos=state.foot_pos,
+        )
 
-    def sample_amp_transitions(self, n: int, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def sample_amp_transitions(
+        self, n: int, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Expert pairs (s [n, F], s' [n, F]) with s' ``transition_dt`` after s, same clip."""
         clip = self.sample_clips(n, generator)
         t = self.sample_times(clip, self.transition_dt, generator)
@@ -229,7 +259,9 @@ class ExpertBuffer:
         self.s_next = torch.empty(self.size, dim, device=self.device)
         for start in range(0, self.size, chunk):
             stop = min(start + chunk, self.size)
-            self.s[start:stop], self.s_next[start:stop] = library.sample_amp_transitions(stop - start, self.generator)
+            self.s[start:stop], self.s_next[start:stop] = library.sample_amp_transitions(
+                stop - start, self.generator
+            )
 
     def sample(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
         """A batch of n pairs drawn uniformly with replacement."""

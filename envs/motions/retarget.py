@@ -23,10 +23,12 @@ from ampbench.envs.motions.kinematics import forward_kinematics, inverse_kinemat
 class RetargetConfig:
     """How dog keypoints map onto the Go2."""
 
-    scale: Optional[list[float]] = None       # per-axis (x, y, z) scale; None: uniform, from stance_depth
-    stance_depth: float = 0.30                # Go2 hip-to-foot-centre depth the dog's mean depth maps to (m)
-    foot_offset: Optional[list[list[float]]] = None  # [4][3] base-frame offset b per leg; None: under the thigh joint
-    contact_height: float = 0.005             # foot centre within this of FOOT_RADIUS counts as contact (m)
+    scale: Optional[list[float]] = None  # per-axis (x, y, z) scale; None: uniform, from stance_depth
+    stance_depth: float = 0.30  # Go2 hip-to-foot-centre depth the dog's mean depth maps to (m)
+    foot_offset: Optional[list[list[float]]] = (
+        None  # [4][3] base-frame offset b per leg; None: under the thigh joint
+    )
+    contact_height: float = 0.005  # foot centre within this of FOOT_RADIUS counts as contact (m)
 
 
 def rotation(quat_wxyz: np.ndarray) -> Rotation:
@@ -62,7 +64,9 @@ def resolve_foot_offset(cfg: RetargetConfig, source: str) -> np.ndarray:
         return b
     b = np.asarray(cfg.foot_offset, dtype=np.float64)
     if b.shape != (4, 3) or not np.all(np.isfinite(b)):
-        raise ValueError(f"{source}: retarget foot_offset must be 4 x 3 numbers (FL FR RL RR), got {cfg.foot_offset}")
+        raise ValueError(
+            f"{source}: retarget foot_offset must be 4 x 3 numbers (FL FR RL RR), got {cfg.foot_offset}"
+        )
     return b
 
 
@@ -70,7 +74,7 @@ def finite_difference(x: np.ndarray, dt: float, loop: bool) -> np.ndarray:
     """d/dt along axis 0: central differences; a looping clip wraps (its last frame repeats the first)."""
     if not loop:
         return np.gradient(x, dt, axis=0)
-    drift = x[-1] - x[0]          # e.g. the root's advance over one cycle; ~0 for joint angles
+    drift = x[-1] - x[0]  # e.g. the root's advance over one cycle; ~0 for joint angles
     ext = np.concatenate((x[-2:-1] - drift, x, x[1:2] + drift), axis=0)
     return (ext[2:] - ext[:-2]) / (2.0 * dt)
 
@@ -79,7 +83,7 @@ def angular_velocity_world(quat: np.ndarray, dt: float, loop: bool) -> np.ndarra
     """World-frame angular velocity [T, 3] of orientations by central differences."""
     R = rotation(quat)
     if loop:
-        drift = R[-1] * R[0].inv()    # orientation change over one cycle (e.g. a turning clip)
+        drift = R[-1] * R[0].inv()  # orientation change over one cycle (e.g. a turning clip)
         prev = Rotation.concatenate([drift.inv() * R[-2], R[:-1]])
         nxt = Rotation.concatenate([R[1:], drift * R[1]])
         return (nxt * prev.inv()).as_rotvec() / (2.0 * dt)
@@ -90,7 +94,9 @@ def angular_velocity_world(quat: np.ndarray, dt: float, loop: bool) -> np.ndarra
     return w
 
 
-def base_velocities(root_pos: np.ndarray, root_quat: np.ndarray, dt: float, loop: bool) -> tuple[np.ndarray, np.ndarray]:
+def base_velocities(
+    root_pos: np.ndarray, root_quat: np.ndarray, dt: float, loop: bool
+) -> tuple[np.ndarray, np.ndarray]:
     """Base linear and angular velocities [T, 3] each, in the base frame."""
     R_inv = rotation(root_quat).inv()
     v_world = finite_difference(root_pos, dt, loop)
@@ -131,9 +137,17 @@ def retarget(clip: KeypointClip, cfg: RetargetConfig, name: str) -> MotionClip:
     joint_pos = ik.q.reshape(-1, robot.NUM_JOINTS)
     lin, ang = base_velocities(root_pos, clip.root_quat, dt, clip.loop)
     return MotionClip(
-        name=name, fps=clip.fps, loop=clip.loop, root_pos=root_pos, root_quat=clip.root_quat.copy(),
-        joint_pos=joint_pos, joint_vel=finite_difference(joint_pos, dt, clip.loop), foot_pos=foot_base,
-        base_lin_vel=lin, base_ang_vel=ang,
+        name=name,
+        fps=clip.fps,
+        loop=clip.loop,
+        root_pos=root_pos,
+        root_quat=clip.root_quat.copy(),
+        joint_pos=joint_pos,
+        joint_vel=finite_difference(joint_pos, dt, clip.loop),
+        foot_pos=foot_base,
+        base_lin_vel=lin,
+        base_ang_vel=ang,
         foot_contact=feet[..., 2] - robot.FOOT_RADIUS < cfg.contact_height,
-        ik_clamped=ik.clamped, source=clip.source,
+        ik_clamped=ik.clamped,
+        source=clip.source,
     )

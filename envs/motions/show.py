@@ -21,6 +21,7 @@ def _times(clip: MotionClip) -> np.ndarray:
 def plot_joints(clip: MotionClip, path: Path) -> Path:
     """One panel per joint type (hip, thigh, calf), one curve per leg, over the clip's time."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -32,14 +33,18 @@ def plot_joints(clip: MotionClip, path: Path) -> Path:
             ax.plot(t, q[:, leg, j], color=_LEG_COLORS[leg], label=name)
         lo, hi = q[:, :, j].min(), q[:, :, j].max()
         mid = 0.5 * (lo + hi)
-        ax.set_ylim(min(lo, mid - 0.05) - 0.02, max(hi, mid + 0.05) + 0.02)   # keep near-constant joints readable
+        ax.set_ylim(
+            min(lo, mid - 0.05) - 0.02, max(hi, mid + 0.05) + 0.02
+        )  # keep near-constant joints readable
         ax.set_ylabel(f"{jt} (rad)")
         ax.set_title(f"{jt}: range {lo:.2f} .. {hi:.2f} rad", fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=4, fontsize=8, loc="upper right")
     axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"{clip.name}: joint angles ({clip.num_frames} frames, {clip.duration:.3f} s, "
-                 f"{clip.mean_forward_speed:.2f} m/s)")
+    fig.suptitle(
+        f"{clip.name}: joint angles ({clip.num_frames} frames, {clip.duration:.3f} s, "
+        f"{clip.mean_forward_speed:.2f} m/s)"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -49,6 +54,7 @@ def plot_joints(clip: MotionClip, path: Path) -> Path:
 def plot_contacts(clip: MotionClip, path: Path) -> Path:
     """Stance (bars) and swing (gaps) of each foot over the clip's time."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -80,16 +86,19 @@ def record_rerun(clip: MotionClip, path: Path) -> Path | None:
     if not rec.is_enabled():
         return None
     rec.save(path)
-    half = np.array([0.1881, 0.04675, 0.057])          # trunk box half-sizes (go2_facts)
+    half = np.array([0.1881, 0.04675, 0.057])  # trunk box half-sizes (go2_facts)
     rec.log("world/go2/base", rr.Boxes3D(half_sizes=[half], colors=[(160, 160, 160)]), static=True)
     pts = leg_points(clip.joint_pos.reshape(-1, 4, 3))
     R = rotation(clip.root_quat)
-    chain = np.stack([pts[k] for k in ("hip", "thigh", "knee", "foot")], axis=2)   # [T, 4, 4, 3]
+    chain = np.stack([pts[k] for k in ("hip", "thigh", "knee", "foot")], axis=2)  # [T, 4, 4, 3]
     feet = foot_world(clip.root_pos, clip.root_quat, clip.foot_pos)
     for i, t in enumerate(_times(clip)):
         rec.set_time("time", duration=float(t))
         w, x, y, z = clip.root_quat[i]
-        rec.log("world/go2/base", rr.Transform3D(translation=clip.root_pos[i], quaternion=rr.Quaternion(xyzw=[x, y, z, w])))
+        rec.log(
+            "world/go2/base",
+            rr.Transform3D(translation=clip.root_pos[i], quaternion=rr.Quaternion(xyzw=[x, y, z, w])),
+        )
         strips = [clip.root_pos[i] + R[i].apply(chain[i, leg]) for leg in range(4)]
         rec.log("world/go2/legs", rr.LineStrips3D(strips, radii=0.012, colors=[_rgb(c) for c in _LEG_COLORS]))
         colors = [(20, 20, 20) if c else (230, 60, 60) for c in clip.foot_contact[i]]
@@ -102,6 +111,7 @@ def record_rerun(clip: MotionClip, path: Path) -> Path | None:
 
 def _rgb(name: str) -> tuple[int, int, int]:
     from matplotlib.colors import to_rgb
+
     return tuple(int(255 * v) for v in to_rgb(name))
 
 
@@ -109,7 +119,10 @@ def show(clip: MotionClip, out_dir: str | Path, rrd: bool = True) -> list[Path]:
     """Write ``<name>_joints.png``, ``<name>_contacts.png`` and (rerun installed) ``<name>.rrd``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = [plot_joints(clip, out / f"{clip.name}_joints.png"), plot_contacts(clip, out / f"{clip.name}_contacts.png")]
+    paths = [
+        plot_joints(clip, out / f"{clip.name}_joints.png"),
+        plot_contacts(clip, out / f"{clip.name}_contacts.png"),
+    ]
     if rrd:
         try:
             import rerun  # noqa: F401  (optional dependency: the viz extra)

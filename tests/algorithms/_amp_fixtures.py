@@ -19,8 +19,12 @@ def hand_discriminator(**cfg) -> AMPComponent:
 
     ``cfg``: AMPConfig fields other than the discriminator's layout (loss, grad_penalty, ...).
     """
-    amp = AMPComponent(1, AMPConfig(discriminator=MLPConfig(hidden=[1], activation="relu"), **cfg),
-                       lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]), "cpu")
+    amp = AMPComponent(
+        1,
+        AMPConfig(discriminator=MLPConfig(hidden=[1], activation="relu"), **cfg),
+        lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]),
+        "cpu",
+    )
     with torch.no_grad():
         amp.trunk[0].weight.copy_(torch.tensor([[1.0, 2.0]]))
         amp.trunk[0].bias.fill_(0.5)

@@ -10,12 +10,20 @@ import torch
 from ampbench.algorithms.amp import AMPComponent
 from ampbench.algorithms.config import AMPConfig, MLPConfig
 
-from tests.algorithms._amp_fixtures import EXPERT_S, EXPERT_S_NEXT, POLICY_S, POLICY_S_NEXT, hand_discriminator
+from tests.algorithms._amp_fixtures import (
+    EXPERT_S,
+    EXPERT_S_NEXT,
+    POLICY_S,
+    POLICY_S_NEXT,
+    hand_discriminator,
+)
 
 
 def _tiny(grad_penalty: float = 10.0, reward_coef: float = 2.0) -> AMPComponent:
     """The hand-set discriminator (tests/algorithms/_amp_fixtures.py) with the paper's 0.6/0.4 mix."""
-    return hand_discriminator(grad_penalty=grad_penalty, reward_coef=reward_coef, style_weight=0.6, task_weight=0.4)
+    return hand_discriminator(
+        grad_penalty=grad_penalty, reward_coef=reward_coef, style_weight=0.6, task_weight=0.4
+    )
 
 
 def test_discriminator_output_by_hand():
@@ -49,7 +57,8 @@ def test_escontrela_loss_by_hand():
     # raw pairs (3, 1) and (0, 0): 3 + 2 + 0.5 > 0 and 0.5 > 0, ReLU active on both: ||0.5 (1, 2)||^2 = 1.25
     assert out["loss_grad"].item() == pytest.approx(10.0 * 1.25)
     assert out["d_expert"].item() == pytest.approx(0.125)
-    # today's form on the same batch: full LSQ, penalty w/2 on normalised inputs (the second pair's ReLU is off)
+    # today's form on the same batch: full LSQ, penalty w/2 on normalised inputs
+    # (the second pair's ReLU is off)
     lessa = _tiny(grad_penalty=10.0).loss(POLICY_S, POLICY_S_NEXT, expert=expert)
     assert lessa["loss_amp"].item() == pytest.approx(0.90625 + 2.28125)
     assert lessa["loss_grad"].item() == pytest.approx(5.0 * (1.25 + 0.0) / 2)
@@ -59,7 +68,7 @@ def test_escontrela_loss_compiles_and_matches_eager():
     amp, data = _random_amp()
     amp.cfg.loss = "escontrela"
     eager = _loss_and_grads(amp, data)
-    amp._explicit_grad = False           # autograd's double backward agrees with the written-out gradient
+    amp._explicit_grad = False  # autograd's double backward agrees with the written-out gradient
     for k, v in _loss_and_grads(amp, data).items():
         torch.testing.assert_close(eager.get(k, torch.zeros_like(v)), v, rtol=1e-5, atol=1e-6)
     amp._explicit_grad = True
@@ -76,15 +85,15 @@ def test_unknown_loss_form_is_refused():
 def test_input_noise_shifts_the_losss_inputs_only(monkeypatch):
     amp = _tiny(grad_penalty=10.0)
     amp.cfg.input_noise = 0.5
-    clean_d_policy = _tiny().loss(POLICY_S, POLICY_S_NEXT)["d_policy"]   # noise-free reference
-    monkeypatch.setattr(torch, "randn_like", torch.ones_like)         # noise = 0.5 on every input
+    clean_d_policy = _tiny().loss(POLICY_S, POLICY_S_NEXT)["d_policy"]  # noise-free reference
+    monkeypatch.setattr(torch, "randn_like", torch.ones_like)  # noise = 0.5 on every input
     out = amp.loss(POLICY_S, POLICY_S_NEXT)
     # expert x + 0.5: (1.5, 0.5) -> 0.5 * 3 - 0.25 = 1.25; (2.5, 3.5) -> 0.5 * 10 - 0.25 = 4.75
     # policy x + 0.5: (0.5, 1.5) -> 1.75; (-0.5, 0.5) -> 0.5 * 1 - 0.25 = 0.25
     # E_e[(D - 1)^2] = (0.0625 + 14.0625) / 2; E_p[(D + 1)^2] = (7.5625 + 1.5625) / 2
     assert out["loss_amp"].item() == pytest.approx(7.0625 + 4.5625)
     assert out["d_expert"].item() == pytest.approx(3.0) and out["d_policy"].item() == pytest.approx(1.0)
-    assert out["loss_grad"].item() == pytest.approx(6.25)        # ReLU still active: same gradient
+    assert out["loss_grad"].item() == pytest.approx(6.25)  # ReLU still active: same gradient
     assert clean_d_policy.item() == pytest.approx(0.375)
     # the reward sees clean inputs: D as without noise
     assert torch.allclose(amp.discriminate(POLICY_S, POLICY_S_NEXT), torch.tensor([1.0, -0.25]))
@@ -124,8 +133,12 @@ def test_style_score_reward_and_mix_by_hand():
 
 
 def test_normalizer_update_changes_inputs():
-    amp = AMPComponent(2, AMPConfig(discriminator=MLPConfig(hidden=[4], activation="relu")),
-                       lambda n: (torch.zeros(n, 2), torch.zeros(n, 2)), "cpu")
+    amp = AMPComponent(
+        2,
+        AMPConfig(discriminator=MLPConfig(hidden=[4], activation="relu")),
+        lambda n: (torch.zeros(n, 2), torch.zeros(n, 2)),
+        "cpu",
+    )
     amp.update_normalizer(torch.tensor([[1.0, 10.0], [3.0, 10.0]]))
     assert torch.allclose(amp.normalizer.mean, torch.tensor([2.0, 10.0]))
     # var 1 and 0: the std of the constant feature is floored at normalizer_min_std 0.01
@@ -134,8 +147,12 @@ def test_normalizer_update_changes_inputs():
 
 def test_observe_policy_merges_as_many_expert_states():
     """The normaliser sees the policy's states and an equal number of expert states."""
-    amp = AMPComponent(2, AMPConfig(discriminator=MLPConfig(hidden=[4], activation="relu")),
-                       lambda n: (torch.full((n, 2), 4.0), torch.zeros(n, 2)), "cpu")
+    amp = AMPComponent(
+        2,
+        AMPConfig(discriminator=MLPConfig(hidden=[4], activation="relu")),
+        lambda n: (torch.full((n, 2), 4.0), torch.zeros(n, 2)),
+        "cpu",
+    )
     amp.observe_policy(torch.tensor([[0.0, 2.0], [2.0, 2.0]]))
     # four rows: (0, 2), (2, 2), (4, 4), (4, 4) -> means (2.5, 3), population vars (2.75, 1)
     assert torch.allclose(amp.normalizer.mean, torch.tensor([2.5, 3.0]))
@@ -149,7 +166,7 @@ def test_parameter_groups_cover_discriminator_with_weight_decays():
     assert [g["weight_decay"] for g in groups] == [1e-3, 1e-1]
     grouped = [p for g in groups for p in g["params"]]
     assert len(grouped) == len(set(map(id, grouped))) == len(list(amp.parameters()))
-    assert groups[1]["params"][0].shape == (1, 512)   # the head: last hidden -> D
+    assert groups[1]["params"][0].shape == (1, 512)  # the head: last hidden -> D
     assert groups[0]["params"][0].shape == (1024, 10)  # the trunk reads [s, s'] (2 F)
 
 
@@ -165,7 +182,7 @@ def test_discriminator_separates_expert_from_policy():
     amp = AMPComponent(3, cfg, expert, "cpu")
     opt = torch.optim.Adam([{**g, "lr": 1e-3} for g in amp.parameter_groups()])
     for _ in range(300):
-        s = torch.randn(256, 3) * 0.3 - 1.0        # the "policy": another place, moving the other way
+        s = torch.randn(256, 3) * 0.3 - 1.0  # the "policy": another place, moving the other way
         s_next = s - shift
         amp.update_normalizer(torch.cat((s, expert(256)[0])))
         out = amp.loss(s, s_next)
@@ -187,15 +204,18 @@ def test_feature_gaps_per_block_by_hand():
     amp = AMPComponent(3, cfg, lambda n: (s_e[:n], s_e[:n]), "cpu", blocks=blocks)
     with torch.no_grad():
         amp.normalizer.mean.fill_(0.0)
-        amp.normalizer.var.fill_(4.0)        # std 2: gaps in units of the running std
+        amp.normalizer.var.fill_(4.0)  # std 2: gaps in units of the running std
         amp.normalizer.count.fill_(100.0)
-    s_p = torch.tensor([[0.0, 2.0, 4.0], [4.0, 6.0, 8.0]])   # means [2, 4, 6] -> normalised [1, 2, 3]
+    s_p = torch.tensor([[0.0, 2.0, 4.0], [4.0, 6.0, 8.0]])  # means [2, 4, 6] -> normalised [1, 2, 3]
     out = amp.loss(s_p, s_p)
     # expert means [1, 0, 1] -> normalised [0.5, 0, 0.5]; |diff| = [0.5, 2, 2.5]
     assert amp.gap_names == ("amp_gap_height", "amp_gap_vel")
     assert out["amp_gap_height"].item() == pytest.approx(0.5)
     assert out["amp_gap_vel"].item() == pytest.approx((2.0 + 2.5) / 2)
-    assert "amp_gap_height" not in AMPComponent(3, cfg, lambda n: (s_e[:n], s_e[:n]), "cpu").loss(s_p, s_p).keys()
+    assert (
+        "amp_gap_height"
+        not in AMPComponent(3, cfg, lambda n: (s_e[:n], s_e[:n]), "cpu").loss(s_p, s_p).keys()
+    )
 
 
 def _random_amp(**kw) -> tuple[AMPComponent, tuple[torch.Tensor, ...]]:
@@ -208,7 +228,7 @@ def _random_amp(**kw) -> tuple[AMPComponent, tuple[torch.Tensor, ...]]:
 
 
 def _loss_and_grads(amp: AMPComponent, data, seed: int = 5) -> dict[str, torch.Tensor]:
-    torch.manual_seed(seed)    # the input noise
+    torch.manual_seed(seed)  # the input noise
     out = amp.loss(data[0], data[1])
     amp.zero_grad()
     (out["loss_amp"] + out["loss_grad"]).backward()
@@ -219,7 +239,7 @@ def _loss_and_grads(amp: AMPComponent, data, seed: int = 5) -> dict[str, torch.T
 def test_written_out_penalty_equals_autograds_double_backward():
     amp, data = _random_amp(input_noise=0.5)
     explicit = _loss_and_grads(amp, data)
-    amp._explicit_grad = False           # the autograd path (what LayerNorm discriminators use)
+    amp._explicit_grad = False  # the autograd path (what LayerNorm discriminators use)
     for k, v in _loss_and_grads(amp, data).items():
         torch.testing.assert_close(explicit.get(k, torch.zeros_like(v)), v, rtol=1e-5, atol=1e-6)
 
@@ -247,6 +267,6 @@ def test_precision_and_compile_are_validated():
         AMPComponent(1, AMPConfig(precision="fp8"), lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]), "cpu")
     cfg = AMPConfig(discriminator=MLPConfig(hidden=[4], activation="relu", layer_norm=True))
     amp = AMPComponent(1, cfg, lambda n: (EXPERT_S[:n], EXPERT_S_NEXT[:n]), "cpu")
-    assert amp.loss(POLICY_S, POLICY_S_NEXT)["loss_grad"].item() >= 0.0   # the autograd path
+    assert amp.loss(POLICY_S, POLICY_S_NEXT)["loss_grad"].item() >= 0.0  # the autograd path
     with pytest.raises(ValueError, match="layer_norm=false"):
         amp.compile_loss(backend="aot_eager")

@@ -33,11 +33,19 @@ import torch
 
 SEED, WARMUP, ITERATIONS, BUDGET_S, GAP = 2, 50, 160, 270.0, 0.15
 OVERRIDES = [
-    "algo=ppo_amp", "scale=cpu", "backend=mujoco", "backend.threads=1", f"seed={SEED}",
-    "algo.min_std=[0.0]", "algo.init_std=0.1", "algo.entropy_coef=0.0",
-    "algo.amp.style_weight=1.0", "algo.amp.task_weight=0.0",
-    "algo.amp.updates_per_iteration=2", "algo.amp.grad_penalty=50",
-    "algo.amp.input_noise=0",   # the plain discriminator: the effect must come from the policy alone
+    "algo=ppo_amp",
+    "scale=cpu",
+    "backend=mujoco",
+    "backend.threads=1",
+    f"seed={SEED}",
+    "algo.min_std=[0.0]",
+    "algo.init_std=0.1",
+    "algo.entropy_coef=0.0",
+    "algo.amp.style_weight=1.0",
+    "algo.amp.task_weight=0.0",
+    "algo.amp.updates_per_iteration=2",
+    "algo.amp.grad_penalty=50",
+    "algo.amp.input_noise=0",  # the plain discriminator: the effect must come from the policy alone
 ]
 
 
@@ -47,7 +55,7 @@ def style_scores(overrides: list[str], budget_s: float, freeze_policy: bool = Fa
     from ampbench.compose import compose_run
 
     learner = build_run(compose_run(overrides)).learner
-    if freeze_policy:   # the control: only the critic and the discriminator learn
+    if freeze_policy:  # the control: only the critic and the discriminator learn
         for p in learner.actor_net.parameters():
             p.requires_grad_(False)
     scores = []
@@ -76,10 +84,12 @@ def test_amp_ppo_policy_keeps_its_style_score_above_a_frozen_control_on_go2():
         p.join(timeout=30)
     learning, frozen = runs[False], runs[True]
     n = min(len(learning), len(frozen))
-    assert n >= WARMUP + 20, (len(learning), len(frozen))   # enough iterations to compare
+    assert n >= WARMUP + 20, (len(learning), len(frozen))  # enough iterations to compare
     mean_learning = sum(learning[WARMUP:n]) / (n - WARMUP)
     mean_frozen = sum(frozen[WARMUP:n]) / (n - WARMUP)
-    print(f"AMP+PPO Go2: {n} iterations, mean style score after {WARMUP}: "
-          f"learning {mean_learning:.3f}, frozen {mean_frozen:.3f}")
-    assert sum(frozen[n - 10:n]) / 10 < 0.3, frozen[-10:]        # D separates a policy that does not imitate
+    print(
+        f"AMP+PPO Go2: {n} iterations, mean style score after {WARMUP}: "
+        f"learning {mean_learning:.3f}, frozen {mean_frozen:.3f}"
+    )
+    assert sum(frozen[n - 10 : n]) / 10 < 0.3, frozen[-10:]  # D separates a policy that does not imitate
     assert mean_learning >= mean_frozen + GAP, (mean_learning, mean_frozen)

@@ -19,17 +19,23 @@ def _rollout() -> TensorDict:
     t=2: r=1, V=3, V'=4  terminated  (no bootstrap)
     t=3: r=1, V=5, V'=6              rollout ends mid-episode (bootstrap)
     """
-    col = lambda v, dt=torch.float32: torch.tensor(v, dtype=dt).reshape(1, 4, 1)
-    return TensorDict({
-        "observation": col([1.0, 2.0, 3.0, 5.0]),
-        "next": {
-            "observation": col([2.0, 10.0, 4.0, 6.0]),
-            "reward": col([1.0, 1.0, 1.0, 1.0]),
-            "done": col([False, True, True, False], torch.bool),
-            "terminated": col([False, False, True, False], torch.bool),
-            "truncated": col([False, True, False, False], torch.bool),
+
+    def col(v, dt=torch.float32):
+        return torch.tensor(v, dtype=dt).reshape(1, 4, 1)
+
+    return TensorDict(
+        {
+            "observation": col([1.0, 2.0, 3.0, 5.0]),
+            "next": {
+                "observation": col([2.0, 10.0, 4.0, 6.0]),
+                "reward": col([1.0, 1.0, 1.0, 1.0]),
+                "done": col([False, True, True, False], torch.bool),
+                "terminated": col([False, False, True, False], torch.bool),
+                "truncated": col([False, True, False, False], torch.bool),
+            },
         },
-    }, batch_size=[1, 4])
+        batch_size=[1, 4],
+    )
 
 
 def test_gae_truncation_by_hand():

@@ -20,7 +20,7 @@ def test_detached_drops_autograd_history_but_keeps_storage():
     loss = (w * 2).sum()
     out = detached({"loss": loss, "td": TensorDict(x=w * 3, batch_size=[]), "n": 4})
     assert out["loss"].grad_fn is None and out["td"]["x"].grad_fn is None and out["n"] == 4
-    assert out["loss"].data_ptr() == loss.data_ptr()   # a view: graph replays still update it
+    assert out["loss"].data_ptr() == loss.data_ptr()  # a view: graph replays still update it
 
 
 def test_capture_report_names_the_error_under_capture_ends():
@@ -53,6 +53,7 @@ def _model_and_step(seed: int, graphed: bool):
         loss.backward()
         opt.step()
         return {"loss": loss}
+
     return net, step
 
 
@@ -60,15 +61,17 @@ def _model_and_step(seed: int, graphed: bool):
 @cuda
 def test_two_graphs_over_shared_parameters_replay_like_eager_on_cuda():
     """Two graphs (as SAC's plain and discriminator updates) over one model, replayed = eager."""
-    data = [TensorDict(x=torch.randn(32, 4, device="cuda"), y=torch.randn(32, 1, device="cuda"), batch_size=[])
-            for _ in range(12)]
+    data = [
+        TensorDict(x=torch.randn(32, 4, device="cuda"), y=torch.randn(32, 1, device="cuda"), batch_size=[])
+        for _ in range(12)
+    ]
     results = []
     for graphed in (False, True):
         net, step = _model_and_step(0, graphed)
         graphs = [GraphedUpdate(step, graphed), GraphedUpdate(lambda b: step(b), graphed)]
         torch.cuda.manual_seed(1)
         with warnings.catch_warnings():
-            warnings.filterwarnings("error", message="CUDA graph capture")   # a failed capture warns: fail
+            warnings.filterwarnings("error", message="CUDA graph capture")  # a failed capture warns: fail
             losses = [float(graphs[i % 2](b)["loss"]) for i, b in enumerate(data)]
         assert all(g.captured for g in graphs) == graphed
         results.append((losses, [p.detach().clone() for p in net.parameters()]))
@@ -83,7 +86,7 @@ def test_two_graphs_over_shared_parameters_replay_like_eager_on_cuda():
 def test_failed_capture_warns_with_its_cause_and_random_draws_still_work_on_cuda():
     def syncing(batch):
         x = batch["x"] * 2
-        if float(x.sum()) > 0:    # a host read: not capturable
+        if float(x.sum()) > 0:  # a host read: not capturable
             x = x + torch.rand(2, device="cuda")
         return {"x": x}
 
@@ -93,5 +96,5 @@ def test_failed_capture_warns_with_its_cause_and_random_draws_still_work_on_cuda
     with pytest.warns(UserWarning, match=r"capture of the update failed \(\w+: .*capturing"):
         out = g(b)
     assert not g.captured and out["x"].shape == (2,)
-    assert torch.rand(3, device="cuda").shape == (3,)          # the default generator is usable
+    assert torch.rand(3, device="cuda").shape == (3,)  # the default generator is usable
     assert torch.randperm(5, device="cuda").sort().values.tolist() == [0, 1, 2, 3, 4]

@@ -9,8 +9,16 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ampbench.algorithms.config import MLPConfig
 from ampbench.algorithms.networks import (
-    GaussianHead, RunningNorm, action_std_floor, build_mlp, load_widened, make_qvalue,
-    make_sac_actor, mlp_with_input_grad, policy_with_norm)
+    GaussianHead,
+    RunningNorm,
+    action_std_floor,
+    build_mlp,
+    load_widened,
+    make_qvalue,
+    make_sac_actor,
+    mlp_with_input_grad,
+    policy_with_norm,
+)
 
 
 def test_build_mlp_layers():
@@ -40,9 +48,11 @@ def test_running_norm_matches_batch_statistics():
 
 
 def test_std_floor_from_env_metadata_and_default():
-    go2_like = types.SimpleNamespace(device=torch.device("cpu"),
-                                     action_joint_range=torch.tensor([4.0, 8.0, 6.0, 4.0]),
-                                     action_joint_type=torch.tensor([0, 1, 2, 0]))
+    go2_like = types.SimpleNamespace(
+        device=torch.device("cpu"),
+        action_joint_range=torch.tensor([4.0, 8.0, 6.0, 4.0]),
+        action_joint_type=torch.tensor([0, 1, 2, 0]),
+    )
     floor = action_std_floor(go2_like, [0.05, 0.02, 0.05], 4)
     torch.testing.assert_close(floor, torch.tensor([0.2, 0.16, 0.3, 0.2]))
     plain = types.SimpleNamespace(device=torch.device("cpu"))
@@ -98,19 +108,21 @@ def test_load_widened_zero_new_columns():
 
 
 def _tanh_normal_log_prob_by_hand(x, loc, scale):
-    """log N(x; loc, scale) - log(1 - tanh(x)^2), summed over the last dim (the stable form of the Jacobian)."""
+    """log N(x; loc, scale) - log(1 - tanh(x)^2), summed over the last dim (stable form of the Jacobian)."""
     import math
+
     normal = -0.5 * ((x - loc) / scale) ** 2 - torch.log(scale) - 0.5 * math.log(2 * math.pi)
     log_det = 2 * (math.log(2.0) - x - torch.nn.functional.softplus(-2 * x))
     return (normal - log_det).sum(-1)
 
 
-@pytest.mark.parametrize("bound", [1.0, 2.0])   # 2: TanhNormal adds an affine map to [-2, 2]
+@pytest.mark.parametrize("bound", [1.0, 2.0])  # 2: TanhNormal adds an affine map to [-2, 2]
 def test_exact_score_tanh_normal_scores_saturated_samples_by_their_preimage(bound):
     import math
     from ampbench.algorithms.networks import ExactScoreTanhNormal
+
     torch.manual_seed(0)
-    loc = torch.tensor([[20.0, -20.0, 0.3]], requires_grad=True)     # two saturated dimensions
+    loc = torch.tensor([[20.0, -20.0, 0.3]], requires_grad=True)  # two saturated dimensions
     scale = torch.tensor([[0.1, 0.1, 0.5]])
     dist = ExactScoreTanhNormal(loc, scale, low=-bound * torch.ones(3), high=bound * torch.ones(3))
     a = dist.rsample()
@@ -119,7 +131,7 @@ def test_exact_score_tanh_normal_scores_saturated_samples_by_their_preimage(boun
     lp = dist.log_prob(a)
     by_hand = _tanh_normal_log_prob_by_hand(x, loc, scale) - 3 * math.log(bound)
     torch.testing.assert_close(lp, by_hand, rtol=1e-4, atol=1e-3)
-    naive = dist.log_prob(a.clone())     # the inverse-tanh path: wrong by orders of magnitude here
+    naive = dist.log_prob(a.clone())  # the inverse-tanh path: wrong by orders of magnitude here
     assert (naive - lp).abs().item() > 100
     lp.sum().backward()
     assert torch.isfinite(loc.grad).all()
@@ -127,6 +139,7 @@ def test_exact_score_tanh_normal_scores_saturated_samples_by_their_preimage(boun
 
 def test_exact_score_tanh_normal_matches_the_inverse_path_away_from_saturation():
     from ampbench.algorithms.networks import ExactScoreTanhNormal
+
     torch.manual_seed(1)
     loc, scale = torch.randn(64, 4) * 0.5, torch.rand(64, 4) * 0.5 + 0.1
     dist = ExactScoreTanhNormal(loc, scale, low=-torch.ones(4), high=torch.ones(4))
@@ -148,7 +161,7 @@ def test_written_out_input_gradient_matches_autograd(activation):
     mine = torch.autograd.grad(grad.square().sum(), params, allow_unused=True)
     theirs = torch.autograd.grad(ref.square().sum(), params, allow_unused=True)
     zero = torch.zeros_like
-    for p, a, b in zip(params, mine, theirs):   # None: not reached (the output bias; ReLU's biases)
+    for p, a, b in zip(params, mine, theirs):  # None: not reached (the output bias; ReLU's biases)
         torch.testing.assert_close(zero(p) if a is None else a, zero(p) if b is None else b)
 
 

@@ -10,14 +10,17 @@ from ampbench.algorithms.nstep import NStepWindow, nstep_return
 
 def _step(t, r, done, term, amp=None):
     """Two envs; env 0 follows the scripted episode, env 1 never ends (reward 1 every step)."""
-    td = TensorDict({
-        "observation": torch.tensor([[float(t)], [100.0 + t]]),
-        "action": torch.tensor([[t * 0.1], [0.0]]),
-        "reward": torch.tensor([r, 1.0]),
-        "done": torch.tensor([done, False]),
-        "terminated": torch.tensor([term, False]),
-        "next_observation": torch.tensor([[t + 0.5], [100.0 + t + 1]]),
-    }, [2])
+    td = TensorDict(
+        {
+            "observation": torch.tensor([[float(t)], [100.0 + t]]),
+            "action": torch.tensor([[t * 0.1], [0.0]]),
+            "reward": torch.tensor([r, 1.0]),
+            "done": torch.tensor([done, False]),
+            "terminated": torch.tensor([term, False]),
+            "next_observation": torch.tensor([[t + 0.5], [100.0 + t + 1]]),
+        },
+        [2],
+    )
     if amp is not None:
         td["amp"] = torch.tensor([[amp], [0.0]])
     return td
@@ -27,8 +30,14 @@ def test_nstep_truncation_vs_termination_by_hand():
     g = 0.5
     w = NStepWindow(3, g, 2, "cpu")
     # env 0: rewards 1, 2 (truncated at t=1), then a new episode: 4, 8 (terminated at t=3), 16, 32
-    script = [(1.0, False, False), (2.0, True, False), (4.0, False, False),
-              (8.0, True, True), (16.0, False, False), (32.0, False, False)]
+    script = [
+        (1.0, False, False),
+        (2.0, True, False),
+        (4.0, False, False),
+        (8.0, True, True),
+        (16.0, False, False),
+        (32.0, False, False),
+    ]
     outs = [w.push(_step(t, *s)) for t, s in enumerate(script)]
     assert outs[0] is None and outs[1] is None
     o2, o3, o4, o5 = outs[2:]
@@ -77,7 +86,7 @@ def test_sequence_fields_and_recomputed_return():
     w = NStepWindow(3, g, 2, "cpu", keep_sequence=("amp", "reward"))
     script = [(1.0, False, False, 0.1), (2.0, True, True, 0.2), (4.0, False, False, 0.3)]
     out = [w.push(_step(t, *s)) for t, s in enumerate(script)][-1]
-    torch.testing.assert_close(out["amp"][0], torch.tensor([0.1]))           # oldest step's value
+    torch.testing.assert_close(out["amp"][0], torch.tensor([0.1]))  # oldest step's value
     torch.testing.assert_close(out["amp_seq"][0].flatten(), torch.tensor([0.1, 0.2, 0.3]))
     torch.testing.assert_close(out["alive_seq"][0], torch.tensor([1.0, 1.0, 0.0]))
     again = nstep_return(out["reward_seq"], out["alive_seq"], g)

@@ -44,7 +44,6 @@ def evaluate(policy, env, max_steps: int = 1000) -> float:
     return float(returns.mean())
 
 
-
 @pytest.mark.slow
 def test_ppo_inverted_pendulum_reaches_900(one_thread):
     torch.manual_seed(0)

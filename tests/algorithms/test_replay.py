@@ -21,6 +21,7 @@ def test_prioritized_probabilities_and_is_weights_by_hand(sampler):
     rb.update_priority(torch.arange(4), torch.tensor([1.0, 4.0, 9.0, 16.0]))
     torch.manual_seed(0)
     import numpy as np
+
     np.random.seed(0)
     batch = rb.sample()
     t = batch["t"].long()
@@ -40,8 +41,12 @@ def test_torch_sampler_new_items_get_max_priority_and_beta_anneals():
     rb.extend(_data(2))
     rb.update_priority(torch.tensor([0, 1]), torch.tensor([3.0, 0.5]))
     rb.extend(_data(2, 2))  # new items take the max priority so far (3)
-    torch.testing.assert_close(rb.sampler.leaf_values(4), torch.tensor([3.0, 0.5, 3.0, 3.0], dtype=torch.float64))
-    assert rb.sampler.total().item() == pytest.approx(9.5) and rb.sampler.min_value().item() == pytest.approx(0.5)
+    torch.testing.assert_close(
+        rb.sampler.leaf_values(4), torch.tensor([3.0, 0.5, 3.0, 3.0], dtype=torch.float64)
+    )
+    assert rb.sampler.total().item() == pytest.approx(9.5) and rb.sampler.min_value().item() == pytest.approx(
+        0.5
+    )
     rb.set_progress(5)
     assert rb.sampler._beta == pytest.approx(0.75)
     rb.set_progress(50)
@@ -63,9 +68,9 @@ def test_three_level_tree_samples_in_proportion_and_keeps_sum_and_min():
     torch.manual_seed(0)
     n = 5000
     s = TorchPrioritizedSampler(n, alpha=1.0, beta=1.0, eps=0.0)
-    assert [t.numel() for t in s._sums] == [79 * 64, 2 * 64, 64, 1]   # 79 parents, 2 grandparents, root
+    assert [t.numel() for t in s._sums] == [79 * 64, 2 * 64, 64, 1]  # 79 parents, 2 grandparents, root
     s.extend(torch.arange(n))
-    p = torch.rand(n, dtype=torch.float64) ** 4          # skewed, some near zero
+    p = torch.rand(n, dtype=torch.float64) ** 4  # skewed, some near zero
     p[[17, 4097]] = 0.0
     s.update_priority(torch.arange(n), p)
     assert s.total().item() == pytest.approx(p.sum().item(), rel=1e-12)
@@ -73,8 +78,8 @@ def test_three_level_tree_samples_in_proportion_and_keeps_sum_and_min():
     idx, _ = s.sample(range(n), 400_000)
     freq = torch.bincount(idx, minlength=n).double() / idx.numel()
     expected = p / p.sum()
-    assert freq[[17, 4097]].sum() == 0                    # zero priority is never drawn
-    heavy = expected > 1e-3                               # items with >= 400 expected draws
+    assert freq[[17, 4097]].sum() == 0  # zero priority is never drawn
+    heavy = expected > 1e-3  # items with >= 400 expected draws
     torch.testing.assert_close(freq[heavy], expected[heavy], rtol=0.2, atol=0)
     # block totals (64 items each): tighter, many draws each
     blocks = torch.arange(n) // 64
@@ -125,17 +130,19 @@ def test_recent_mixing_ratio():
 
 
 def test_sample_batches_keep_each_batchs_mix_and_see_new_priorities():
-    recent = Replay(ReplayConfig(kind="recent", capacity=1000, recent_capacity=10, recent_fraction=0.25), 400, "cpu")
+    recent = Replay(
+        ReplayConfig(kind="recent", capacity=1000, recent_capacity=10, recent_fraction=0.25), 400, "cpu"
+    )
     for chunk in range(10):
         recent.extend(_data(100, 100 * chunk))
     torch.manual_seed(0)
-    batches = list(recent.sample_batches(20))   # one draw per store for all 20 batches
+    batches = list(recent.sample_batches(20))  # one draw per store for all 20 batches
     assert len(batches) == 20
     for b in batches:
         assert b["t"].shape == (400,) and torch.all(b["t"][:100] >= 990)
     newest = sum(int((b["t"][100:] >= 990).sum()) for b in batches)
     assert newest / (20 * 300) == pytest.approx(0.01, abs=0.01)
-    assert len({tuple(b["t"][:5].tolist()) for b in batches}) == 20      # distinct draws, not one batch repeated
+    assert len({tuple(b["t"][:5].tolist()) for b in batches}) == 20  # distinct draws, not one batch repeated
     # prioritized: each batch is drawn after the previous update (priority 0 for all but item 3)
     per = Replay(ReplayConfig(kind="prioritized", capacity=8, sampler="torch", priority_eps=0.0), 16, "cpu")
     per.extend(_data(8))
@@ -167,6 +174,7 @@ def test_state_dict_contents_round_trip(kind):
 
 def test_auto_sampler_picks_by_device():
     from torchrl.data.replay_buffers import PrioritizedSampler
+
     rb = Replay(ReplayConfig(kind="prioritized", capacity=16, sampler="auto"), 4, "cpu")
     assert isinstance(rb.sampler, PrioritizedSampler)
     with pytest.raises(ValueError, match="sampler"):

@@ -19,9 +19,10 @@ SMALL = MLPConfig(hidden=[32, 32])
 
 
 def _env(env_id="Pendulum-v1", n=2, amp=False, seed=0, device="cpu"):
-    env = TransformedEnv(make_gym_env(EnvConfig(name="gym", id=env_id), n, device, seed),
-                         Compose(RewardSum(), StepCounter()))
-    if amp:   # the observation doubles as the AMP feature vector: enough to exercise the coupling
+    env = TransformedEnv(
+        make_gym_env(EnvConfig(name="gym", id=env_id), n, device, seed), Compose(RewardSum(), StepCounter())
+    )
+    if amp:  # the observation doubles as the AMP feature vector: enough to exercise the coupling
         env.append_transform(CatTensors(in_keys=["observation"], out_key="amp_obs", del_keys=False))
     return env
 
@@ -34,7 +35,9 @@ def _cfg(**kw):
 
 def _amp(cfg: AMPConfig):
     gen = torch.Generator().manual_seed(0)
-    return AMPComponent(3, cfg, lambda n: (torch.randn(n, 3, generator=gen), torch.randn(n, 3, generator=gen)), "cpu")
+    return AMPComponent(
+        3, cfg, lambda n: (torch.randn(n, 3, generator=gen), torch.randn(n, 3, generator=gen)), "cpu"
+    )
 
 
 def _run(learner, steps):
@@ -61,10 +64,12 @@ def test_importance_weights_scale_the_critic_loss_only():
 
 
 def test_fractional_updates_per_step_and_warmup():
-    learner = SACLearner(_env(), _cfg(updates_per_step=0.5, warmup_steps=10), ReplayConfig(capacity=500), None)
+    learner = SACLearner(
+        _env(), _cfg(updates_per_step=0.5, warmup_steps=10), ReplayConfig(capacity=500), None
+    )
     _run(learner, 9)
     assert learner.updates == 0
-    _run(learner, 11)   # steps 10..20 train: 11 iterations at 0.5 update each -> 5 updates
+    _run(learner, 11)  # steps 10..20 train: 11 iterations at 0.5 update each -> 5 updates
     assert learner.updates == 5 and learner.step == 20
 
 
@@ -113,6 +118,7 @@ def test_warm_start_actor_into_wider_input():
     obs = torch.randn(5, 3)
     extra = torch.randn(5, 1) * 50
     from tensordict import TensorDict
+
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         loc_small = small.actor.module[0](TensorDict({"observation_norm": small.norm(obs)}, [5]))["loc"]
         wide_in = wide.norm(torch.cat((obs, extra), -1))
@@ -121,10 +127,17 @@ def test_warm_start_actor_into_wider_input():
 
 
 def _amp_learner(coupling="actor", timing="collect", n_step=2):
-    acfg = AMPConfig(enabled=True, discriminator=MLPConfig(hidden=[16], activation="relu"), batch_size=16,
-                     coupling=coupling, reward_timing=timing)
+    acfg = AMPConfig(
+        enabled=True,
+        discriminator=MLPConfig(hidden=[16], activation="relu"),
+        batch_size=16,
+        coupling=coupling,
+        reward_timing=timing,
+    )
     amp = _amp(acfg)
-    return SACLearner(_env(amp=True), _cfg(amp=acfg, n_step=n_step), ReplayConfig(capacity=400), amp, seed=0), amp
+    return SACLearner(
+        _env(amp=True), _cfg(amp=acfg, n_step=n_step), ReplayConfig(capacity=400), amp, seed=0
+    ), amp
 
 
 def test_amp_actor_coupling_steps_discriminator_only_on_its_updates():
@@ -136,7 +149,7 @@ def test_amp_actor_coupling_steps_discriminator_only_on_its_updates():
     before = [p.detach().clone() for p in disc_params]
     exp_avg = {id(p): learner.opt_actor.state[p]["exp_avg"].clone() for p in disc_params}
     learner.train_step(learner.replay.sample(), disc=False)
-    assert all(torch.equal(p, q) for p, q in zip(disc_params, before))   # no weight decay, no momentum drift
+    assert all(torch.equal(p, q) for p, q in zip(disc_params, before))  # no weight decay, no momentum drift
     assert all(torch.equal(learner.opt_actor.state[p]["exp_avg"], exp_avg[id(p)]) for p in disc_params)
     out = learner.train_step(learner.replay.sample(), disc=True)
     assert any(not torch.equal(p, q) for p, q in zip(disc_params, before))
@@ -147,7 +160,7 @@ def test_amp_actor_coupling_steps_discriminator_only_on_its_updates():
 
 def test_amp_collect_timing_stores_mixed_reward():
     learner, amp = _amp_learner(timing="collect", n_step=1)
-    _run(learner, 5)   # warm-up: the discriminator has not changed since collection
+    _run(learner, 5)  # warm-up: the discriminator has not changed since collection
     batch = learner.replay.main.storage[: len(learner.replay)]
     assert len(learner.replay) == 10
     style = amp.style_reward(batch["amp_obs"], batch["amp_next"])
@@ -203,15 +216,15 @@ def test_compiled_losses_match_eager():
 
 
 def test_compiled_amp_coupled_updates_match_eager():
-    """Compiled SAC and AMP losses (the penalty written out, no double backward) = the eager coupled update."""
+    """Compiled SAC and AMP losses (penalty written out, no double backward) = the eager coupled update."""
     losses = []
     for compile_ in (False, True):
         acfg = AMPConfig(enabled=True, discriminator=MLPConfig(hidden=[16], activation="relu"), batch_size=16)
-        torch.manual_seed(0)   # the discriminator's initial weights
+        torch.manual_seed(0)  # the discriminator's initial weights
         amp = _amp(acfg)
         cfg = _cfg(amp=acfg, compile=compile_, compile_backend="aot_eager")
         learner = SACLearner(_env(amp=True), cfg, ReplayConfig(capacity=400), amp, seed=0)
-        _run(learner, 25)   # 6 coupled updates (the first of each iteration trains the discriminator)
+        _run(learner, 25)  # 6 coupled updates (the first of each iteration trains the discriminator)
         torch.manual_seed(3)
         out = learner.train_step(learner.replay.sample(), disc=True)
         losses.append({k: out[k].detach() for k in ("loss_qvalue", "loss_actor", "loss_amp", "loss_grad")})
@@ -235,17 +248,20 @@ def test_reduced_precision_on_cuda_within_tolerance(precision):  # pragma: no co
     try:
         low = _fixed_update({"matmul_precision": precision}, device="cuda")
     finally:
-        apply_matmul_precision("highest")   # the flags are process-wide
+        apply_matmul_precision("highest")  # the flags are process-wide
     for k in fp32:
         torch.testing.assert_close(low[k], fp32[k], rtol=5e-2, atol=5e-2)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("device", [
-    "cpu", pytest.param("cuda", marks=pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA"))])
+@pytest.mark.parametrize(
+    "device",
+    ["cpu", pytest.param("cuda", marks=pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA"))],
+)
 def test_inductor_compiled_losses_match_eager(monkeypatch, device):
     """Inductor (C++ on CPU, Triton on CUDA) on one update; compiling takes ~15-60 s on 2 CPU cores."""
     import torch._inductor.config as inductor_config
+
     # inductor draws its own random numbers unless told to use eager's: the losses sample actions
     monkeypatch.setattr(inductor_config, "fallback_random", True)
     eager = _fixed_update({}, device=device)
@@ -281,13 +297,14 @@ def test_graphed_updates_match_eager_on_cuda():  # pragma: no cover - GPU only
     runs = []
     for graph in (False, True):
         acfg = AMPConfig(enabled=True, discriminator=MLPConfig(hidden=[16], activation="relu"), batch_size=16)
-        torch.manual_seed(0)   # the discriminator's initial weights
+        torch.manual_seed(0)  # the discriminator's initial weights
         gen = torch.Generator().manual_seed(0)
-        amp = AMPComponent(3, acfg, lambda n: (torch.randn(n, 3, generator=gen), torch.randn(n, 3, generator=gen)),
-                           "cuda")
+        amp = AMPComponent(
+            3, acfg, lambda n: (torch.randn(n, 3, generator=gen), torch.randn(n, 3, generator=gen)), "cuda"
+        )
         cfg = _cfg(amp=acfg, cuda_graph=graph, updates_per_step=2)
         learner = SACLearner(_env(amp=True, device="cuda"), cfg, ReplayConfig(capacity=400), amp, seed=0)
-        _run(learner, 30)   # 10 iterations x 2 updates: 3 warm-up calls per graph, capture, replays
+        _run(learner, 30)  # 10 iterations x 2 updates: 3 warm-up calls per graph, capture, replays
         runs.append((learner, learner.metrics.pop()))
     (eager, m_e), (graphed, m_g) = runs
     assert all(g.captured for g in graphed._graphs.values())

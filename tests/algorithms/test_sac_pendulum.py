@@ -27,12 +27,19 @@ def _evaluate(policy, episodes: int = 10, seed: int = 1234) -> float:
 
 
 @pytest.mark.slow
-def test_sac_pendulum_reaches_minus_250_within_15k_steps(one_thread):   # conftest: small networks, one thread
+def test_sac_pendulum_reaches_minus_250_within_15k_steps(one_thread):  # conftest: small networks, one thread
     num_envs = 4
     env = TransformedEnv(make_gym_env(PENDULUM, num_envs, "cpu", seed=0), Compose(RewardSum(), StepCounter()))
-    cfg = SACConfig(actor=MLPConfig(hidden=[64, 64]), critic=MLPConfig(hidden=[64, 64]),
-                    batch_size=256, updates_per_step=4, warmup_steps=250, n_step=3,
-                    tau=0.01, gamma=0.99)
+    cfg = SACConfig(
+        actor=MLPConfig(hidden=[64, 64]),
+        critic=MLPConfig(hidden=[64, 64]),
+        batch_size=256,
+        updates_per_step=4,
+        warmup_steps=250,
+        n_step=3,
+        tau=0.01,
+        gamma=0.99,
+    )
     learner = SACLearner(env, cfg, ReplayConfig(capacity=20_000), None, seed=0)
     start, history = time.time(), []
     while learner.step * num_envs < 15_000:

@@ -9,8 +9,14 @@ import numpy as np
 import yaml
 
 
-def write_run(root: Path, name: str, config: dict, rows: dict[str, np.ndarray], status: str = "completed",
-              eval_npz: dict | None = None) -> Path:
+def write_run(
+    root: Path,
+    name: str,
+    config: dict,
+    rows: dict[str, np.ndarray],
+    status: str = "completed",
+    eval_npz: dict | None = None,
+) -> Path:
     """A run folder as the run store writes it: config.yaml, metrics.csv, meta.json (+ eval.npz)."""
     d = root / name
     d.mkdir(parents=True)
@@ -39,8 +45,9 @@ def metric_rows(steps: np.ndarray, **metrics: np.ndarray) -> dict[str, np.ndarra
     return {"step": steps, "env_steps": steps * 64, "wall_time": steps * 0.01, **metrics}
 
 
-def synthetic_rollout(period: int = 20, cycles: int = 6, dt: float = 0.03, command: np.ndarray | None = None,
-                      n_bodies: int = 2) -> dict[str, np.ndarray]:
+def synthetic_rollout(
+    period: int = 20, cycles: int = 6, dt: float = 0.03, command: np.ndarray | None = None, n_bodies: int = 2
+) -> dict[str, np.ndarray]:
     """A rollout with a known gait: FL in stance for the first half of each period, trot pairing."""
     T = period * cycles
     t = np.arange(T)
@@ -60,11 +67,22 @@ def synthetic_rollout(period: int = 20, cycles: int = 6, dt: float = 0.03, comma
     body_pos[:, :, 2] = 0.3
     body_quat = np.tile([1.0, 0.0, 0.0, 0.0], (T, n_bodies, 1))
     return {
-        "dt": np.float64(dt), "time": t * dt, "command": command, "joint_pos": joint,
-        "joint_vel": np.gradient(joint, dt, axis=0), "foot_contact_force": force,
-        "foot_contact": stance, "foot_pos": np.zeros((T, 4, 3)), "base_pos": body_pos[:, 0],
-        "base_quat": body_quat[:, 0], "base_lin_vel": np.tile([0.8, 0.0, 0.01], (T, 1)),
-        "base_ang_vel": np.zeros((T, 3)), "task_reward": np.full(T, 0.5), "style_reward": np.full(T, 0.3),
-        "disc_output": np.full(T, 0.1), "body_pos": body_pos, "body_quat": body_quat,
+        "dt": np.float64(dt),
+        "time": t * dt,
+        "command": command,
+        "joint_pos": joint,
+        "joint_vel": np.gradient(joint, dt, axis=0),
+        "foot_contact_force": force,
+        "foot_contact": stance,
+        "foot_pos": np.zeros((T, 4, 3)),
+        "base_pos": body_pos[:, 0],
+        "base_quat": body_quat[:, 0],
+        "base_lin_vel": np.tile([0.8, 0.0, 0.01], (T, 1)),
+        "base_ang_vel": np.zeros((T, 3)),
+        "task_reward": np.full(T, 0.5),
+        "style_reward": np.full(T, 0.3),
+        "disc_output": np.full(T, 0.1),
+        "body_pos": body_pos,
+        "body_quat": body_quat,
         "body_names": np.array(["base", "FL_hip"][:n_bodies]),
     }

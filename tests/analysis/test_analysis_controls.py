@@ -11,10 +11,18 @@ STEPS = np.arange(1, 11) * 10.0  # env_steps 640 .. 6400: the last 20 % are the 
 
 
 def _arm_run(root, arm, seed, style, control_of=None):
-    cfg = {**config("sac_amp", seed=seed), "tags": {"arm": arm, **({"control_of": control_of} if control_of else {})},
-           "experiment": f"studies/s/flat/{arm}"}
-    rows = metric_rows(STEPS, style_score=np.asarray(style, float), tracking_ratio=np.full(10, 0.5),
-                       disc_reward=np.zeros(10), task_reward=np.zeros(10))
+    cfg = {
+        **config("sac_amp", seed=seed),
+        "tags": {"arm": arm, **({"control_of": control_of} if control_of else {})},
+        "experiment": f"studies/s/flat/{arm}",
+    }
+    rows = metric_rows(
+        STEPS,
+        style_score=np.asarray(style, float),
+        tracking_ratio=np.full(10, 0.5),
+        disc_reward=np.zeros(10),
+        task_reward=np.zeros(10),
+    )
     return write_run(root / arm, f"seed={seed}", cfg, rows)
 
 
@@ -41,7 +49,9 @@ def test_learner_against_control_seed_by_seed(tmp_path):
     assert "| 2 | 0.1 vs 0.3 (NOT above) |" in md
     assert "style_score: above control for 2/3 seeds (not visible on every seed)" in md
     assert "tracking_ratio: above control for 0/3 seeds" in md
-    html = build_report([tmp_path / "sac_amp", tmp_path / "sac_amp_frozen"], tmp_path / "out", snapshots=False)
+    html = build_report(
+        [tmp_path / "sac_amp", tmp_path / "sac_amp_frozen"], tmp_path / "out", snapshots=False
+    )
     assert "Learner against its control" in html.read_text()
 
 

@@ -16,14 +16,28 @@ def experiment(tmp_path):
     """Two algos x 2 seeds; seeds log at different steps and the PPO seeds are shorter."""
     exp = tmp_path / "exp"
     s0 = np.array([0, 150, 320, 450])
-    write_run(exp, "sac_s0", config("sac_amp", seed=0), metric_rows(s0, task_reward=np.array([0.0, 3.0, 5.0, 6.0])))
+    write_run(
+        exp, "sac_s0", config("sac_amp", seed=0), metric_rows(s0, task_reward=np.array([0.0, 3.0, 5.0, 6.0]))
+    )
     s1 = np.array([0, 100, 250, 400, 500])
-    write_run(exp, "sac_s1", config("sac_amp", seed=1),
-              metric_rows(s1, task_reward=np.array([1.0, 2.0, 4.0, 8.0, 9.0])))
-    write_run(exp, "ppo_s0", config("ppo_amp", seed=0),
-              metric_rows(np.array([0, 200, 300]), task_reward=np.array([-1.0, 0.0, 2.0])))
-    write_run(exp, "ppo_s1", config("ppo_amp", seed=1),
-              metric_rows(np.array([50, 250]), task_reward=np.array([0.0, 1.0])))
+    write_run(
+        exp,
+        "sac_s1",
+        config("sac_amp", seed=1),
+        metric_rows(s1, task_reward=np.array([1.0, 2.0, 4.0, 8.0, 9.0])),
+    )
+    write_run(
+        exp,
+        "ppo_s0",
+        config("ppo_amp", seed=0),
+        metric_rows(np.array([0, 200, 300]), task_reward=np.array([-1.0, 0.0, 2.0])),
+    )
+    write_run(
+        exp,
+        "ppo_s1",
+        config("ppo_amp", seed=1),
+        metric_rows(np.array([50, 250]), task_reward=np.array([0.0, 1.0])),
+    )
     return exp
 
 
@@ -36,14 +50,20 @@ def test_interpolation_normalisation_mean_std(experiment):
     grid = np.arange(0, 501, 100.0)
     np.testing.assert_array_equal(sac.x, grid)
     # By hand: each seed on the grid, NaN outside its range.
-    sac0 = np.interp(grid, [0, 150, 320, 450], [0, 3, 5, 6]); sac0[grid > 450] = np.nan
+    sac0 = np.interp(grid, [0, 150, 320, 450], [0, 3, 5, 6])
+    sac0[grid > 450] = np.nan
     sac1 = np.interp(grid, [0, 100, 250, 400, 500], [1, 2, 4, 8, 9])
-    ppo0 = np.interp(grid, [0, 200, 300], [-1, 0, 2]); ppo0[grid > 300] = np.nan
-    ppo1 = np.interp(grid, [50, 250], [0, 1]); ppo1[(grid < 50) | (grid > 250)] = np.nan
+    ppo0 = np.interp(grid, [0, 200, 300], [-1, 0, 2])
+    ppo0[grid > 300] = np.nan
+    ppo1 = np.interp(grid, [50, 250], [0, 1])
+    ppo1[(grid < 50) | (grid > 250)] = np.nan
     allv = np.concatenate([sac0, sac1, ppo0, ppo1])
     lo, hi = np.nanmin(allv), np.nanmax(allv)
     assert (lo, hi) == (-1.0, 9.0)
-    norm = lambda v: (v - lo) / (hi - lo)
+
+    def norm(v):
+        return (v - lo) / (hi - lo)
+
     s = np.stack([norm(sac0), norm(sac1)])
     np.testing.assert_allclose(sac.mean, np.nanmean(s, axis=0))
     np.testing.assert_allclose(sac.std, np.nanstd(s, axis=0, ddof=0))
@@ -108,7 +128,10 @@ def test_grouping_labels_skip_keys_implied_by_names(tmp_path):
         write_run(exp, f"ppo_s{seed}", {**config("ppo_amp", seed=seed, lr=1e-3), "clip": 0.2}, rows)
     groups, keys = group_runs(load_runs([exp])[0])
     assert keys == ["algo.lr", "algo.name", "clip", "tau"]
-    assert [g.label for g in groups] == ["ppo_amp · algo.lr=0.001", "sac_amp · algo.lr=0.0003",
-                                         "sac_amp · algo.lr=0.001"]
+    assert [g.label for g in groups] == [
+        "ppo_amp · algo.lr=0.001",
+        "sac_amp · algo.lr=0.0003",
+        "sac_amp · algo.lr=0.001",
+    ]
     assert [len(g.runs) for g in groups] == [2, 2, 2]
     assert [r.seed for r in groups[1].runs] == [0, 1]

@@ -5,14 +5,27 @@ import pytest
 
 from tests.analysis._analysis_fixtures import synthetic_rollout
 from ampbench.analysis.config import AnalysisConfig
-from ampbench.analysis.gait import (LEFT_JOINTS, command_segments, dtw, gait_cycles, range_of_motion,
-                                    stance_from_force, stance_from_height, summarise, touchdowns)
+from ampbench.analysis.gait import (
+    LEFT_JOINTS,
+    command_segments,
+    dtw,
+    gait_cycles,
+    range_of_motion,
+    stance_from_force,
+    stance_from_height,
+    summarise,
+    touchdowns,
+)
 from ampbench.analysis.sources import rollout_segments
 
 
 def test_stance_thresholds():
-    np.testing.assert_array_equal(stance_from_force(np.array([[0.5, 1.0, 1.5, 30.0]])), [[False, False, True, True]])
-    np.testing.assert_array_equal(stance_from_height(np.array([0.0, 0.019, 0.02, 0.05])), [True, True, False, False])
+    np.testing.assert_array_equal(
+        stance_from_force(np.array([[0.5, 1.0, 1.5, 30.0]])), [[False, False, True, True]]
+    )
+    np.testing.assert_array_equal(
+        stance_from_height(np.array([0.0, 0.019, 0.02, 0.05])), [True, True, False, False]
+    )
     np.testing.assert_array_equal(stance_from_force(np.array([[5.0]]), threshold=10.0), [[False]])
 
 
@@ -71,6 +84,7 @@ def test_dtw_hand_computed():
 
 def test_dtw_to_reference_per_cycle():
     from ampbench.analysis.gait import GaitSegment, dtw_to_reference
+
     ev = synthetic_rollout(period=20, cycles=6)
     (seg,) = rollout_segments(ev, AnalysisConfig(settle_time=0.0), speeds={})
     # The reference is the same gait: every rollout cycle warps onto it at zero cost.
@@ -82,17 +96,21 @@ def test_dtw_to_reference_per_cycle():
     shifted = GaitSegment("ref", seg.dt, np.full_like(seg.joint_pos, 0.4), seg.stance, [(20, 40)])
     costs = dtw_to_reference(still, shifted)
     assert len(costs) == 4
-    np.testing.assert_allclose(costs, np.sqrt(12 * 0.1 ** 2), rtol=1e-9)
+    np.testing.assert_allclose(costs, np.sqrt(12 * 0.1**2), rtol=1e-9)
     # A sine against its copy 0.1 rad higher: warping can only lower the cost below that.
     up = GaitSegment("ref", seg.dt, seg.joint_pos + 0.1, seg.stance, [(20, 40)])
-    assert all(0.0 < c <= np.sqrt(12 * 0.1 ** 2) + 1e-12 for c in dtw_to_reference(seg, up))
+    assert all(0.0 < c <= np.sqrt(12 * 0.1**2) + 1e-12 for c in dtw_to_reference(seg, up))
 
 
 def test_terrain_note_names_the_wave_level_of_the_rollouts():
     from ampbench.analysis.report_gait import terrain_note
 
-    wave = {"terrain_name": np.asarray("wave"), "terrain_cell": np.asarray([5, 0]),
-            "terrain_amplitude": np.full(10, 0.015), "terrain_wavelength": np.full(10, 0.4)}
+    wave = {
+        "terrain_name": np.asarray("wave"),
+        "terrain_cell": np.asarray([5, 0]),
+        "terrain_amplitude": np.full(10, 0.015),
+        "terrain_wavelength": np.full(10, 0.4),
+    }
     flat = {"terrain_name": np.asarray("flat"), "terrain_cell": np.asarray([0, 0])}
     assert terrain_note([(None, wave)]) == ", on wave level 5 (surface 0-3.0 cm, wavelength 0.40 m)"
-    assert terrain_note([(None, flat), (None, {})]) == ""      # flat ground, or an eval.npz from before
+    assert terrain_note([(None, flat), (None, {})]) == ""  # flat ground, or an eval.npz from before

@@ -27,13 +27,18 @@ def report(tmp_path_factory):
         for seed in (0, 1):
             n = 20 + 4 * seed
             steps = np.arange(n) * 50.0
-            rows = metric_rows(steps, task_reward=np.linspace(0, 1, n) + rng.normal(0, 0.02, n),
-                               disc_reward=np.linspace(0.2, 0.9, n))
+            rows = metric_rows(
+                steps,
+                task_reward=np.linspace(0, 1, n) + rng.normal(0, 0.02, n),
+                disc_reward=np.linspace(0.2, 0.9, n),
+            )
             ev = synthetic_rollout(period=20, cycles=15, command=cmd) if seed == 0 else None
             write_run(root / "exp", f"{algo}_s{seed}", config(algo, seed=seed), rows, eval_npz=ev)
     sweep = root / "sweeps" / "sac_sensitivity"
     sweep.mkdir(parents=True)
-    (sweep / "sensitivity.md").write_text("# Sensitivity\n\n| param | importance |\n|---|---|\n| lr | 0.7 |\n")
+    (sweep / "sensitivity.md").write_text(
+        "# Sensitivity\n\n| param | importance |\n|---|---|\n| lr | 0.7 |\n"
+    )
     fig, ax = plt.subplots()
     ax.bar(["lr", "tau"], [0.7, 0.3])
     fig.savefig(sweep / "importances.png")
@@ -55,12 +60,18 @@ def test_report_files_and_tables(report):
     figures = sorted((out / "figures").glob("*.png"))
     assert len(srcs) == len([f for f in figures if not f.name.startswith("sweep_")]) + 1
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
-    for name in ("curve_task_reward_step.png", "curve_disc_reward_step.png", "gait_sac_amp_gait_cycle.png",
-                 "gait_sac_amp_rom_walk.png", "gait_sac_amp_rom_trot.png", "gait_sac_amp_base_velocity.png"):
+    for name in (
+        "curve_task_reward_step.png",
+        "curve_disc_reward_step.png",
+        "gait_sac_amp_gait_cycle.png",
+        "gait_sac_amp_rom_walk.png",
+        "gait_sac_amp_rom_trot.png",
+        "gait_sac_amp_base_velocity.png",
+    ):
         assert (out / "figures" / name).is_file(), name
     assert "Probability of improvement" in text and "Sweep sensitivity" in text
     assert "<td>lr</td>" in text  # sensitivity.md table rendered as HTML
-    assert "algo.name" in text    # the config key that differs between groups
+    assert "algo.name" in text  # the config key that differs between groups
     # The synthetic rollout's ROM is known: FL_hip swings +-0.05 rad -> 0.100 +- 0.000.
     assert "ROM FL_hip (rad)</td><td>0.100 ± 0.000" in text
     md = (out / "report.md").read_text()
@@ -76,12 +87,19 @@ def test_report_renders_in_headless_chromium(report):
     browser = Browser(chromium_binary())
     try:
         session = open_page(browser, html.as_uri())
-        res = browser.send("Runtime.evaluate", {"returnByValue": True, "expression": """
+        res = browser.send(
+            "Runtime.evaluate",
+            {
+                "returnByValue": True,
+                "expression": """
             Array.from(document.images).map(i => {const r = i.getBoundingClientRect();
               const s = getComputedStyle(i);
               return {ok: i.complete && i.naturalWidth > 0 && i.naturalHeight > 0,
                       w: r.width, h: r.height, shown: s.display !== 'none' && s.visibility !== 'hidden',
-                      alt: i.alt};})"""}, session=session)
+                      alt: i.alt};})""",
+            },
+            session=session,
+        )
         images = res["result"]["value"]
         errors = page_errors(browser)
     finally:
@@ -101,7 +119,9 @@ def test_bad_input_errors_name_the_run(tmp_path):
     write_run(exp, "good", config("sac_amp"), metric_rows(np.arange(3) * 10.0, task_reward=np.ones(3)))
     with pytest.raises(UserError, match=r"run exp/good: metric 'loss_actor'"):
         build_report([exp], tmp_path / "out", metrics=["loss_actor"])
-    bad = write_run(exp, "bad", config("sac_amp", seed=1), metric_rows(np.arange(3) * 10.0, task_reward=np.ones(3)))
+    bad = write_run(
+        exp, "bad", config("sac_amp", seed=1), metric_rows(np.arange(3) * 10.0, task_reward=np.ones(3))
+    )
     (bad / "metrics.csv").write_text("step,task_reward\n0,1.0\n10,abc\n")
     with pytest.raises(UserError, match=r"run exp/bad: corrupt metrics.csv .*'task_reward'"):
         build_report([exp], tmp_path / "out")
@@ -118,8 +138,22 @@ def test_cli_reports_user_errors(tmp_path, capsys):
     assert "not a folder" in capsys.readouterr().err
     exp = tmp_path / "exp"
     write_run(exp, "r0", config("sac_amp"), metric_rows(np.arange(5) * 100.0, task_reward=np.arange(5.0)))
-    assert cli_main(["report", str(exp), "--out", str(tmp_path / "o"), "--no-snapshots",
-                     "--metric", "task_reward", "--threshold", "task_reward=2.5"]) == 0
+    assert (
+        cli_main(
+            [
+                "report",
+                str(exp),
+                "--out",
+                str(tmp_path / "o"),
+                "--no-snapshots",
+                "--metric",
+                "task_reward",
+                "--threshold",
+                "task_reward=2.5",
+            ]
+        )
+        == 0
+    )
     text = (tmp_path / "o" / "report.md").read_text()
     # One run, values 0..4 at steps 0..400: final = mean of the last 5 = 2; crosses 2.5 at step 250 (2.5 s).
     assert "| all runs | 1 | 2 | – (1 run) | 1/1 | 250 | 2.5 |" in text
@@ -159,8 +193,10 @@ def test_wave_runs_get_a_level_curve_in_levels(tmp_path):
 
 
 def _html_headings(text):
-    return [(int(lv), ident, re.sub(r"<[^>]+>", "", inner))
-            for lv, ident, inner in re.findall(r'<h([1-6])(?: id="([^"]*)")?>(.*?)</h\1>', text, re.S)]
+    return [
+        (int(lv), ident, re.sub(r"<[^>]+>", "", inner))
+        for lv, ident, inner in re.findall(r'<h([1-6])(?: id="([^"]*)")?>(.*?)</h\1>', text, re.S)
+    ]
 
 
 def test_toc_lists_every_section_with_working_anchors(report):
@@ -171,10 +207,10 @@ def test_toc_lists_every_section_with_working_anchors(report):
     assert {"Learning curves", "Gait analysis", "Runs"} <= {t for lv, _, t in heads if lv == 2}
     assert all(i for _, i in sections) and len({i for _, i in sections}) == len(sections)
     nav = re.search(r'<nav id="contents">(.*?)</nav>', text, re.S).group(1)
-    assert re.findall(r'href="#([^"]+)"', nav) == [i for _, i in sections]   # every section, in order
+    assert re.findall(r'href="#([^"]+)"', nav) == [i for _, i in sections]  # every section, in order
     assert text.index('<nav id="contents">') < text.index('id="learning-curves"')
     md = (html.parent / "report.md").read_text()
-    toc = md[md.index("## Contents"):md.index('<a id="')]
+    toc = md[md.index("## Contents") : md.index('<a id="')]
     links = re.findall(r"\]\(#([^)]+)\)", toc)
     anchors = re.findall(r'<a id="([^"]+)"></a>\n#{2,6} ', md)
     assert links == anchors and len(links) == len(set(links)) >= 8
@@ -190,8 +226,12 @@ def test_heading_levels_never_skip(report):
         assert ls[0] == 1
         assert all(b <= a + 1 for a, b in zip(ls, ls[1:])), ls
     # sensitivity.md's "# Sensitivity" sits one level under its "Sweep sensitivity" h2
-    assert re.search(r'<h2 id="[^"]*">Sweep sensitivity[^<]*</h2>\s*(<figure>.*?</figure>\s*)*<h3 id="[^"]*">Sensitivity</h3>',
-                     html.read_text(), re.S)
+    assert re.search(
+        r'<h2 id="[^"]*">Sweep sensitivity[^<]*</h2>\s*'
+        r'(<figure>.*?</figure>\s*)*<h3 id="[^"]*">Sensitivity</h3>',
+        html.read_text(),
+        re.S,
+    )
     assert "\n### Sensitivity\n" in md
 
 
@@ -204,7 +244,7 @@ def test_captions_say_what_seeds_and_terrain(report):
     curve = [c for c in caps if c.startswith("Task reward")][0]
     assert "over 2 seeds (0, 1)" in curve
     gait = [c for c in caps if "gait cycle" in c][0]
-    assert "1 seed (0)" in gait   # only seed 0 of each group has an eval rollout
+    assert "1 seed (0)" in gait  # only seed 0 of each group has an eval rollout
 
 
 def test_toc_nests_sublists_inside_their_items():

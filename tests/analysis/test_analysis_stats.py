@@ -6,8 +6,7 @@ from scipy import stats
 
 from tests.analysis._analysis_fixtures import config, metric_rows, write_run
 from ampbench.analysis.runs import load_runs
-from ampbench.analysis.stats import (final_score, iqm, iqm_ci, probability_of_improvement,
-                                     time_to_threshold)
+from ampbench.analysis.stats import final_score, iqm, iqm_ci, probability_of_improvement, time_to_threshold
 
 
 def test_iqm_is_the_25_percent_trimmed_mean():
@@ -20,9 +19,15 @@ def test_iqm_is_the_25_percent_trimmed_mean():
 def test_iqm_ci_matches_direct_scipy_bootstrap():
     x = np.array([0.1, 0.4, 0.35, 0.8, 0.55, 0.6, 0.2, 0.9])
     est = iqm_ci(x, confidence=0.95, n_resamples=3000, seed=7)
-    ref = stats.bootstrap((x,), lambda s, axis: stats.trim_mean(s, 0.25, axis=axis), n_resamples=3000,
-                          confidence_level=0.95, method="percentile", vectorized=True,
-                          random_state=np.random.default_rng(7))
+    ref = stats.bootstrap(
+        (x,),
+        lambda s, axis: stats.trim_mean(s, 0.25, axis=axis),
+        n_resamples=3000,
+        confidence_level=0.95,
+        method="percentile",
+        vectorized=True,
+        random_state=np.random.default_rng(7),
+    )
     assert est.value == pytest.approx(stats.trim_mean(x, 0.25))
     assert est.low == pytest.approx(ref.confidence_interval.low)
     assert est.high == pytest.approx(ref.confidence_interval.high)
@@ -36,8 +41,14 @@ def test_stratified_bootstrap_resamples_within_strata():
     assert est.value == pytest.approx(stats.trim_mean(np.r_[a, b], 0.25))
     # Every resample keeps 4 runs from a and 5 from b; rebuild the same resamples by hand.
     rng = np.random.default_rng(3)
-    ref = stats.bootstrap((a, b), lambda x, y, axis: stats.trim_mean(np.concatenate([x, y], axis), 0.25, axis=axis),
-                          n_resamples=2000, method="percentile", vectorized=True, random_state=rng)
+    ref = stats.bootstrap(
+        (a, b),
+        lambda x, y, axis: stats.trim_mean(np.concatenate([x, y], axis), 0.25, axis=axis),
+        n_resamples=2000,
+        method="percentile",
+        vectorized=True,
+        random_state=rng,
+    )
     assert (est.low, est.high) == pytest.approx((ref.confidence_interval.low, ref.confidence_interval.high))
     # An independent stratified bootstrap by hand (numpy): resample 4 from a and 5 from b.
     rng = np.random.default_rng(11)

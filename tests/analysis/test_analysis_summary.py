@@ -15,8 +15,13 @@ STEPS = np.arange(1, 11) * 10.0
 def _study(tmp_path, sac_finals, ppo_finals):
     for algo, finals in (("sac_amp", sac_finals), ("ppo_amp", ppo_finals)):
         for seed, v in enumerate(finals):
-            rows = metric_rows(STEPS, disc_reward=np.full(10, float(v)), task_reward=np.full(10, 1.0),
-                               tracking_ratio=np.linspace(0.0, 0.9, 10), style_score=np.full(10, 0.6))
+            rows = metric_rows(
+                STEPS,
+                disc_reward=np.full(10, float(v)),
+                task_reward=np.full(10, 1.0),
+                tracking_ratio=np.linspace(0.0, 0.9, 10),
+                style_score=np.full(10, 0.6),
+            )
             write_run(tmp_path / algo, f"seed={seed}", config(algo, seed=seed), rows)
     runs, _ = load_runs([tmp_path / "sac_amp", tmp_path / "ppo_amp"])
     return group_runs(runs)[0]
@@ -41,28 +46,32 @@ def test_summary_verdicts_follow_the_numbers(tmp_path):
     # IQM of [3, 4, 5] is 4 (the 25 % trim removes nothing of 3 values)
     assert "| sac_amp | 3 | 1 [1, 1] (degenerate: every resample gives the same value) | 4 [" in few
     many = summary_markdown(_study(tmp_path / "many", [5, 6, 7, 8, 9], [0, 1, 2, 3, 4]), cfg, "flat")
-    assert "discriminator (style) reward\" (flat): supported, SAC higher" in many and "p = 0.00794" in many
+    assert 'discriminator (style) reward" (flat): supported, SAC higher' in many and "p = 0.00794" in many
     worse = summary_markdown(_study(tmp_path / "worse", [0, 1, 2, 3, 4], [5, 6, 7, 8, 9]), cfg, "wave")
     assert "(wave): contradicted, PPO higher" in worse
     # task reward is equal everywhere: P = 0.5, p = 1
-    assert "on task reward\" (flat): not resolved" in many
+    assert 'on task reward" (flat): not resolved' in many
     # tracking crosses 0.8 between rows 9 (0.8) ... linspace(0, 0.9, 10)[8] = 0.8: at env_steps 90 * 64
     assert "5/5, 5.76e+03," in many
 
 
 def test_report_opens_with_the_summary_and_folds_partial_config_keys(tmp_path):
     groups = _study(tmp_path / "r", [3, 4, 5], [0, 1, 2])
-    groups[0].values["algo.epochs"] = 5        # a key only one learner has
+    groups[0].values["algo.epochs"] = 5  # a key only one learner has
     groups[1].values["algo.epochs"] = "<absent>"
     table = config_table(groups, ["algo.name", "algo.epochs"])
     assert [r["key"] for r in table["rows"]][0] == "algo.name"
     assert table["rows"][-1]["key"].startswith("1 more keys set in some groups only (folded): algo.epochs")
-    html = build_report([tmp_path / "r" / "sac_amp", tmp_path / "r" / "ppo_amp"], tmp_path / "out",
-                        cfg=AnalysisConfig(n_resamples=200), snapshots=False)
+    html = build_report(
+        [tmp_path / "r" / "sac_amp", tmp_path / "r" / "ppo_amp"],
+        tmp_path / "out",
+        cfg=AnalysisConfig(n_resamples=200),
+        snapshots=False,
+    )
     md = (html.parent / "report.md").read_text()
     assert md.index("## Summary (flat)") < md.index("## Groups and the configs")
     assert "mean ± std over 3 seeds (0, 1, 2) per group; terrain flat" in md
-    assert '<h2 id="summary-flat">Summary (flat)</h2>' in html.read_text()   # with its TOC anchor
+    assert '<h2 id="summary-flat">Summary (flat)</h2>' in html.read_text()  # with its TOC anchor
 
 
 def test_a_control_arm_is_not_a_learner_of_the_comparison(tmp_path):

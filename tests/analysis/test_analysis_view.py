@@ -18,10 +18,13 @@ mujoco = pytest.importorskip("mujoco")
 def go2_rollout(frames_per_cycle: int = 20, cycles: int = 10) -> dict:
     """The synthetic gait with body poses from the real Go2 MJCF's forward kinematics."""
     from ampbench.analysis.snapshots import mjcf_path
+
     model = mujoco.MjModel.from_xml_path(str(mjcf_path()))
     data = mujoco.MjData(model)
     T = frames_per_cycle * cycles
-    ev = synthetic_rollout(period=frames_per_cycle, cycles=cycles, command=np.r_[np.full(T // 2, 0.5), np.full(T - T // 2, 1.5)])
+    ev = synthetic_rollout(
+        period=frames_per_cycle, cycles=cycles, command=np.r_[np.full(T // 2, 0.5), np.full(T - T // 2, 1.5)]
+    )
     names = [model.body(i).name for i in range(1, model.nbody)]
     pos, quat = np.zeros((T, len(names), 3)), np.zeros((T, len(names), 4))
     for t in range(T):
@@ -35,10 +38,13 @@ def go2_rollout(frames_per_cycle: int = 20, cycles: int = 10) -> dict:
 
 def rrd_entities(path) -> dict[str, list[int]]:
     """Entity path -> row counts of its chunks, from `rerun rrd print` (after `rrd verify`)."""
-    verify = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", str(path)], capture_output=True, text=True)
+    verify = subprocess.run(
+        [sys.executable, "-m", "rerun", "rrd", "verify", str(path)], capture_output=True, text=True
+    )
     assert verify.returncode == 0, verify.stderr
-    out = subprocess.run([sys.executable, "-m", "rerun", "rrd", "print", str(path)], capture_output=True, text=True,
-                         check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "rerun", "rrd", "print", str(path)], capture_output=True, text=True, check=True
+    ).stdout
     found: dict[str, list[int]] = {}
     for rows, entity in re.findall(r"with (\d+) rows \([^)]*\) - (/\S+) - data columns", out):
         found.setdefault(entity, []).append(int(rows))
@@ -48,28 +54,41 @@ def rrd_entities(path) -> dict[str, list[int]]:
 def test_view_writes_rrd_with_bodies_ghost_contacts_and_plots(tmp_path, capsys):
     ev = go2_rollout()
     T = len(ev["time"])
-    run = write_run(tmp_path / "exp", "r0", config("sac_amp"), metric_rows(np.arange(3.0), task_reward=np.ones(3)),
-                    eval_npz=ev)
+    run = write_run(
+        tmp_path / "exp",
+        "r0",
+        config("sac_amp"),
+        metric_rows(np.arange(3.0), task_reward=np.ones(3)),
+        eval_npz=ev,
+    )
     assert cli_main(["view", str(run)]) == 0
     assert "view.rrd" in capsys.readouterr().out
     ents = rrd_entities(run / "view.rrd")
     for body in [str(n) for n in ev["body_names"]]:
-        assert sum(ents[f"/world/robot/{body}"]) == T, body      # one pose per frame
-        assert f"/world/robot/{body}/geom_0" in ents               # MJCF geometry
-        assert sum(ents[f"/world/reference/{body}"]) == T          # the ghost
+        assert sum(ents[f"/world/robot/{body}"]) == T, body  # one pose per frame
+        assert f"/world/robot/{body}/geom_0" in ents  # MJCF geometry
+        assert sum(ents[f"/world/reference/{body}"]) == T  # the ghost
     for name in robot.JOINT_NAMES:
         assert sum(ents[f"/plots/joints/{name}"]) == T
     for leg in robot.LEGS:
         assert sum(ents[f"/plots/contact/{leg}"]) == T
-    for e in ("/plots/reward/task", "/plots/reward/style", "/plots/discriminator/output", "/plots/command/vx",
-              "/plots/base_velocity/x", "/plots/base_velocity/z"):
+    for e in (
+        "/plots/reward/task",
+        "/plots/reward/style",
+        "/plots/discriminator/output",
+        "/plots/command/vx",
+        "/plots/base_velocity/x",
+        "/plots/base_velocity/z",
+    ):
         assert sum(ents[e]) == T, e
     assert sum(ents["/world/contacts"]) == T
     assert "/world/ground" in ents and "/notes" in ents
 
 
 def test_view_records_eval_first_when_missing(tmp_path, monkeypatch):
-    run = write_run(tmp_path / "exp", "r0", config("sac_amp"), metric_rows(np.arange(3.0), task_reward=np.ones(3)))
+    run = write_run(
+        tmp_path / "exp", "r0", config("sac_amp"), metric_rows(np.arange(3.0), task_reward=np.ones(3))
+    )
     calls = []
 
     def fake_evaluate(run_dir, out=None):  # stands in for the checkpoint rollout (tested by the platform)
@@ -78,6 +97,7 @@ def test_view_records_eval_first_when_missing(tmp_path, monkeypatch):
         return run_dir / "eval.npz"
 
     import ampbench.evaluate
+
     monkeypatch.setattr(ampbench.evaluate, "evaluate_run", fake_evaluate)
     out = tmp_path / "custom.rrd"
     assert cli_main(["view", str(run), "--out", str(out)]) == 0
@@ -90,8 +110,13 @@ def test_view_bad_input(tmp_path, capsys):
     assert "not a run folder" in capsys.readouterr().err
     ev = synthetic_rollout()
     del ev["body_pos"]
-    run = write_run(tmp_path / "exp", "r1", config("sac_amp"), metric_rows(np.arange(3.0), task_reward=np.ones(3)),
-                    eval_npz=ev)
+    run = write_run(
+        tmp_path / "exp",
+        "r1",
+        config("sac_amp"),
+        metric_rows(np.arange(3.0), task_reward=np.ones(3)),
+        eval_npz=ev,
+    )
     assert cli_main(["view", str(run)]) == 2
     assert "run exp/r1: eval.npz lacks body_pos" in capsys.readouterr().err
 

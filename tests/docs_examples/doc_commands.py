@@ -35,12 +35,24 @@ _FENCE = re.compile(r"^(`{3,})\s*([\w+-]*)\s*$")
 _PLACEHOLDER = re.compile(r"<([^<>]+)>")
 
 # Tiny but real settings, per learner family (keys the doc's command sets are replaced).
-TINY_COMMON = ["total_env_steps=48", "log.interval=8", "log.checkpoint_interval=16",
-               "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]",
-               "algo.amp.batch_size=32", "algo.amp.discriminator.hidden=[32,32]",
-               "algo.amp.expert_transitions=1000", "eval.interval=0"]
-TINY_SAC = ["env.num_envs=2", "algo.batch_size=32", "algo.warmup_steps=4",
-            "algo.updates_per_step=1", "replay.capacity=1000"]
+TINY_COMMON = [
+    "total_env_steps=48",
+    "log.interval=8",
+    "log.checkpoint_interval=16",
+    "algo.actor.hidden=[32,32]",
+    "algo.critic.hidden=[32,32]",
+    "algo.amp.batch_size=32",
+    "algo.amp.discriminator.hidden=[32,32]",
+    "algo.amp.expert_transitions=1000",
+    "eval.interval=0",
+]
+TINY_SAC = [
+    "env.num_envs=2",
+    "algo.batch_size=32",
+    "algo.warmup_steps=4",
+    "algo.updates_per_step=1",
+    "replay.capacity=1000",
+]
 TINY_PPO = ["env.num_envs=2", "algo.num_steps=8", "algo.amp.policy_buffer_size=1000"]
 MAX_SEEDS, MAX_TRIALS, MAX_WORKERS = 2, 2, 2
 
@@ -49,10 +61,10 @@ MAX_SEEDS, MAX_TRIALS, MAX_WORKERS = 2, 2, 2
 class Command:
     doc: Path
     line: int
-    kind: str                  # cpu | gpu | slurm | postgres
-    argv: list[str]            # after `ampbench`
+    kind: str  # cpu | gpu | slurm | postgres
+    argv: list[str]  # after `ampbench`
     text: str = field(default="")
-    env: dict[str, str] = field(default_factory=dict)   # VAR=value words before `ampbench`
+    env: dict[str, str] = field(default_factory=dict)  # VAR=value words before `ampbench`
 
     @property
     def sub(self) -> str:
@@ -106,8 +118,9 @@ def extract(doc: Path) -> list[Command]:
             continue
         for k, raw in enumerate(body):
             line = raw.strip()
-            if line.startswith("#") or not re.search(r"(^|[\s|&;])(ampbench|python3? docs/examples/\S+\.py)\s",
-                                                      line + " "):
+            if line.startswith("#") or not re.search(
+                r"(^|[\s|&;])(ampbench|python3? docs/examples/\S+\.py)\s", line + " "
+            ):
                 continue
             # A placeholder such as `runs/<flat experiment>` is one word, spaces and all.
             line = _PLACEHOLDER.sub(lambda m: "<" + m.group(1).replace(" ", "_") + ">", line)
@@ -123,9 +136,15 @@ def extract(doc: Path) -> list[Command]:
                     env[key] = value
                 if part and part[0] == "ampbench":
                     out.append(Command(doc, start + k, infer_kind(part[1:], tag), part[1:], line, env))
-                elif len(part) > 1 and part[0] in ("python", "python3") and part[1].startswith("docs/examples/"):
+                elif (
+                    len(part) > 1
+                    and part[0] in ("python", "python3")
+                    and part[1].startswith("docs/examples/")
+                ):
                     # an example's script: argv keeps "python" as its sub-command
-                    out.append(Command(doc, start + k, infer_kind(part[2:], tag), ["python", *part[1:]], line, env))
+                    out.append(
+                        Command(doc, start + k, infer_kind(part[2:], tag), ["python", *part[1:]], line, env)
+                    )
     return out
 
 
@@ -162,7 +181,7 @@ def with_flags(argv: list[str], flags: dict[str, list[str]]) -> list[str]:
             j = i + 1
             while j < len(out) and not out[j].startswith("--"):
                 j += 1
-            out[i + 1:j] = values
+            out[i + 1 : j] = values
         else:
             out += [flag, *values]
     return out
@@ -206,10 +225,12 @@ class Workspace:
         out = []
         for a in argv:
             while (m := _PLACEHOLDER.search(a)) is not None:
-                words = [w for w in re.split(r"[\W_]+", m.group(1).lower()) if w and w not in ("experiment", "run")]
+                words = [
+                    w for w in re.split(r"[\W_]+", m.group(1).lower()) if w and w not in ("experiment", "run")
+                ]
                 exp = self._pick(words, algo, used)
                 used.append(exp)
-                a = a[:m.start()] + exp.name + a[m.end():]
+                a = a[: m.start()] + exp.name + a[m.end() :]
             out.append(a)
         return out
 
@@ -222,6 +243,7 @@ class Workspace:
         def score(e: Path) -> tuple[int, int]:
             hit = sum(w in e.name for w in words)
             return hit, int(bool(algo) and e.name.startswith(f"{algo}-"))
+
         best = max(score(e) for e in exps)
         return [e for e in exps if score(e) == best][-1]
 
@@ -248,7 +270,9 @@ def run_command(cmd: Command, ws: Workspace) -> None:
     elif cmd.sub == "report" and "--grid-step" not in argv:
         argv = argv + ["--grid-step", "8"]  # tiny runs log every 8 steps; the default grid is 100
     elif argv[:2] == ["bench", "env"]:
-        argv = with_flags(argv, {"--num-envs": ["2"], "--terrain": ["flat"], "--actions": ["hold"], "--steps": ["5"]})
+        argv = with_flags(
+            argv, {"--num-envs": ["2"], "--terrain": ["flat"], "--actions": ["hold"], "--steps": ["5"]}
+        )
     elif argv[:2] == ["bench", "train"]:
         argv = with_flags(with_tiny(argv, tiny_for(argv)), {"--seconds": ["2"]})
     elif argv[:2] == ["motions", "build"] and "--out" not in argv:
@@ -281,11 +305,19 @@ def run_script(argv: list[str], cwd: Path) -> None:
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, *argv[1:]], cwd=cwd, capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.run(
+        [sys.executable, *argv[1:]],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     if proc.returncode != 0:
-        raise AssertionError(f"{' '.join(argv)} exited {proc.returncode}\nstdout:\n{proc.stdout[-3000:]}\n"
-                             f"stderr:\n{proc.stderr[-3000:]}")
+        raise AssertionError(
+            f"{' '.join(argv)} exited {proc.returncode}\nstdout:\n{proc.stdout[-3000:]}\n"
+            f"stderr:\n{proc.stderr[-3000:]}"
+        )
 
 
 def compose_command(kind: str, argv: list[str], cwd: Path) -> None:
@@ -376,5 +408,3 @@ def check_dashboard(args: list[str], cwd: Path) -> None:
     ns = build_parser().parse_args(["dashboard", *args])
     target = ns.target if "://" in ns.target or ns.target.startswith("journal:") else str(cwd / ns.target)
     assert storage_url(target)
-
-

@@ -47,14 +47,15 @@ def test_rollout_matches_mj_step(model):
         qpos, sensor = _reference(model, ctrl[i], 6)
         np.testing.assert_allclose(be.qpos[i].numpy(), qpos, atol=1e-12)
         np.testing.assert_allclose(be.sensordata[i].numpy(), sensor, atol=1e-9)
-    assert be.sensordata[0, M.SENSOR_FOOT].min() > 5.0      # standing at home: every foot carries load
+    assert be.sensordata[0, M.SENSOR_FOOT].min() > 5.0  # standing at home: every foot carries load
     be.close()
 
 
 def test_world_params_match_an_edited_model(model):
     be = MujocoBackend(model, 2, nsub=6, threads=1)
-    be.set_world_params(torch.tensor([1]), torch.tensor([robot.BASE_MASS + 0.8]), torch.tensor([1.1]),
-                        torch.tensor([0.3]))
+    be.set_world_params(
+        torch.tensor([1]), torch.tensor([robot.BASE_MASS + 0.8]), torch.tensor([1.1]), torch.tensor([0.3])
+    )
     ctrl = robot.HOME_POSE + 0.3
     be.ctrl[:] = torch.from_numpy(np.tile(ctrl, (2, 1)))
     be.step()
@@ -93,11 +94,18 @@ def test_backend_selection(monkeypatch):
 
 
 def _open_loop(backend, terrain, seconds=1.0):
-    """Base positions and joint angles after the same smooth open-loop actions from the same standing state."""
+    """Base positions, joint angles after the same smooth open-loop actions from the same standing state."""
     # a gentle gait (0.2 rad thigh swing): parity is measured where contacts stay regular
-    cfg = EnvConfig(randomization=RandomizationConfig(enabled=False), reset_noise=0.0, action_scale=[0.25] * 3)
-    env = Go2Env(cfg, TerrainConfig(name=terrain, tile_size=4.0), BackendConfig(name=backend, device="cpu", threads=1),
-                 2, seed=3)
+    cfg = EnvConfig(
+        randomization=RandomizationConfig(enabled=False), reset_noise=0.0, action_scale=[0.25] * 3
+    )
+    env = Go2Env(
+        cfg,
+        TerrainConfig(name=terrain, tile_size=4.0),
+        BackendConfig(name=backend, device="cpu", threads=1),
+        2,
+        seed=3,
+    )
     td = env.reset()
     for i in range(int(round(seconds / env.control_dt))):
         ph = 2 * math.pi * 2.0 * i * env.control_dt
@@ -122,7 +130,10 @@ def test_parity_mujoco_vs_mjwarp_cpu_wave():
     pytest.importorskip("mujoco_warp")
     p0, q0 = _open_loop("mujoco", "wave")
     p1, q1 = _open_loop("mjwarp", "wave")
-    print(f"wave parity: base {float((p0 - p1).abs().max()):.4f} m, joints {float((q0 - q1).abs().max()):.4f} rad")
+    print(
+        f"wave parity: base {float((p0 - p1).abs().max()):.4f} m, "
+        f"joints {float((q0 - q1).abs().max()):.4f} rad"
+    )
     assert (p0 - p1).abs().max() < 0.02
 
 
@@ -144,8 +155,14 @@ cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 
 
 def _rollout_cuda(cuda_graph, steps=15):
-    env = Go2Env(EnvConfig(), TerrainConfig(), BackendConfig(name="mjwarp", cuda_graph=cuda_graph), 64,
-                 device="cuda", seed=5)
+    env = Go2Env(
+        EnvConfig(),
+        TerrainConfig(),
+        BackendConfig(name="mjwarp", cuda_graph=cuda_graph),
+        64,
+        device="cuda",
+        seed=5,
+    )
     td = env.reset()
     gen = torch.Generator(device="cuda").manual_seed(0)
     outs = []
@@ -154,7 +171,7 @@ def _rollout_cuda(cuda_graph, steps=15):
         full, td = env.step_and_maybe_reset(td)
         outs.append(full["next"].select("observation", "reward", "done"))
     if cuda_graph:
-        assert env._step_graph.graph is not None and env.physics._graph is not None   # really captured
+        assert env._step_graph.graph is not None and env.physics._graph is not None  # really captured
     return outs
 
 
@@ -162,7 +179,7 @@ def _rollout_cuda(cuda_graph, steps=15):
 @cuda
 def test_cuda_graph_step_matches_eager():
     a, b = _rollout_cuda(True), _rollout_cuda(False)
-    for x, y in zip(a, b):   # every step's output kept (graph outputs are cloned, not aliased)
+    for x, y in zip(a, b):  # every step's output kept (graph outputs are cloned, not aliased)
         torch.testing.assert_close(x["observation"], y["observation"], atol=1e-3, rtol=1e-3)
         torch.testing.assert_close(x["reward"], y["reward"], atol=1e-3, rtol=1e-3)
     assert not torch.equal(a[0]["observation"], a[-1]["observation"])
@@ -171,8 +188,14 @@ def test_cuda_graph_step_matches_eager():
 @pytest.mark.gpu
 @cuda
 def test_check_env_specs_mjwarp_cuda():
-    env = Go2Env(EnvConfig(), TerrainConfig(name="wave", in_observation=True), BackendConfig(name="mjwarp"), 8,
-                 device="cuda", seed=0)
+    env = Go2Env(
+        EnvConfig(),
+        TerrainConfig(name="wave", in_observation=True),
+        BackendConfig(name="mjwarp"),
+        8,
+        device="cuda",
+        seed=0,
+    )
     check_env_specs(env)
     with pytest.raises(ValueError, match="NaN"):
         td = env.reset()
@@ -184,7 +207,9 @@ def test_check_env_specs_mjwarp_cuda():
 @cuda
 def test_parity_mujoco_vs_mjwarp_cuda_flat():
     p0, q0 = _open_loop("mujoco", "flat")
-    cfg = EnvConfig(randomization=RandomizationConfig(enabled=False), reset_noise=0.0, action_scale=[0.25] * 3)
+    cfg = EnvConfig(
+        randomization=RandomizationConfig(enabled=False), reset_noise=0.0, action_scale=[0.25] * 3
+    )
     env = Go2Env(cfg, TerrainConfig(), BackendConfig(name="mjwarp"), 2, device="cuda", seed=3)
     td = env.reset()
     for i in range(int(round(1.0 / env.control_dt))):
@@ -201,14 +226,21 @@ def test_parity_mujoco_vs_mjwarp_cuda_flat():
 @pytest.mark.gpu
 @cuda
 def test_cuda_graph_partial_reset():
-    env = Go2Env(EnvConfig(), TerrainConfig(name="wave", curriculum=True), BackendConfig(name="mjwarp"), 8,
-                 device="cuda", seed=1)
+    env = Go2Env(
+        EnvConfig(),
+        TerrainConfig(name="wave", curriculum=True),
+        BackendConfig(name="mjwarp"),
+        8,
+        device="cuda",
+        seed=1,
+    )
     td = env.reset()
     td["action"] = torch.full((8, 12), 0.2, device="cuda")
     for _ in range(3):
         env.step(td)
     from tensordict import TensorDict
-    for flagged in (1, 5):           # first partial reset captures the graph, the second replays it
+
+    for flagged in (1, 5):  # first partial reset captures the graph, the second replays it
         qpos, steps = env.physics.qpos.clone(), env.episode_steps.clone()
         mask = torch.zeros(8, 1, dtype=torch.bool, device="cuda")
         mask[flagged] = True

@@ -38,9 +38,9 @@ def test_walk_is_four_beat_lateral_sequence(clips):
     clip = clips["walk"]
     period = clip.period_frames
     td = touchdowns(clip.foot_contact[:period])
-    assert all(len(t) == 1 for t in td), td             # one footfall per foot per cycle
+    assert all(len(t) == 1 for t in td), td  # one footfall per foot per cycle
     phase = np.array([t[0] for t in td]) / period
-    order = [RL, FL, RR, FR]                            # LH, LF, RH, RF
+    order = [RL, FL, RR, FR]  # LH, LF, RH, RF
     gaps = np.diff(phase[order + order[:1]]) % 1.0
     np.testing.assert_allclose(gaps, 0.25, atol=1.5 / period)
 
@@ -77,7 +77,7 @@ def test_planted_feet_rest_on_ground_without_slip(clips, name):
     np.testing.assert_allclose(feet[..., 2][stance], robot.FOOT_RADIUS, atol=1e-6)
     assert feet[..., 2][~stance].min() > robot.FOOT_RADIUS
     assert not clip.ik_clamped.any()
-    for leg in range(4):       # within one stance phase the foot stays put (< 1 mm)
+    for leg in range(4):  # within one stance phase the foot stays put (< 1 mm)
         idx = np.flatnonzero(stance[: clip.period_frames, leg])
         runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
         for run in runs:

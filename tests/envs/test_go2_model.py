@@ -63,10 +63,10 @@ def test_home_pose_feet_touch_ground(mj):
     d.qpos[7:] = robot.HOME_POSE
     mujoco.mj_forward(m, d)
     z = np.array([d.geom_xpos[m.geom(f).id][2] for f in robot.FOOT_NAMES])
-    np.testing.assert_allclose(z, robot.FOOT_RADIUS, atol=1e-3)    # sphere bottoms within 1 mm of the plane
+    np.testing.assert_allclose(z, robot.FOOT_RADIUS, atol=1e-3)  # sphere bottoms within 1 mm of the plane
     feet = {m.geom(f).id for f in robot.FOOT_NAMES}
-    touching = {int(g) for c in d.contact[:d.ncon] for g in (c.geom1, c.geom2)}
-    assert feet <= touching                                            # all four feet in contact
+    touching = {int(g) for c in d.contact[: d.ncon] for g in (c.geom1, c.geom2)}
+    assert feet <= touching  # all four feet in contact
 
 
 def test_only_ground_contacts(mj):
@@ -75,11 +75,13 @@ def test_only_ground_contacts(mj):
     touching = {"trunk"} | {f"{leg}_{p}" for leg in robot.LEGS for p in ("thigh_geom", "calf_geom", "foot")}
 
     def can(i, j):
-        return bool((m.geom_contype[i] & m.geom_conaffinity[j]) or (m.geom_contype[j] & m.geom_conaffinity[i]))
+        return bool(
+            (m.geom_contype[i] & m.geom_conaffinity[j]) or (m.geom_contype[j] & m.geom_conaffinity[i])
+        )
 
     robot_geoms = [i for i in range(m.ngeom) if i not in ground]
     assert {m.geom(i).name for i in robot_geoms if can(i, min(ground))} == touching
-    assert not any(can(i, j) for i in robot_geoms for j in robot_geoms)   # no self-collision
+    assert not any(can(i, j) for i in robot_geoms for j in robot_geoms)  # no self-collision
 
 
 def test_torch_kinematics_matches_mujoco(mj):

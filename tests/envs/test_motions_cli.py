@@ -25,10 +25,10 @@ def test_show_writes_pngs_and_recording(tmp_path, monkeypatch, capsys):
     pytest.importorskip("rerun")
     import rerun.chunk
 
-    monkeypatch.setenv("RERUN", "off")          # the recording is skipped, and the CLI says so
+    monkeypatch.setenv("RERUN", "off")  # the recording is skipped, and the CLI says so
     assert main(["motions", "show", "trot", "--out", str(tmp_path)]) == 0
     assert not (tmp_path / "trot.rrd").exists() and "no .rrd written" in capsys.readouterr().out
-    monkeypatch.setenv("RERUN", "on")           # the shared test setup turns rerun off
+    monkeypatch.setenv("RERUN", "on")  # the shared test setup turns rerun off
 
     assert main(["motions", "show", "walk", "--out", str(tmp_path)]) == 0
     for suffix in ("_joints.png", "_contacts.png"):
@@ -49,10 +49,25 @@ def test_retarget_keypoint_file_and_bvh(tmp_path):
     assert clip.name == "go2"
 
     (tmp_path / "dog.bvh").write_text(bvh_text(motion(T=8)))
-    (tmp_path / "map.yaml").write_text("unit_scale: 0.01\nlegs:\n" + "".join(
-        f"  {leg}: [{a}, {b}, {b}_end]\n" for leg, (a, b, _) in LEGS.items()))
-    assert main(["motions", "retarget", str(tmp_path / "dog.bvh"), "--mapping", str(tmp_path / "map.yaml"),
-                 "--out", str(tmp_path / "bvh.npz"), "--no-loop"]) == 0
+    (tmp_path / "map.yaml").write_text(
+        "unit_scale: 0.01\nlegs:\n"
+        + "".join(f"  {leg}: [{a}, {b}, {b}_end]\n" for leg, (a, b, _) in LEGS.items())
+    )
+    assert (
+        main(
+            [
+                "motions",
+                "retarget",
+                str(tmp_path / "dog.bvh"),
+                "--mapping",
+                str(tmp_path / "map.yaml"),
+                "--out",
+                str(tmp_path / "bvh.npz"),
+                "--no-loop",
+            ]
+        )
+        == 0
+    )
     assert MotionClip.load(tmp_path / "bvh.npz").num_frames == 8
 
 

@@ -36,13 +36,19 @@ def test_interpolation_matches_numpy(lib, clips, c):
     clip = clips[c]
     t = np.random.default_rng(c).uniform(0, 3 * clip.duration, 400)
     st = lib.state_at(torch.full((400,), c), torch.as_tensor(t, dtype=torch.float32))
-    for name, x in (("joint_pos", clip.joint_pos), ("joint_vel", clip.joint_vel),
-                    ("foot_pos", clip.foot_pos.reshape(-1, 12)), ("base_lin_vel", clip.base_lin_vel),
-                    ("base_ang_vel", clip.base_ang_vel)):
-        np.testing.assert_allclose(getattr(st, name).numpy(), _interp_periodic(clip, t, x), atol=2e-4, err_msg=name)
+    for name, x in (
+        ("joint_pos", clip.joint_pos),
+        ("joint_vel", clip.joint_vel),
+        ("foot_pos", clip.foot_pos.reshape(-1, 12)),
+        ("base_lin_vel", clip.base_lin_vel),
+        ("base_ang_vel", clip.base_ang_vel),
+    ):
+        np.testing.assert_allclose(
+            getattr(st, name).numpy(), _interp_periodic(clip, t, x), atol=2e-4, err_msg=name
+        )
     advance = clip.root_pos[-1] - clip.root_pos[0]
     u = t % clip.duration
-    xp = np.arange(clip.num_frames) * clip.dt           # all frames: the root drifts, no wrap inside a cycle
+    xp = np.arange(clip.num_frames) * clip.dt  # all frames: the root drifts, no wrap inside a cycle
     expected_root = np.stack([np.interp(u, xp, clip.root_pos[:, k]) for k in range(3)], -1)
     expected_root += np.floor(t / clip.duration)[:, None] * advance
     np.testing.assert_allclose(st.root_pos.numpy(), expected_root, atol=2e-4)
@@ -54,7 +60,9 @@ def test_orientation_slerp_matches_scipy(lib, clips):
     frames = np.arange(clip.num_frames) * clip.dt
     ref = Slerp(frames, Rotation.from_quat(clip.root_quat, scalar_first=True))
     t = np.random.default_rng(3).uniform(0, clip.duration, 300)
-    q = lib.state_at(torch.zeros(300, dtype=torch.long), torch.as_tensor(t, dtype=torch.float32)).root_quat.numpy()
+    q = lib.state_at(
+        torch.zeros(300, dtype=torch.long), torch.as_tensor(t, dtype=torch.float32)
+    ).root_quat.numpy()
     expected = ref(t).as_quat(scalar_first=True)
     sign = np.sign((q * expected).sum(-1, keepdims=True))
     np.testing.assert_allclose(q * sign, expected, atol=1e-5)
@@ -72,8 +80,11 @@ def test_loop_has_no_seam(lib, clips, c):
     jump = (f[1] - f[0]).abs().max().item()
     rate = np.abs(np.diff(np.concatenate([clip.joint_pos, clip.joint_vel], 1), axis=0)).max() / clip.dt
     assert jump <= rate * 2 * eps * 1.5 + 1e-5
-    torch.testing.assert_close(f[3], f[2], atol=1e-5, rtol=0)      # t = duration is t = 0 again
-    assert abs((st.root_pos[3, 0] - st.root_pos[2, 0]).item() - (clip.root_pos[-1, 0] - clip.root_pos[0, 0])) < 1e-5
+    torch.testing.assert_close(f[3], f[2], atol=1e-5, rtol=0)  # t = duration is t = 0 again
+    assert (
+        abs((st.root_pos[3, 0] - st.root_pos[2, 0]).item() - (clip.root_pos[-1, 0] - clip.root_pos[0, 0]))
+        < 1e-5
+    )
 
 
 def test_non_looping_clip_clamps_and_keeps_pairs_inside(clips):
@@ -94,8 +105,15 @@ def test_non_looping_clip_clamps_and_keeps_pairs_inside(clips):
 def test_reset_state_shapes_and_weights():
     lib = MotionLibrary.from_names(["walk", "trot"], [3.0, 1.0], "cpu", DT)
     st = lib.sample_reset_states(40000)
-    shapes = {"root_pos": 3, "root_quat": 4, "base_lin_vel": 3, "base_ang_vel": 3, "joint_pos": 12,
-              "joint_vel": 12, "foot_pos": 12}
+    shapes = {
+        "root_pos": 3,
+        "root_quat": 4,
+        "base_lin_vel": 3,
+        "base_ang_vel": 3,
+        "joint_pos": 12,
+        "joint_vel": 12,
+        "foot_pos": 12,
+    }
     for name, d in shapes.items():
         x = getattr(st, name)
         assert x.shape == (40000, d) and x.dtype == torch.float32 and x.device.type == "cpu", name
@@ -105,7 +123,9 @@ def test_reset_state_shapes_and_weights():
     # phases are uniform within each clip
     assert abs(st.phase[st.clip == 1].mean().item() - 0.5) < 0.02
     g = [torch.Generator().manual_seed(5) for _ in range(2)]
-    torch.testing.assert_close(lib.sample_reset_states(8, g[0]).joint_pos, lib.sample_reset_states(8, g[1]).joint_pos)
+    torch.testing.assert_close(
+        lib.sample_reset_states(8, g[0]).joint_pos, lib.sample_reset_states(8, g[1]).joint_pos
+    )
 
 
 def test_amp_transitions_are_dt_apart(lib):
@@ -143,7 +163,7 @@ def test_expert_buffer(lib):
     s, s_next = buf(256)
     assert s.shape == (256, AMP_LAYOUT.dim) and s_next.shape == s.shape and s.device == lib.device
     rows = (s[:, None, :] == buf.s[None]).all(-1)
-    assert rows.any(1).all()                      # every sample is a stored pair
+    assert rows.any(1).all()  # every sample is a stored pair
     idx = rows.float().argmax(1)
     torch.testing.assert_close(s_next, buf.s_next[idx])
     with pytest.raises(ValueError, match="size must be >= 1"):

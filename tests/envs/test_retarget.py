@@ -15,9 +15,9 @@ N, DT = 55, 0.021
 PERIOD = (N - 1) * DT
 W = 2 * np.pi / PERIOD
 T = np.arange(N) * DT
-SHIFT = np.array([0, 13, 27, 40])            # per-leg phase shift in whole frames
+SHIFT = np.array([0, 13, 27, 40])  # per-leg phase shift in whole frames
 DOG_HIPS = np.array([[0.25, 0.08, 0.01], [0.25, -0.08, 0.01], [-0.26, 0.08, -0.02], [-0.26, -0.08, -0.02]])
-S = np.array([1.0 / 1.7, 1.0 / 1.5, 1.0 / 1.6])   # dog -> Go2 (the dog is larger)
+S = np.array([1.0 / 1.7, 1.0 / 1.5, 1.0 / 1.6])  # dog -> Go2 (the dog is larger)
 B = np.stack([np.zeros(4), robot.LEG_SIDE * robot.HIP_TO_THIGH_Y, np.zeros(4)], -1)
 
 
@@ -33,8 +33,14 @@ def joint_curves() -> np.ndarray:
 def joint_curve_derivatives() -> tuple[np.ndarray, np.ndarray]:
     """Analytic derivatives and what central differences of the sampled sines give exactly."""
     tl = (np.arange(N)[:, None] + SHIFT[None]) * DT
-    d = np.stack((robot.LEG_SIDE * 0.15 * W * np.cos(W * tl), 0.35 * W * np.cos(W * tl + 0.4),
-                  -0.3 * W * np.sin(W * tl)), -1)
+    d = np.stack(
+        (
+            robot.LEG_SIDE * 0.15 * W * np.cos(W * tl),
+            0.35 * W * np.cos(W * tl + 0.4),
+            -0.3 * W * np.sin(W * tl),
+        ),
+        -1,
+    )
     return d, d * np.sin(W * DT) / (W * DT)
 
 
@@ -50,13 +56,19 @@ def go2_root(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def dog_clip(q: np.ndarray, root_pos: np.ndarray, root_quat: np.ndarray) -> KeypointClip:
     """Keypoint clip whose retargeting with scale S and the default foot offsets is (q, root_pos)."""
     R = Rotation.from_quat(root_quat, scalar_first=True)
-    rel = (forward_kinematics(q) - robot.HIP_OFFSET - B) / S      # paw - hip, dog root frame
+    rel = (forward_kinematics(q) - robot.HIP_OFFSET - B) / S  # paw - hip, dog root frame
     root = root_pos / S
     hips = root[:, None] + np.stack([R.apply(DOG_HIPS[leg]) for leg in range(4)], 1)
     paws = hips + np.stack([R.apply(rel[:, leg]) for leg in range(4)], 1)
     knees = 0.5 * (hips + paws) + np.array([0.05, 0.0, 0.0])
-    return KeypointClip(fps=1 / DT, root_pos=root, root_quat=root_quat,
-                        keypoints=np.stack((hips, knees, paws), 2), loop=True, source="test")
+    return KeypointClip(
+        fps=1 / DT,
+        root_pos=root,
+        root_quat=root_quat,
+        keypoints=np.stack((hips, knees, paws), 2),
+        loop=True,
+        source="test",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -90,10 +102,16 @@ def test_joint_velocities_match_analytic_derivatives(round_trip):
 def test_base_velocities_yaw_clip(round_trip):
     _, _, quat, clip = round_trip
     yaw = 0.2 * np.sin(W * T)
-    k = np.sin(W * DT) / (W * DT)               # exact factor of central differences of sines
+    k = np.sin(W * DT) / (W * DT)  # exact factor of central differences of sines
     v_world = np.stack((np.full(N, 0.5), 0.05 * W * np.cos(W * T) * k, np.zeros(N)), -1)
-    v_base = np.stack((np.cos(yaw) * v_world[:, 0] + np.sin(yaw) * v_world[:, 1],
-                       -np.sin(yaw) * v_world[:, 0] + np.cos(yaw) * v_world[:, 1], v_world[:, 2]), -1)
+    v_base = np.stack(
+        (
+            np.cos(yaw) * v_world[:, 0] + np.sin(yaw) * v_world[:, 1],
+            -np.sin(yaw) * v_world[:, 0] + np.cos(yaw) * v_world[:, 1],
+            v_world[:, 2],
+        ),
+        -1,
+    )
     np.testing.assert_allclose(clip.base_lin_vel, v_base, atol=1e-9)
     np.testing.assert_allclose(clip.base_ang_vel[:, 2], 0.2 * W * np.cos(W * T) * k, atol=1e-9)
     np.testing.assert_allclose(clip.base_ang_vel[:, :2], 0.0, atol=1e-12)
@@ -122,16 +140,23 @@ def test_standing_clip_auto_scale_and_height():
     n = 5
     hips = np.tile(DOG_HIPS + [0, 0, 0.5], (n, 1, 1))
     paws = hips.copy()
-    paws[..., 2] = 0.03                             # paw marker 3 cm above the floor
-    clip = KeypointClip(fps=30, root_pos=np.tile([0, 0, 0.5], (n, 1)), root_quat=np.tile([1.0, 0, 0, 0], (n, 1)),
-                        keypoints=np.stack((hips, 0.5 * (hips + paws), paws), 2), source="stand")
+    paws[..., 2] = 0.03  # paw marker 3 cm above the floor
+    clip = KeypointClip(
+        fps=30,
+        root_pos=np.tile([0, 0, 0.5], (n, 1)),
+        root_quat=np.tile([1.0, 0, 0, 0], (n, 1)),
+        keypoints=np.stack((hips, 0.5 * (hips + paws), paws), 2),
+        source="stand",
+    )
     out = retarget(clip, RetargetConfig(stance_depth=0.28), "stand")
     # the Go2's hips share one height, so every planted foot ends 0.28 m below them
     np.testing.assert_allclose(out.foot_pos[..., 2], -0.28, atol=1e-9)
     np.testing.assert_allclose(out.root_pos[:, 2], 0.28 + robot.FOOT_RADIUS, atol=1e-9)
     feet_z = out.root_pos[:, None, 2] + out.foot_pos[..., 2]
     np.testing.assert_allclose(feet_z, robot.FOOT_RADIUS, atol=1e-9)
-    np.testing.assert_allclose(out.foot_pos[..., 1], np.tile(robot.HIP_OFFSET[:, 1] + B[:, 1], (n, 1)), atol=1e-9)
+    np.testing.assert_allclose(
+        out.foot_pos[..., 1], np.tile(robot.HIP_OFFSET[:, 1] + B[:, 1], (n, 1)), atol=1e-9
+    )
     assert out.foot_contact.all() and not out.ik_clamped.any()
     np.testing.assert_allclose(out.base_lin_vel, 0.0, atol=1e-12)
 
@@ -140,7 +165,7 @@ def test_unreachable_mocap_is_clamped_and_counted():
     q = joint_curves()
     pos, quat = go2_root(q)
     clip = dog_clip(q, pos, quat)
-    out = retarget(clip, RetargetConfig(scale=list(S * 2.5)), "long")   # legs 2.5x too long
+    out = retarget(clip, RetargetConfig(scale=list(S * 2.5)), "long")  # legs 2.5x too long
     assert out.ik_clamped.sum() > 0
     assert np.all(out.joint_pos >= robot.JOINT_LOWER) and np.all(out.joint_pos <= robot.JOINT_UPPER)
 

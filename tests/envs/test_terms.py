@@ -11,8 +11,8 @@ from ampbench.envs import terms as T
 @pytest.fixture
 def state():
     jp = torch.zeros(2, 12)
-    jp[0, 0] = 1.2       # beyond an upper soft limit of 1.0 by 0.2
-    jp[1, 3] = -1.5      # beyond a lower soft limit of -1.0 by 0.5
+    jp[0, 0] = 1.2  # beyond an upper soft limit of 1.0 by 0.2
+    jp[1, 3] = -1.5  # beyond a lower soft limit of -1.0 by 0.5
     acc = torch.zeros(2, 12)
     acc[0, :2] = torch.tensor([3.0, 4.0])
     tq = torch.zeros(2, 12)
@@ -23,15 +23,23 @@ def state():
         base_lin_vel=torch.tensor([[0.5, 0.1, 0.2], [0.5, 0.0, -0.3]]),
         base_ang_vel=torch.tensor([[0.1, 0.2, 0.3], [0.0, -1.0, 2.0]]),
         base_height=torch.tensor([0.30, 0.20]),
-        joint_pos=jp, joint_acc=acc, torques=tq,
+        joint_pos=jp,
+        joint_acc=acc,
+        torques=tq,
         foot_force=torch.tensor([[50.0, 150.0, 100.0, 0.0], [230.0, 0.0, 0.0, 0.0]]),
-        collision_force=torch.tensor([[0.0] * 8, [5.0, 0.5, 2.0, 0, 0, 0, 0, 0]]))
+        collision_force=torch.tensor([[0.0] * 8, [5.0, 0.5, 2.0, 0, 0, 0, 0, 0]]),
+    )
 
 
 @pytest.fixture
 def params():
-    return T.TermParams(tracking_sigma=0.25, base_height_target=0.32, contact_force_limit=100.0,
-                        soft_lower=torch.full((12,), -1.0), soft_upper=torch.full((12,), 1.0))
+    return T.TermParams(
+        tracking_sigma=0.25,
+        base_height_target=0.32,
+        contact_force_limit=100.0,
+        soft_lower=torch.full((12,), -1.0),
+        soft_upper=torch.full((12,), 1.0),
+    )
 
 
 CASES = {
@@ -40,7 +48,7 @@ CASES = {
     "ang_vel_xy": [0.01 + 0.04, 1.0],
     "ang_vel_z": [0.09, 4.0],
     "base_height": [0.0004, 0.0144],
-    "collision": [0.0, 2.0],            # 5 N and 2 N count, 0.5 N is below the 1 N threshold
+    "collision": [0.0, 2.0],  # 5 N and 2 N count, 0.5 N is below the 1 N threshold
     "feet_contact_forces": [50.0, 130.0],
     "dof_acc": [25.0, 0.0],
     "dof_pos_limits": [0.2, 0.5],
@@ -60,7 +68,9 @@ def test_compute_terms_scales_by_scale_and_dt(state, params):
     scales.update(tracking_lin_vel_x=240.0, torques=-5e-5)
     out = T.compute_terms(state, params, scales, dt=0.03)
     assert set(out) == {"tracking_lin_vel_x", "torques"}
-    torch.testing.assert_close(out["tracking_lin_vel_x"], torch.tensor([240 * 0.03 * math.exp(-1), 240 * 0.03]))
+    torch.testing.assert_close(
+        out["tracking_lin_vel_x"], torch.tensor([240 * 0.03 * math.exp(-1), 240 * 0.03])
+    )
     torch.testing.assert_close(out["torques"], torch.tensor([0.0, -5e-5 * 0.03 * 5.0]))
 
 

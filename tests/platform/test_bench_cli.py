@@ -6,12 +6,31 @@ import pytest
 
 
 def test_bench_env_json_on_cpu(cli, tmp_path):
-    proc = cli("bench", "env", "--num-envs", "2", "--terrain", "flat", "--actions", "hold", "random",
-               "--steps", "5", "--backend", "mujoco", "--out", str(tmp_path / "b.json"), cwd=tmp_path)
+    proc = cli(
+        "bench",
+        "env",
+        "--num-envs",
+        "2",
+        "--terrain",
+        "flat",
+        "--actions",
+        "hold",
+        "random",
+        "--steps",
+        "5",
+        "--backend",
+        "mujoco",
+        "--out",
+        str(tmp_path / "b.json"),
+        cwd=tmp_path,
+    )
     result = json.loads(proc.stdout)
     assert result == json.loads((tmp_path / "b.json").read_text())
     assert result["device"] and result["backend"] == "mujoco"
-    cases = {(r["terrain"], r["num_envs"], r["actions"] if "actions" in r else r.get("kind")) for r in result["results"]}
+    cases = {
+        (r["terrain"], r["num_envs"], r["actions"] if "actions" in r else r.get("kind"))
+        for r in result["results"]
+    }
     assert len(cases) == 2
     for r in result["results"]:
         rates = [v for k, v in r.items() if k.endswith("_per_s")]
@@ -19,7 +38,8 @@ def test_bench_env_json_on_cpu(cli, tmp_path):
         # the single-thread mj_step baseline of the same worlds and actions, and the printed ratios
         assert r["single_thread_worlds"] == 2 and r["threads"] >= 1 and r["single_thread_steps_per_s"] > 0
         assert r["physics_over_ideal_threads"] == pytest.approx(
-            r["physics_steps_per_s"] / (r["threads"] * r["single_thread_steps_per_s"]))
+            r["physics_steps_per_s"] / (r["threads"] * r["single_thread_steps_per_s"])
+        )
         assert r["env_over_physics"] == pytest.approx(r["env_steps_per_s"] / r["physics_steps_per_s"])
     err = [line for line in proc.stderr.splitlines() if line.startswith("bench env:")]
     assert len(err) == 2 and all("env/physics" in line and "physics/(" in line for line in err)
@@ -39,7 +59,7 @@ def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
     assert 0 < prof["total_ms_per_iteration"] <= prof["wall_ms_per_iteration"] * 1.05
     shares = [r["share"] for r in prof["top"]]
     assert shares == sorted(shares, reverse=True) and 0 < sum(shares) <= 1 + 1e-9
-    assert any("mm" in r["name"] for r in prof["top"])          # the networks' matmuls are there
+    assert any("mm" in r["name"] for r in prof["top"])  # the networks' matmuls are there
     assert "Self CPU" in (tmp_path / "prof" / "ops.txt").read_text()
     assert json.loads((tmp_path / "prof" / "trace.json").read_text())["traceEvents"]
 
@@ -52,11 +72,15 @@ def test_bench_unknown_option_is_an_error(cli, tmp_path):
 def test_bench_train_bad_profile_iterations(cli, tmp_path, pendulum_sac):
     args = [a for a in pendulum_sac if a != "--quiet" and not a.startswith(("total_env_steps", "log."))]
     r = cli("bench", "train", *args, "--profile", "p", "--profile-iterations", "0", cwd=tmp_path, check=False)
-    assert r.returncode != 0 and "--profile-iterations must be positive, got 0" in r.stderr.strip().splitlines()[-1]
+    assert (
+        r.returncode != 0
+        and "--profile-iterations must be positive, got 0" in r.stderr.strip().splitlines()[-1]
+    )
 
 
-@pytest.mark.parametrize("args, needle", [(["--num-envs", "0"], "--num-envs"),
-                                          (["--backend", "mjwarp"], "CUDA")])
+@pytest.mark.parametrize(
+    "args, needle", [(["--num-envs", "0"], "--num-envs"), (["--backend", "mjwarp"], "CUDA")]
+)
 def test_bench_env_bad_input(cli, tmp_path, args, needle):
     import torch
 
@@ -68,17 +92,33 @@ def test_bench_env_bad_input(cli, tmp_path, args, needle):
 
 def test_bench_train_go2_reports_physics_under_policy_actions(cli, tmp_path):
     """On the Go2 env the learner's rate comes with the raw physics rate under its own actions."""
-    out = cli("bench", "train", "algo=ppo_amp", "scale=cpu", "backend=mujoco", "backend.threads=1",
-              "env.num_envs=4", "algo.num_steps=4", "algo.epochs=1", "algo.minibatches=1",
-              "algo.actor.hidden=[16]", "algo.critic.hidden=[16]", "algo.amp.discriminator.hidden=[16]",
-              "algo.amp.expert_transitions=1000", "--seconds", "2", cwd=tmp_path).stdout
+    out = cli(
+        "bench",
+        "train",
+        "algo=ppo_amp",
+        "scale=cpu",
+        "backend=mujoco",
+        "backend.threads=1",
+        "env.num_envs=4",
+        "algo.num_steps=4",
+        "algo.epochs=1",
+        "algo.minibatches=1",
+        "algo.actor.hidden=[16]",
+        "algo.critic.hidden=[16]",
+        "algo.amp.discriminator.hidden=[16]",
+        "algo.amp.expert_transitions=1000",
+        "--seconds",
+        "2",
+        cwd=tmp_path,
+    ).stdout
     result = json.loads(out)
     assert result["algo"] == "ppo_amp" and result["num_envs"] == 4
     assert result["physics_steps_per_s_policy_actions"] > 0
-    assert set(result["phase_share"]) == {"collect", "update"}          # PPO: rollout vs learning
+    assert set(result["phase_share"]) == {"collect", "update"}  # PPO: rollout vs learning
     assert sum(result["phase_share"].values()) == pytest.approx(1.0) and result["update_ms"] > 0
     assert result["env_steps_over_physics"] == pytest.approx(
-        result["env_steps_per_s"] / result["physics_steps_per_s_policy_actions"])
+        result["env_steps_per_s"] / result["physics_steps_per_s_policy_actions"]
+    )
     # where the time goes: the env step split into physics and task code, then policy, replay, updates
     split = result["split_share"]
     assert set(split) == {"physics", "task", "policy", "replay", "update", "other"}
@@ -88,12 +128,26 @@ def test_bench_train_go2_reports_physics_under_policy_actions(cli, tmp_path):
 
 
 def test_bench_replay_compares_the_three_samplers_on_cpu(cli, tmp_path):
-    out = cli("bench", "replay", "--capacity", "2000", "--batch-size", "64", "--seconds", "0.2",
-              "--device", "cpu", cwd=tmp_path)
+    out = cli(
+        "bench",
+        "replay",
+        "--capacity",
+        "2000",
+        "--batch-size",
+        "64",
+        "--seconds",
+        "0.2",
+        "--device",
+        "cpu",
+        cwd=tmp_path,
+    )
     result = json.loads(out.stdout)
     rows = result["results"]
-    assert [(r["kind"], r["sampler"]) for r in rows] == [("uniform", ""), ("prioritized", "torch"),
-                                                          ("prioritized", "torchrl")]
+    assert [(r["kind"], r["sampler"]) for r in rows] == [
+        ("uniform", ""),
+        ("prioritized", "torch"),
+        ("prioritized", "torchrl"),
+    ]
     assert all(r["capacity"] == 2000 and r["batch_size"] == 64 and r["sample_ms"] > 0 for r in rows)
     assert rows[1]["update_priority_ms"] > 0 and "bench replay: prioritized torchrl" in out.stderr
 

@@ -36,14 +36,17 @@ def test_run_leaves_a_complete_run_folder(cli, tmp_path, pendulum_sac):
     assert "seed=0" in listing and "seed=1" in listing and "completed" in listing
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["algo.batch_size=abc"], "abc"),
-    (["algo.nosuchkey=3"], "nosuchkey"),
-    (["algo=nosuch"], "algo/nosuch"),
-    (["seed=5..1"], "5..1"),
-    (["seed=a..b"], "a..b"),
-    (["backend=mjwarp", "env=go2"], "CUDA"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["algo.batch_size=abc"], "abc"),
+        (["algo.nosuchkey=3"], "nosuchkey"),
+        (["algo=nosuch"], "algo/nosuch"),
+        (["seed=5..1"], "5..1"),
+        (["seed=a..b"], "a..b"),
+        (["backend=mjwarp", "env=go2"], "CUDA"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, pendulum_sac, args, needle):
     proc = cli("run", *pendulum_sac, "experiment=bad", *args, cwd=tmp_path, check=False)
     assert proc.returncode == 2, proc.stderr
@@ -53,16 +56,23 @@ def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, pendulum_sac, args, nee
 
 
 def test_a_diverging_run_stops_with_its_reason(cli, tmp_path, pendulum_sac):
-    """Absurd learning rates make every loss NaN by the first log: the run stops there, diverged, saying why."""
-    proc = cli("run", *pendulum_sac, "experiment=div", "algo.critic_lr=1e30", "algo.actor_lr=1e30",
-               cwd=tmp_path, check=False)
+    """Absurd learning rates make every loss NaN by the first log: the run stops, diverged, saying why."""
+    proc = cli(
+        "run",
+        *pendulum_sac,
+        "experiment=div",
+        "algo.critic_lr=1e30",
+        "algo.actor_lr=1e30",
+        cwd=tmp_path,
+        check=False,
+    )
     assert proc.returncode == 1 and "seed=0: diverged" in proc.stdout
     run = tmp_path / "runs" / "div" / "seed=0"
     meta = json.loads((run / "meta.json").read_text())
     assert meta["status"] == "diverged" and "training diverged at step 20" in meta["error"]
     assert "loss_qvalue = nan" in meta["error"]
     rows = read_metrics(run / "metrics.csv")
-    assert [r["step"] for r in rows] == [20]      # the row that shows the blow-up is kept
+    assert [r["step"] for r in rows] == [20]  # the row that shows the blow-up is kept
 
 
 def test_existing_run_needs_resume_and_resume_needs_a_run(cli, tmp_path, pendulum_sac):
@@ -103,8 +113,15 @@ def test_joblib_multirun_of_two_seeds(cli, tmp_path, pendulum_sac):
 
 def test_submitit_local_multirun(cli, tmp_path, pendulum_sac):
     short = [a for a in pendulum_sac if not a.startswith("total_env_steps")] + ["total_env_steps=100"]
-    out = cli("run", *short, "experiment=s", "seed=0,1", "launcher=slurm",
-              "launcher.local_executor=true", cwd=tmp_path).stdout
+    out = cli(
+        "run",
+        *short,
+        "experiment=s",
+        "seed=0,1",
+        "launcher=slurm",
+        "launcher.local_executor=true",
+        cwd=tmp_path,
+    ).stdout
     assert "seed=0: completed" in out and "seed=1: completed" in out
     assert (tmp_path / "runs/s/.submitit").is_dir()
 
@@ -113,8 +130,16 @@ def test_warm_start_from_an_experiment_takes_the_same_seed(cli, tmp_path, pendul
     import torch
 
     cli("run", *pendulum_sac, "experiment=src", "seed=0..1", cwd=tmp_path)
-    cli("run", *pendulum_sac, "experiment=dst", "seed=0..1", "init_from=runs/src", "total_env_steps=40",
-        "algo.warmup_steps=1000", cwd=tmp_path)  # warm-up only: the actor is not updated
+    cli(
+        "run",
+        *pendulum_sac,
+        "experiment=dst",
+        "seed=0..1",
+        "init_from=runs/src",
+        "total_env_steps=40",
+        "algo.warmup_steps=1000",
+        cwd=tmp_path,
+    )  # warm-up only: the actor is not updated
     for seed in (0, 1):
         meta = json.loads((tmp_path / f"runs/dst/seed={seed}/meta.json").read_text())
         assert meta["init_from"] == f"runs/src/seed={seed}" and meta["init_parts"] == "actor"
@@ -122,13 +147,23 @@ def test_warm_start_from_an_experiment_takes_the_same_seed(cli, tmp_path, pendul
         dst = torch.load(tmp_path / f"runs/dst/seed={seed}/checkpoints/last.pt", weights_only=True)
         for k, v in src["learner"]["actor"].items():
             assert torch.equal(v, dst["learner"]["actor"][k]), k
-    proc = cli("run", *pendulum_sac, "experiment=dst2", "seed=7", "init_from=runs/src", cwd=tmp_path, check=False)
+    proc = cli(
+        "run", *pendulum_sac, "experiment=dst2", "seed=7", "init_from=runs/src", cwd=tmp_path, check=False
+    )
     assert proc.returncode == 2 and "no run with seed 7" in proc.stderr
 
 
 def test_periodic_evaluation_and_tensorboard(cli, tmp_path, pendulum_sac):
-    cli("run", *pendulum_sac, "experiment=ev", "eval.interval=100", "eval.episodes=2", "eval.max_steps=50",
-        "log.tensorboard=true", cwd=tmp_path)
+    cli(
+        "run",
+        *pendulum_sac,
+        "experiment=ev",
+        "eval.interval=100",
+        "eval.episodes=2",
+        "eval.max_steps=50",
+        "log.tensorboard=true",
+        cwd=tmp_path,
+    )
     assert list((tmp_path / "runs/ev/seed=0/tensorboard").glob("events.out.tfevents.*"))
     rows = read_metrics(tmp_path / "runs/ev/seed=0/metrics.csv")
     evals = [r for r in rows if "eval_return" in r]

@@ -7,7 +7,10 @@ from ampbench.cli import main
 from tests.conftest import PENDULUM_SAC
 
 TINY = [o for o in PENDULUM_SAC if not o.startswith(("total_env_steps=", "log."))] + [
-    "total_env_steps=40", "log.interval=20", "log.checkpoint_interval=20"]
+    "total_env_steps=40",
+    "log.interval=20",
+    "log.checkpoint_interval=20",
+]
 
 
 @pytest.mark.parametrize("flags", [["--cfg", "job"], ["-m", "--cfg", "job"]])
@@ -23,7 +26,10 @@ def test_cfg_job_prints_the_composed_config_and_writes_nothing(tmp_path, monkeyp
 
 def test_dry_run_lists_the_run_folders_options_anywhere(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    assert main(["run", *PENDULUM_SAC, "experiment=e", "seed=0..2", "algo.tau=0.01,0.02", "--dry-run", "-m"]) == 0
+    assert (
+        main(["run", *PENDULUM_SAC, "experiment=e", "seed=0..2", "algo.tau=0.01,0.02", "--dry-run", "-m"])
+        == 0
+    )
     out = capsys.readouterr().out
     assert "6 run(s) planned in runs/e" in out and "# config" not in out
     for tau in ("0.01", "0.02"):
@@ -32,10 +38,13 @@ def test_dry_run_lists_the_run_folders_options_anywhere(tmp_path, monkeypatch, c
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--cfg", "hydra"], "--cfg hydra: only --cfg job"),
-    (["--frobnicate"], "unknown option --frobnicate"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--cfg", "hydra"], "--cfg hydra: only --cfg job"),
+        (["--frobnicate"], "unknown option --frobnicate"),
+    ],
+)
 def test_bad_run_options_are_one_line(tmp_path, monkeypatch, capsys, argv, needle):
     monkeypatch.chdir(tmp_path)
     assert main(["run", *PENDULUM_SAC, "experiment=e", *argv]) == 2
@@ -55,11 +64,27 @@ def test_a_finished_run_prints_the_next_steps(tmp_path, monkeypatch, capsys):
 
 
 # A tiny but real AMP+SAC flat experiment of two seeds on the CPU (about 15 s), shared below.
-GO2_TINY = ["algo=sac_amp", "scale=cpu", "backend=mujoco", "total_env_steps=16", "env.num_envs=2",
-            "algo.batch_size=16", "algo.warmup_steps=2", "algo.updates_per_step=1", "replay.capacity=1000",
-            "algo.actor.hidden=[16,16]", "algo.critic.hidden=[16,16]", "algo.amp.batch_size=16",
-            "algo.amp.discriminator.hidden=[16,16]", "algo.amp.expert_transitions=500", "eval.interval=0",
-            "log.interval=4", "log.checkpoint_interval=8", "eval.schedule=[[0.5,0.3]]", "--quiet"]
+GO2_TINY = [
+    "algo=sac_amp",
+    "scale=cpu",
+    "backend=mujoco",
+    "total_env_steps=16",
+    "env.num_envs=2",
+    "algo.batch_size=16",
+    "algo.warmup_steps=2",
+    "algo.updates_per_step=1",
+    "replay.capacity=1000",
+    "algo.actor.hidden=[16,16]",
+    "algo.critic.hidden=[16,16]",
+    "algo.amp.batch_size=16",
+    "algo.amp.discriminator.hidden=[16,16]",
+    "algo.amp.expert_transitions=500",
+    "eval.interval=0",
+    "log.interval=4",
+    "log.checkpoint_interval=8",
+    "eval.schedule=[[0.5,0.3]]",
+    "--quiet",
+]
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +112,7 @@ def test_eval_takes_an_experiment_name_and_evaluates_every_seed(go2_exp, monkeyp
     out = capsys.readouterr().out
     for s in (0, 1):
         assert f"wrote runs/g/seed={s}/eval.npz" in out
-        assert len(np.load(go2_exp / f"runs/g/seed={s}/eval.npz")["time"]) == 10   # 0.3 s at 0.03 s
+        assert len(np.load(go2_exp / f"runs/g/seed={s}/eval.npz")["time"]) == 10  # 0.3 s at 0.03 s
     assert main(["eval", "g", "--out", "x.npz"]) == 2
     assert "holds 2 runs" in capsys.readouterr().err and not (go2_exp / "x.npz").exists()
 
@@ -99,7 +124,7 @@ def test_a_run_name_as_ls_shows_it_resolves_under_runs_dir(go2_exp, tmp_path, mo
     monkeypatch.chdir(go2_exp)
     assert resolve_folder("g") == go2_exp.joinpath("runs/g").relative_to(go2_exp)
     assert resolve_folder("g/seed=1") == go2_exp.joinpath("runs/g/seed=1").relative_to(go2_exp)
-    assert resolve_folder("nothing") == type(resolve_folder("g"))("nothing")   # unchanged: the caller names it
+    assert resolve_folder("nothing") == type(resolve_folder("g"))("nothing")  # unchanged: the caller names it
     assert str(resolve_init_from("g", 1)) == "runs/g/seed=1"
     monkeypatch.chdir(tmp_path)
     assert str(resolve_init_from("g", 0, go2_exp / "runs")) == str(go2_exp / "runs/g/seed=0")
@@ -116,7 +141,9 @@ def test_init_from_an_experiment_name(tmp_path, monkeypatch, capsys):
 
 
 @pytest.mark.parametrize("cmd", ["eval", "view"])
-def test_eval_and_view_of_a_checkpoint_of_another_structure_is_one_line(go2_exp, tmp_path, monkeypatch, capsys, cmd):
+def test_eval_and_view_of_a_checkpoint_of_another_structure_is_one_line(
+    go2_exp, tmp_path, monkeypatch, capsys, cmd
+):
     import shutil
 
     import torch
@@ -128,7 +155,7 @@ def test_eval_and_view_of_a_checkpoint_of_another_structure_is_one_line(go2_exp,
     path = run / "checkpoints/last.pt"
     ckpt = torch.load(path, weights_only=False)
     first = next(iter(ckpt["learner"]["actor"]))
-    ckpt["learner"]["actor"][first] = torch.zeros(3, 3)   # another network size
+    ckpt["learner"]["actor"][first] = torch.zeros(3, 3)  # another network size
     torch.save(ckpt, path)
     monkeypatch.chdir(tmp_path)
     assert main([cmd, "g/seed=0"]) == 2
@@ -151,8 +178,12 @@ def _fake_run(folder, algo, terrain, rows):
     import json
 
     folder.mkdir(parents=True)
-    (folder / "meta.json").write_text(json.dumps({"status": "completed", "start_time": 0, "experiment": folder.parent.name}))
-    (folder / "config.yaml").write_text(f"algo: {{name: {algo}}}\nenv: {{name: go2, id: ''}}\nterrain: {{name: {terrain}}}\n")
+    (folder / "meta.json").write_text(
+        json.dumps({"status": "completed", "start_time": 0, "experiment": folder.parent.name})
+    )
+    (folder / "config.yaml").write_text(
+        f"algo: {{name: {algo}}}\nenv: {{name: go2, id: ''}}\nterrain: {{name: {terrain}}}\n"
+    )
     lines = ["step,env_steps,tracking_ratio,style_score"] + [",".join(map(str, r)) for r in rows]
     (folder / "metrics.csv").write_text("\n".join(lines) + "\n")
 
@@ -165,7 +196,12 @@ def test_ls_shows_algo_terrain_and_mean_std_of_last_scores_per_experiment(tmp_pa
     assert main(["ls"]) == 0
     out = capsys.readouterr().out
     run_rows = [line for line in out.splitlines() if "seed=" in line]
-    assert "sac_amp" in run_rows[0] and "wave" in run_rows[0] and "ppo_amp" in run_rows[2] and "flat" in run_rows[2]
+    assert (
+        "sac_amp" in run_rows[0]
+        and "wave" in run_rows[0]
+        and "ppo_amp" in run_rows[2]
+        and "flat" in run_rows[2]
+    )
     a = next(line for line in out.splitlines() if line.strip("│ ").startswith("a "))
     # last values 0.5, 0.7 -> mean 0.6, std (ddof 1) 0.1414; style 0.3, 0.5 -> 0.4 ± 0.1414
     assert "0.6 ± 0.14 (n=2)" in a and "0.4 ± 0.14 (n=2)" in a

@@ -1,4 +1,4 @@
-"""`ampbench eval` of a tiny wave run: the rollout's level and the terrain parameters recorded under the robot."""
+"""`ampbench eval` of a tiny wave run: the rollout's level, terrain parameters recorded under the robot."""
 
 import numpy as np
 import pytest
@@ -8,11 +8,28 @@ from ampbench.errors import UserError
 from ampbench.evaluate import evaluate_run, terrain_cell
 
 # A tiny but real AMP+SAC wave run on the CPU (seconds), and a short eval schedule (0.6 s).
-TINY_WAVE = ["algo=sac_amp", "terrain=wave", "scale=cpu", "total_env_steps=16", "env.num_envs=2",
-             "algo.batch_size=16", "algo.warmup_steps=2", "algo.updates_per_step=1", "replay.capacity=1000",
-             "algo.actor.hidden=[16,16]", "algo.critic.hidden=[16,16]", "algo.amp.batch_size=16",
-             "algo.amp.discriminator.hidden=[16,16]", "algo.amp.expert_transitions=500", "eval.interval=0",
-             "log.interval=4", "log.checkpoint_interval=8", "eval.schedule=[[0.5,0.6]]", "experiment=w", "--quiet"]
+TINY_WAVE = [
+    "algo=sac_amp",
+    "terrain=wave",
+    "scale=cpu",
+    "total_env_steps=16",
+    "env.num_envs=2",
+    "algo.batch_size=16",
+    "algo.warmup_steps=2",
+    "algo.updates_per_step=1",
+    "replay.capacity=1000",
+    "algo.actor.hidden=[16,16]",
+    "algo.critic.hidden=[16,16]",
+    "algo.amp.batch_size=16",
+    "algo.amp.discriminator.hidden=[16,16]",
+    "algo.amp.expert_transitions=500",
+    "eval.interval=0",
+    "log.interval=4",
+    "log.checkpoint_interval=8",
+    "eval.schedule=[[0.5,0.6]]",
+    "experiment=w",
+    "--quiet",
+]
 
 
 @pytest.fixture(scope="module")
@@ -28,11 +45,11 @@ def wave_run(tmp_path_factory):
 def test_eval_of_a_wave_run_defaults_to_the_top_level(cli, wave_run):
     cli("eval", str(wave_run), cwd=wave_run)
     rec = np.load(wave_run / "eval.npz")
-    top = 0.5 * 0.03                                     # A of the top level: half the 3 cm max_height
-    assert len(rec["terrain_amplitude"]) == 20           # 0.6 s at 0.03 s per control step
+    top = 0.5 * 0.03  # A of the top level: half the 3 cm max_height
+    assert len(rec["terrain_amplitude"]) == 20  # 0.6 s at 0.03 s per control step
     np.testing.assert_allclose(rec["terrain_amplitude"], top, rtol=1e-6)
     assert (rec["terrain_level"] == 5).all() and (rec["terrain_column"] == 0).all()
-    np.testing.assert_allclose(rec["terrain_wavelength"], 0.4, rtol=1e-6)   # column 0: the shortest waves
+    np.testing.assert_allclose(rec["terrain_wavelength"], 0.4, rtol=1e-6)  # column 0: the shortest waves
     assert rec["terrain_cell"].tolist() == [5, 0] and str(rec["terrain_name"]) == "wave"
 
 
@@ -41,15 +58,18 @@ def test_eval_on_level_zero_records_zero_amplitude(wave_run, tmp_path):
     out = evaluate_run(wave_run, tmp_path / "e.npz", ["eval.terrain_level=0", "eval.terrain_column=3"])
     rec = np.load(out)
     assert (rec["terrain_amplitude"] == 0).all() and (rec["terrain_level"] == 0).all()
-    np.testing.assert_allclose(rec["terrain_wavelength"], 2.0, rtol=1e-6)   # column 3 of 4: 2 m waves
+    np.testing.assert_allclose(rec["terrain_wavelength"], 2.0, rtol=1e-6)  # column 3 of 4: 2 m waves
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("override, msg", [
-    ("eval.terrain_level=6", "eval.terrain_level=6: the terrain has levels 0..5"),
-    ("eval.terrain_column=-1", "eval.terrain_column=-1"),
-    ("algo.lr=1", "eval.* overrides only"),
-])
+@pytest.mark.parametrize(
+    "override, msg",
+    [
+        ("eval.terrain_level=6", "eval.terrain_level=6: the terrain has levels 0..5"),
+        ("eval.terrain_column=-1", "eval.terrain_column=-1"),
+        ("algo.lr=1", "eval.* overrides only"),
+    ],
+)
 def test_bad_eval_cell_is_refused(wave_run, tmp_path, override, msg):
     with pytest.raises(UserError, match=msg):
         evaluate_run(wave_run, tmp_path / "x.npz", [override])

@@ -9,8 +9,9 @@ from tests.conftest import REPO
 def test_stdlib_platform_importable_from_project_root():
     """`platform/` has no __init__.py, so `import platform` in the project root is the stdlib's."""
     code = "import platform, sysconfig; print(platform.__file__); print(sysconfig.get_paths()['stdlib'])"
-    mod_file, stdlib = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
-                                      text=True, check=True).stdout.split()
+    mod_file, stdlib = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True
+    ).stdout.split()
     assert mod_file.startswith(stdlib) and not mod_file.startswith(str(REPO))
 
 

@@ -33,17 +33,22 @@ def restore_registry():
 
 
 def _cfg(algo, **groups):
-    return OmegaConf.create({"algo": OmegaConf.structured(algo), "seed": 7,
-                             **{k: OmegaConf.structured(v) for k, v in groups.items()}})
+    return OmegaConf.create(
+        {
+            "algo": OmegaConf.structured(algo),
+            "seed": 7,
+            **{k: OmegaConf.structured(v) for k, v in groups.items()},
+        }
+    )
 
 
 def test_builtin_learners_are_entries_of_the_same_registry():
-    for module in builders.BUILTIN_LEARNERS:   # what build_learner imports first
+    for module in builders.BUILTIN_LEARNERS:  # what build_learner imports first
         importlib.import_module(module)
     sac, ppo = plugins.registered_learner(SACConfig), plugins.registered_learner(PPOConfig)
     assert sac is not None and sac.groups == ("replay",)
     assert ppo is not None and ppo.groups == ()
-    assert builders.register_learner is plugins.register_learner   # the name the docs use
+    assert builders.register_learner is plugins.register_learner  # the name the docs use
 
 
 def test_a_registered_factory_gets_env_config_amp_seed_and_its_groups(restore_registry):
@@ -75,20 +80,31 @@ def test_an_unregistered_schema_is_a_user_error_naming_it(restore_registry):
 
 @pytest.mark.parametrize("algo, kind", [("sac", "SACLearner"), ("ppo", "PPOLearner")])
 def test_builtin_algos_build_through_the_registry(algo, kind):
-    cfg = compose_run([f"algo={algo}", "env=gym", "env.id=Pendulum-v1", "env.num_envs=2",
-                       "replay.capacity=321", "algo.actor.hidden=[8]", "algo.critic.hidden=[8]"])
+    cfg = compose_run(
+        [
+            f"algo={algo}",
+            "env=gym",
+            "env.id=Pendulum-v1",
+            "env.num_envs=2",
+            "replay.capacity=321",
+            "algo.actor.hidden=[8]",
+            "algo.critic.hidden=[8]",
+        ]
+    )
     env = builders.build_env(cfg, torch.device("cpu"))
     learner = builders.build_learner(cfg, env, None)
     assert type(learner).__name__ == kind and learner.num_envs == 2
-    if algo == "sac":   # SAC's entry names the replay group: the learner got the composed one
+    if algo == "sac":  # SAC's entry names the replay group: the learner got the composed one
         assert learner.replay.cfg.capacity == 321
 
 
 def test_a_plugin_file_registers_its_learner(tmp_path, monkeypatch, restore_registry):
     plugin = tmp_path / "toy_plugin.py"
-    plugin.write_text("from ampbench.plugins import register_learner\n"
-                      "class ToySchema: pass\n"
-                      "register_learner(ToySchema, lambda env, algo, amp, seed: ('toy', seed))\n")
+    plugin.write_text(
+        "from ampbench.plugins import register_learner\n"
+        "class ToySchema: pass\n"
+        "register_learner(ToySchema, lambda env, algo, amp, seed: ('toy', seed))\n"
+    )
     monkeypatch.setenv("AMPBENCH_PLUGINS", str(plugin))
     plugins.load_plugins()
     module = sys.modules["ampbench_plugin_toy_plugin"]

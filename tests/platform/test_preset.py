@@ -45,8 +45,11 @@ def test_presets_differ_exactly_by_the_documented_list(algo, terrain):
     base = [f"algo={algo}", f"terrain={terrain}", "scale=full"]
     default = _flat(OmegaConf.to_container(compose_run(base + ["preset=default"])))
     paper = _flat(OmegaConf.to_container(compose_run(base + ["preset=paper"])))
-    diff = {k: (_yaml_text(default.get(k)), _yaml_text(paper.get(k)))
-            for k in default.keys() | paper.keys() if default.get(k) != paper.get(k)}
+    diff = {
+        k: (_yaml_text(default.get(k)), _yaml_text(paper.get(k)))
+        for k in default.keys() | paper.keys()
+        if default.get(k) != paper.get(k)
+    }
     assert diff.pop("preset") == ("default", "paper")
     assert diff == documented_differences()[algo]
 
@@ -54,8 +57,8 @@ def test_presets_differ_exactly_by_the_documented_list(algo, terrain):
 def test_no_preset_is_the_default_preset_and_the_command_line_wins():
     assert compose_run(["algo=ppo_amp"]) == compose_run(["algo=ppo_amp", "preset=default"])
     cfg = compose_run(["algo=ppo_amp", "preset=paper", "scale=cpu", "algo.amp.input_noise=1.5"])
-    assert cfg.algo.amp.input_noise == 1.5 and cfg.algo.amp.loss == "escontrela"   # override wins, rest stays
-    assert cfg.env.num_envs == 16                                                  # scale=cpu's size kept
+    assert cfg.algo.amp.input_noise == 1.5 and cfg.algo.amp.loss == "escontrela"  # override wins, rest stays
+    assert cfg.env.num_envs == 16  # scale=cpu's size kept
 
 
 def test_unknown_preset_is_a_one_line_error():

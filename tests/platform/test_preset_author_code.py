@@ -32,7 +32,11 @@ def test_author_code_differs_from_default_exactly_by_the_documented_table():
     base = ["algo=sac_amp", "terrain=flat", "scale=full"]
     default = _flat(OmegaConf.to_container(compose_run(base + ["preset=default"])))
     author = _flat(OmegaConf.to_container(compose_run(base + ["preset=author_code"])))
-    diff = {k: _yaml_text(author.get(k)) for k in default.keys() | author.keys() if default.get(k) != author.get(k)}
+    diff = {
+        k: _yaml_text(author.get(k))
+        for k in default.keys() | author.keys()
+        if default.get(k) != author.get(k)
+    }
     assert diff.pop("preset") == "author_code"
     assert diff == documented_settings()
 
@@ -41,8 +45,11 @@ def test_author_code_on_author_terrain_adds_exactly_the_documented_terrain_rows(
     base = ["preset=author_code", "algo=sac_amp", "scale=full"]
     flat = _flat(OmegaConf.to_container(compose_run(base + ["terrain=flat"])))
     author = _flat(OmegaConf.to_container(compose_run(base + ["terrain=author"])))
-    diff = {k: _yaml_text(author.get(k)) for k in flat.keys() | author.keys()
-            if flat.get(k) != author.get(k) and not k.startswith("terrain.")}
+    diff = {
+        k: _yaml_text(author.get(k))
+        for k in flat.keys() | author.keys()
+        if flat.get(k) != author.get(k) and not k.startswith("terrain.")
+    }
     assert diff == documented_settings("author-code-terrain-settings")
 
 
@@ -61,15 +68,30 @@ def test_author_code_keeps_the_scale_groups_sizes():
 
 
 def test_tiny_cpu_run_trains(cli, tmp_path):
-    args = ["run", "preset=author_code", "scale=cpu", "env.num_envs=4", "algo.warmup_steps=24",
-            "algo.batch_size=64", "algo.amp.batch_size=64", "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]",
-            "algo.amp.discriminator.hidden=[32,32]", "algo.amp.expert_transitions=2000", "replay.capacity=5000",
-            "total_env_steps=384", "log.interval=24", "log.checkpoint_interval=48", "experiment=ac", "--quiet"]
+    args = [
+        "run",
+        "preset=author_code",
+        "scale=cpu",
+        "env.num_envs=4",
+        "algo.warmup_steps=24",
+        "algo.batch_size=64",
+        "algo.amp.batch_size=64",
+        "algo.actor.hidden=[32,32]",
+        "algo.critic.hidden=[32,32]",
+        "algo.amp.discriminator.hidden=[32,32]",
+        "algo.amp.expert_transitions=2000",
+        "replay.capacity=5000",
+        "total_env_steps=384",
+        "log.interval=24",
+        "log.checkpoint_interval=48",
+        "experiment=ac",
+        "--quiet",
+    ]
     cli(*args, cwd=tmp_path)
     rows = list(csv.DictReader(open(tmp_path / "runs" / "ac" / "seed=0" / "metrics.csv")))
-    assert [int(r["step"]) for r in rows] == [24, 48, 72, 96]      # 24 vectorised steps per iteration
+    assert [int(r["step"]) for r in rows] == [24, 48, 72, 96]  # 24 vectorised steps per iteration
     last = rows[-1]
-    for key in ("loss_actor", "loss_qvalue", "loss_amp", "loss_head"):   # updates ran, BCE head reg on
+    for key in ("loss_actor", "loss_qvalue", "loss_amp", "loss_head"):  # updates ran, BCE head reg on
         assert last[key] != "" and abs(float(last[key])) > 0
     # reward = 0.4 style + 0.6 sigmoid(z(task)): bounded by 0.4 x 9.21 + 0.6
     assert 0 < float(last["reward"]) < 0.4 * 9.22 + 0.6

@@ -24,8 +24,14 @@ def _dead_pid() -> int:
 
 def _write_lock(run, **fields):
     run.mkdir(parents=True, exist_ok=True)
-    data = {"host": socket.gethostname(), "pid": os.getpid(), "started": time.time(),
-            "heartbeat": time.time(), "token": "other", **fields}
+    data = {
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+        "started": time.time(),
+        "heartbeat": time.time(),
+        "token": "other",
+        **fields,
+    }
     (run / LOCK_FILE).write_text(json.dumps(data))
 
 
@@ -40,7 +46,7 @@ def test_second_writer_is_refused_naming_the_owner(tmp_path):
         ensure_free(run)
     lock.release()
     assert owner(run) is None and not (run / LOCK_FILE).exists()
-    RunLock(run).acquire().release()      # free again
+    RunLock(run).acquire().release()  # free again
 
 
 def test_lock_of_a_dead_process_on_this_host_is_taken_over(tmp_path):
@@ -69,17 +75,17 @@ def test_refresh_writes_heartbeat_and_notices_a_takeover(tmp_path):
     time.sleep(0.01)
     lock.refresh()
     assert owner(run).heartbeat > first and owner(run).token == lock.me.token
-    _write_lock(run, host="node-b", pid=7)   # someone judged us stale and took the folder
+    _write_lock(run, host="node-b", pid=7)  # someone judged us stale and took the folder
     with pytest.raises(LockLost, match="node-b pid 7"):
         lock.refresh()
-    lock.release()                            # not ours any more: left in place
+    lock.release()  # not ours any more: left in place
     assert owner(run).host == "node-b"
 
 
 def test_a_half_written_lock_file_counts_as_fresh_until_the_limit(tmp_path):
     run = tmp_path / "r"
     run.mkdir()
-    (run / LOCK_FILE).write_text("")          # a writer killed between create and write
+    (run / LOCK_FILE).write_text("")  # a writer killed between create and write
     with pytest.raises(RunLocked):
         RunLock(run, stale_s=30).acquire()
     old = time.time() - 60
@@ -122,8 +128,13 @@ def test_checkpoint_errors_are_one_line(tmp_path):
 
 def test_first_mismatch_names_the_key():
     run = {"actor": {"0.weight": torch.zeros(32, 3)}, "loss": {"q": torch.zeros(4)}}
-    assert first_mismatch(run, {"actor": {"0.weight": torch.zeros(64, 3)}, "loss": {"q": torch.zeros(4)}}) \
+    assert (
+        first_mismatch(run, {"actor": {"0.weight": torch.zeros(64, 3)}, "loss": {"q": torch.zeros(4)}})
         == "key 'actor.0.weight' has shape [64, 3] in the checkpoint, [32, 3] in this run"
-    assert first_mismatch(run, {"actor": {"0.weight": torch.zeros(32, 3)}}) == "key 'loss.q' is missing from the checkpoint"
+    )
+    assert (
+        first_mismatch(run, {"actor": {"0.weight": torch.zeros(32, 3)}})
+        == "key 'loss.q' is missing from the checkpoint"
+    )
     assert first_mismatch(run, {"actor": {"0.weight": torch.zeros(32, 3)}}, parts="actor") is None
     assert first_mismatch(run, run) is None

@@ -40,7 +40,10 @@ def test_atomic_write_leaves_no_temporary_files(tmp_path):
 def test_checkpoint_round_trip_and_corruption(tmp_path):
     store = RunStore.create(tmp_path / "run", OmegaConf.create({"seed": 1}), {"device": "cpu"})
     assert store.meta()["status"] == "running"
-    state = {"learner": {"w": torch.arange(3.0), "opt": {"state": {}, "param_groups": [{"lr": 0.1}]}}, "step": 7}
+    state = {
+        "learner": {"w": torch.arange(3.0), "opt": {"state": {}, "param_groups": [{"lr": 0.1}]}},
+        "step": 7,
+    }
     store.save_checkpoint(state)
     back = store.load_checkpoint()
     assert torch.equal(back["learner"]["w"], torch.arange(3.0)) and back["step"] == 7

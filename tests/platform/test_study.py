@@ -46,15 +46,18 @@ def test_paper_studies_carry_the_paper_budgets():
     assert all(s.seconds == 360 for s in short.cfg.stages)
 
 
-@pytest.mark.parametrize("overrides, needle", [
-    (["study=smoke", "study.seedz=[0]"], "seedz"),
-    (["study=smoke", "study.stages.0.nam=x"], "nam"),
-    (["study=nosuch"], "study/nosuch"),
-    (["algo=sac"], "study=<name>"),
-    (["study=smoke", "study.stages.0.init_from=wave"], "not an earlier stage"),
-    (["study=smoke", "study.seeds=[1,1]"], "distinct"),
-    (["study=smoke", "study.arms.0.control_of=nosuch"], "nosuch"),
-])
+@pytest.mark.parametrize(
+    "overrides, needle",
+    [
+        (["study=smoke", "study.seedz=[0]"], "seedz"),
+        (["study=smoke", "study.stages.0.nam=x"], "nam"),
+        (["study=nosuch"], "study/nosuch"),
+        (["algo=sac"], "study=<name>"),
+        (["study=smoke", "study.stages.0.init_from=wave"], "not an earlier stage"),
+        (["study=smoke", "study.seeds=[1,1]"], "distinct"),
+        (["study=smoke", "study.arms.0.control_of=nosuch"], "nosuch"),
+    ],
+)
 def test_bad_study_configs_fail_naming_the_problem(overrides, needle):
     with pytest.raises(UserError, match=needle):
         build_plan(overrides)
@@ -126,21 +129,38 @@ def _wait_for(predicate, timeout=300.0):
 @pytest.mark.slow
 def test_sigkill_of_the_study_and_of_a_run_then_rerun_completes_each_run_once(cli, tmp_path):
     # stage 1 long enough to be killed in the middle; one seed keeps it short
-    args = ["study", "study=smoke", "study.seeds=[0]", "study.stages.0.total_env_steps=400",
-            "study.stages.0.eval.rollout=false", "study.stages.1.eval.rollout=false", "--no-report"]
+    args = [
+        "study",
+        "study=smoke",
+        "study.seeds=[0]",
+        "study.stages.0.total_env_steps=400",
+        "study.stages.0.eval.rollout=false",
+        "study.stages.1.eval.rollout=false",
+        "--no-report",
+    ]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    study = subprocess.Popen([sys.executable, "-m", "ampbench.cli", *args], cwd=tmp_path, env=env,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    study = subprocess.Popen(
+        [sys.executable, "-m", "ampbench.cli", *args],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     sac = tmp_path / STUDY / "flat/sac_amp/seed=0"
     ppo = tmp_path / STUDY / "flat/ppo_amp/seed=0"
-    assert _wait_for(lambda: (sac / "checkpoints/last.pt").exists() and (ppo / "checkpoints/last.pt").exists())
+    assert _wait_for(
+        lambda: (sac / "checkpoints/last.pt").exists() and (ppo / "checkpoints/last.pt").exists()
+    )
     study.send_signal(signal.SIGKILL)
     study.wait()
     ppo_pid = json.loads((ppo / "study_job.json").read_text())["pid"]
-    os.kill(ppo_pid, signal.SIGKILL)   # a run killed too: it must be resumed, not started over
+    os.kill(ppo_pid, signal.SIGKILL)  # a run killed too: it must be resumed, not started over
     # the SAC run goes on as an orphan: the rerun waits for it rather than starting it again
     out = cli(*args, cwd=tmp_path).stdout
-    assert "wait flat/sac_amp/seed=0" in out or json.loads((sac / "meta.json").read_text())["status"] == "completed"
+    assert (
+        "wait flat/sac_amp/seed=0" in out
+        or json.loads((sac / "meta.json").read_text())["status"] == "completed"
+    )
     assert "flat/sac_amp/seed=0" not in _starts(out)
     assert "flat/ppo_amp/seed=0" in _starts(out)
     for run_id, every in (("flat/sac_amp/seed=0", 8), ("flat/ppo_amp/seed=0", 8)):
@@ -151,7 +171,11 @@ def test_sigkill_of_the_study_and_of_a_run_then_rerun_completes_each_run_once(cl
     for arm in ("sac_amp", "ppo_amp"):
         wave, flat = _meta(tmp_path, f"wave/{arm}/seed=0"), _meta(tmp_path, f"flat/{arm}/seed=0")
         assert wave["status"] == "completed" and wave["start_time"] >= flat["end_time"]
-        assert [r["step"] for r in read_metrics(tmp_path / STUDY / f"wave/{arm}/seed=0/metrics.csv")] == [8, 16, 24]
+        assert [r["step"] for r in read_metrics(tmp_path / STUDY / f"wave/{arm}/seed=0/metrics.csv")] == [
+            8,
+            16,
+            24,
+        ]
 
 
 def test_run_owner_sees_live_processes_only(tmp_path):
@@ -163,17 +187,19 @@ def test_run_owner_sees_live_processes_only(tmp_path):
     d = plan.run_dir(run)
     d.mkdir(parents=True)
     assert run_owner(d) is None and run_state(plan, run) == PENDING
-    _write_job(d, host=os.uname().nodename, pid=os.getpid(), proc_start=proc_start(os.getpid()), exit_code=None)
+    _write_job(
+        d, host=os.uname().nodename, pid=os.getpid(), proc_start=proc_start(os.getpid()), exit_code=None
+    )
     assert run_owner(d) == f"pid {os.getpid()}" and run_state(plan, run) == RUNNING
-    _write_job(d, proc_start="1")   # the pid now belongs to another process (pid reuse)
+    _write_job(d, proc_start="1")  # the pid now belongs to another process (pid reuse)
     assert run_owner(d) is None
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
     _write_job(d, pid=dead.pid, proc_start="")
     assert run_owner(d) is None
-    _write_job(d, exit_code=-9)     # killed by a signal: resumed by the next study command
+    _write_job(d, exit_code=-9)  # killed by a signal: resumed by the next study command
     assert run_state(plan, run) == PENDING
-    _write_job(d, exit_code=2)      # ended badly without writing a status: failed
+    _write_job(d, exit_code=2)  # ended badly without writing a status: failed
     assert run_state(plan, run) == "failed"
 
 
@@ -184,15 +210,19 @@ def test_packing_check_against_the_free_memory_of_each_card():
     from ampbench.study_exec import check_memory
 
     free = {0: 40 * GiB, 1: 25 * GiB}.__getitem__
-    check_memory(2, [0, 1], lambda: (12 * GiB, "a probe"), free, "study.runs_per_gpu")       # 24 GiB fits both
-    with pytest.raises(UserError, match=r"study.runs_per_gpu=3 runs of 10.0 GiB each \(a probe\) need 30.0 GiB, "
-                                        r"GPU 1 has 25.0 GiB free: lower study.runs_per_gpu"):
+    check_memory(2, [0, 1], lambda: (12 * GiB, "a probe"), free, "study.runs_per_gpu")  # 24 GiB fits both
+    with pytest.raises(
+        UserError,
+        match=r"study.runs_per_gpu=3 runs of 10.0 GiB each \(a probe\) need 30.0 GiB, "
+        r"GPU 1 has 25.0 GiB free: lower study.runs_per_gpu",
+    ):
         check_memory(3, [0, 1], lambda: (10 * GiB, "a probe"), free, "study.runs_per_gpu")
-    check_memory(9, [0], lambda: None, free, "k")                     # nothing to go by: no check
+    check_memory(9, [0], lambda: None, free, "k")  # nothing to go by: no check
 
     def never():
         raise AssertionError("no card: neither a recorded peak nor a probe is asked for")
-    check_memory(9, [], never, free, "k")                             # the CPU path
+
+    check_memory(9, [], never, free, "k")  # the CPU path
 
 
 def _finished(plan, run, peak):
@@ -212,14 +242,19 @@ def test_a_finished_run_s_peak_is_used_else_one_probe_per_arm(tmp_path):
 
     plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=3"])
     peak, source = study_peak(plan, plan.runs, probe)
-    assert (peak, sorted(probed)) == (9 * GiB, ["algo=ppo_amp", "algo=sac_amp"]) and "probe of arm sac_amp" in source
+    assert (peak, sorted(probed)) == (
+        9 * GiB,
+        ["algo=ppo_amp", "algo=sac_amp"],
+    ) and "probe of arm sac_amp" in source
     probed.clear()
-    assert study_peak(plan, [r for r in plan.runs if r.arm == "ppo_amp"], probe)[0] == 3 * GiB   # --only one arm
+    assert (
+        study_peak(plan, [r for r in plan.runs if r.arm == "ppo_amp"], probe)[0] == 3 * GiB
+    )  # --only one arm
     _finished(plan, plan.runs[0], 10 * GiB)
     assert study_peak(plan, plan.runs, probe) == (10 * GiB, "the study's largest recorded peak")
-    assert probed == ["algo=ppo_amp"]                                 # no probe once a run recorded its peak
+    assert probed == ["algo=ppo_amp"]  # no probe once a run recorded its peak
     one = build_plan(["study=smoke", f"study.runs_dir={tmp_path / 'b'}", "study.runs_per_gpu=1"])
-    assert study_peak(one, one.runs, probe) is None and probed == ["algo=ppo_amp"]   # no packing: no probe
+    assert study_peak(one, one.runs, probe) is None and probed == ["algo=ppo_amp"]  # no packing: no probe
 
 
 def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
@@ -227,7 +262,7 @@ def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
 
     monkeypatch.delenv("CUDA_VISIBLE_DEVICES", raising=False)
     assert visible_device(1) == "1"
-    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "4,6")   # the parent's cuda:1 is card 6
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "4,6")  # the parent's cuda:1 is card 6
     assert (visible_device(0), visible_device(1)) == ("4", "6")
 
 
@@ -239,7 +274,7 @@ def test_cpu_slots_skip_the_memory_check(tmp_path, monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     monkeypatch.setattr(X, "probe_peak", lambda *a: pytest.fail("no probe on the CPU"))
     plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=4"])
-    assert [s.gpu for s in X.make_slots(plan)] == [None, None]        # study=smoke's max_parallel: 2
+    assert [s.gpu for s in X.make_slots(plan)] == [None, None]  # study=smoke's max_parallel: 2
 
 
 def test_cuda_slots_k_per_card_after_the_check(tmp_path, monkeypatch):
@@ -247,9 +282,13 @@ def test_cuda_slots_k_per_card_after_the_check(tmp_path, monkeypatch):
 
     import ampbench.study_exec as X
 
-    plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=2", "study.gpus=[1,3]"])
+    plan = build_plan(
+        ["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=2", "study.gpus=[1,3]"]
+    )
     monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
-    monkeypatch.setattr(X, "probe_peak", lambda overrides, gpu: 5 * GiB if gpu == 1 else pytest.fail("first card"))
+    monkeypatch.setattr(
+        X, "probe_peak", lambda overrides, gpu: 5 * GiB if gpu == 1 else pytest.fail("first card")
+    )
     monkeypatch.setattr(X, "gpu_free_bytes", lambda g: 11 * GiB)
     assert [s.gpu for s in X.make_slots(plan)] == [1, 1, 3, 3]
     monkeypatch.setattr(X, "gpu_free_bytes", lambda g: 9 * GiB)

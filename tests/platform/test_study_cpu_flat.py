@@ -14,22 +14,28 @@ from ampbench.runstore import read_metrics
 from ampbench.study import build_plan, validate
 
 LEARNERS = {"sac_amp": "sac_amp_frozen", "ppo_amp": "ppo_amp_frozen"}
-BUDGET = {"sac_amp": 48_000, "ppo_amp": 96_000}   # transitions per run, learner and control alike
+BUDGET = {"sac_amp": 48_000, "ppo_amp": 96_000}  # transitions per run, learner and control alike
 SEEDS = [0, 1, 2, 3, 4]
 # a run of the study cut to 2 PPO iterations (24 vectorised steps of its 16 worlds each),
 # a metrics row each, evaluated briefly
-CUT = ["study.stages.0.total_env_steps=768", "log.interval=1", "study.stages.0.eval.seconds_per_command=0.2",
-       "study.stages.0.eval.episodes=1", "env.max_episode_steps=20"]
+CUT = [
+    "study.stages.0.total_env_steps=768",
+    "log.interval=1",
+    "study.stages.0.eval.seconds_per_command=0.2",
+    "study.stages.0.eval.episodes=1",
+    "env.max_episode_steps=20",
+]
 # a few cheap iterations of a learner built in-process
-SHORT = {"sac_amp": ["algo.warmup_steps=2", "env.num_envs=4"],
-         "ppo_amp": ["algo.num_steps=4", "env.num_envs=4"]}
+SHORT = {
+    "sac_amp": ["algo.warmup_steps=2", "env.num_envs=4"],
+    "ppo_amp": ["algo.num_steps=4", "env.num_envs=4"],
+}
 LIVE = {"sac_amp": "algo.freeze_actor=false", "ppo_amp": "algo.freeze_actor=false"}
 
 
 def _managed(overrides: list[str]) -> list[str]:
     """A run's overrides less the ones naming its arm (folder, tags) and freezing its actor."""
-    skip = ("experiment=", "++tags.arm=", "++tags.control_of=", "algo.freeze_actor=",
-            "algo.adaptive_lr=")
+    skip = ("experiment=", "++tags.arm=", "++tags.control_of=", "algo.freeze_actor=", "algo.adaptive_lr=")
     return [o for o in overrides if not o.startswith(skip)]
 
 
@@ -106,4 +112,4 @@ def test_cpu_flat_learner_and_its_control_train_through_the_study_cli(cli, tmp_p
         rows = read_metrics(run / "metrics.csv")
         assert rows[-1]["env_steps"] == 768 and all("style_score" in r for r in rows)
         assert (run / "eval.npz").is_file()
-    assert not (folder / "sac_amp").exists()   # --only ran that learner's part of the plan alone
+    assert not (folder / "sac_amp").exists()  # --only ran that learner's part of the plan alone

@@ -5,12 +5,26 @@ import json
 import pytest
 import torch
 
-GO2_TINY = ["scale=cpu", "backend=mujoco", "algo=sac_amp", "env.num_envs=2",
-            "algo.batch_size=32", "algo.warmup_steps=4", "algo.updates_per_step=1", "replay.capacity=1000",
-            "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]", "algo.amp.batch_size=32",
-            "algo.amp.discriminator.hidden=[32,32]", "algo.amp.expert_transitions=1000",
-            "total_env_steps=48", "log.interval=8", "log.checkpoint_interval=16", "eval.seconds_per_command=0.5",
-            "--quiet"]
+GO2_TINY = [
+    "scale=cpu",
+    "backend=mujoco",
+    "algo=sac_amp",
+    "env.num_envs=2",
+    "algo.batch_size=32",
+    "algo.warmup_steps=4",
+    "algo.updates_per_step=1",
+    "replay.capacity=1000",
+    "algo.actor.hidden=[32,32]",
+    "algo.critic.hidden=[32,32]",
+    "algo.amp.batch_size=32",
+    "algo.amp.discriminator.hidden=[32,32]",
+    "algo.amp.expert_transitions=1000",
+    "total_env_steps=48",
+    "log.interval=8",
+    "log.checkpoint_interval=16",
+    "eval.seconds_per_command=0.5",
+    "--quiet",
+]
 
 
 def _report_body(path):

@@ -30,7 +30,7 @@ def test_live_table_shows_every_run_and_is_redrawn_from_the_folder(tmp_path):
         live.log("start flat/x/seed=0 (pid 1)")
         live.refresh()
     text = out.getvalue()
-    assert "completed" in text[len(shown):]      # the redraw read the run's new status
+    assert "completed" in text[len(shown) :]  # the redraw read the run's new status
     assert "start flat/x/seed=0 (pid 1)" in text  # log lines print above the table
 
 
@@ -39,17 +39,19 @@ def test_scheduler_calls_the_live_hook_at_each_poll(tmp_path, monkeypatch):
     first = plan.runs[0]
     started = set()
 
-    def spawn(self, slot, run):   # a short real process instead of a training run
+    def spawn(self, slot, run):  # a short real process instead of a training run
         plan.run_dir(run).mkdir(parents=True, exist_ok=True)
         slot.proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(0.5)"])
         slot.run = run
         started.add(run.id)
 
     monkeypatch.setattr(study_exec.Scheduler, "_spawn", spawn)
-    monkeypatch.setattr(study_exec, "run_state",
-                        lambda p, r: study_exec.DONE if r.id in started else study_exec.PENDING)
+    monkeypatch.setattr(
+        study_exec, "run_state", lambda p, r: study_exec.DONE if r.id in started else study_exec.PENDING
+    )
     polls = []
-    states = study_exec.Scheduler(plan, log=lambda s: None, only=[first.id],
-                                  on_poll=lambda: polls.append(1)).run()
+    states = study_exec.Scheduler(
+        plan, log=lambda s: None, only=[first.id], on_poll=lambda: polls.append(1)
+    ).run()
     assert states == {first.id: study_exec.DONE} and started == {first.id}
-    assert len(polls) >= 3    # once per poll while the run lived (0.5 s at 0.05 s)
+    assert len(polls) >= 3  # once per poll while the run lived (0.5 s at 0.05 s)

@@ -19,7 +19,7 @@ LOCAL = ["launcher=slurm", "launcher.local_executor=true", "launcher.timeout_min
 def test_the_launcher_is_execution_not_plan(tmp_path):
     plain = build_plan(["study=smoke"])
     submitted = build_plan(["study=smoke", *LOCAL])
-    assert submitted.hash() == plain.hash()            # switching to the cluster keeps the study's folder
+    assert submitted.hash() == plain.hash()  # switching to the cluster keeps the study's folder
     assert submitted.launcher == LOCAL
     assert not any(o.startswith("launcher") for r in submitted.runs for o in r.overrides)
     with pytest.raises(UserError, match="launcher=joblib: a study starts its runs itself"):
@@ -35,13 +35,13 @@ def test_a_live_submission_owns_its_run_until_its_exit_code_is_recorded(tmp_path
     # the local executor's job id is its controller's pid: this process stands in for a live one
     sub = {"cluster": "local", "job_id": str(os.getpid()), "host": os.uname().nodename, "submitted": 0}
     (d / SUBMIT_FILE).write_text(json.dumps(sub))
-    assert run_owner(d) == f"submitit local job {os.getpid()}"   # queued: no study_job.json yet
+    assert run_owner(d) == f"submitit local job {os.getpid()}"  # queued: no study_job.json yet
     _write_job(d, job_id=str(os.getpid()), exit_code=0)
-    assert run_owner(d) is None                                   # that job ended
+    assert run_owner(d) is None  # that job ended
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
     (d / SUBMIT_FILE).write_text(json.dumps({**sub, "job_id": str(dead.pid)}))
-    assert run_owner(d) is None                                   # a job whose process is gone
+    assert run_owner(d) is None  # a job whose process is gone
 
 
 def _meta(tmp_path, run_id):
@@ -57,7 +57,7 @@ def test_smoke_study_through_submitit_local_executor(cli, tmp_path):
     args = ["study", "study=smoke", "study.seeds=[0]", *LOCAL, "--no-report"]
     out = cli(*args, cwd=tmp_path).stdout
     runs = build_plan(["study=smoke", "study.seeds=[0]"]).runs
-    assert sorted(_starts(out)) == sorted(r.id for r in runs)     # every run submitted once
+    assert sorted(_starts(out)) == sorted(r.id for r in runs)  # every run submitted once
     assert "(local job " in out
     for r in runs:
         d = tmp_path / STUDY / r.id
@@ -73,5 +73,5 @@ def test_smoke_study_through_submitit_local_executor(cli, tmp_path):
             assert sub["submitted"] >= src["end_time"] and meta["start_time"] >= src["end_time"]
     doc = yaml.safe_load((tmp_path / STUDY / "study.yaml").read_text())
     assert doc["execution"]["launcher"] == LOCAL
-    again = cli(*args, cwd=tmp_path).stdout                       # continues: nothing left to do
+    again = cli(*args, cwd=tmp_path).stdout  # continues: nothing left to do
     assert _starts(again) == []

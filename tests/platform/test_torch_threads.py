@@ -11,7 +11,7 @@ def test_auto_is_one_thread_or_omp_num_threads(monkeypatch):
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     assert torch_threads(compose_run(["backend=mujoco"])) == 1
     monkeypatch.setenv("OMP_NUM_THREADS", "2")
-    assert torch_threads(compose_run(["backend=mujoco"])) is None   # torch follows the variable itself
+    assert torch_threads(compose_run(["backend=mujoco"])) is None  # torch follows the variable itself
 
 
 def test_an_explicit_value_wins_over_omp_num_threads(monkeypatch):

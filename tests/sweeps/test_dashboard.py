@@ -44,9 +44,13 @@ def test_dashboard_answers_api_studies(tmp_path, as_url):
     study.optimize(lambda t: t.suggest_float("algo.actor_lr", 1e-5, 1e-2, log=True), n_trials=2)
     port = _free_port()
     target = url if as_url else str(tmp_path)
-    proc = subprocess.Popen([sys.executable, "-m", "ampbench.cli", "dashboard", target, "--port", str(port)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ampbench.cli", "dashboard", target, "--port", str(port)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     try:
         body = _get_studies(port, proc)
     finally:
@@ -57,7 +61,11 @@ def test_dashboard_answers_api_studies(tmp_path, as_url):
 
 
 def test_dashboard_bad_target_exits_2(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "ampbench.cli", "dashboard", str(tmp_path / "nope")],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ampbench.cli", "dashboard", str(tmp_path / "nope")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("ampbench: error:") and len(proc.stderr.strip().splitlines()) == 1

@@ -13,18 +13,21 @@ from ampbench.sweeps.objective import PruningCallback, check_objective, normalis
 from ampbench.sweeps.space import parse_param, parse_space, to_overrides
 
 
-@pytest.mark.parametrize("spec, words", [
-    ({"type": "float", "low": 1.0, "high": 1.0}, "empty range"),
-    ({"type": "float", "low": 2.0, "high": 1.0}, "empty range"),
-    ({"type": "int", "low": 5, "high": 1}, "empty range"),
-    ({"type": "float", "low": 0.0, "high": 1.0, "log": True}, "low > 0"),
-    ({"type": "categorical", "choices": []}, "non-empty"),
-    ({"type": "float", "low": 0.0}, "'high' is required"),
-    ({"type": "float", "low": 0.0, "high": 1.0, "lo": 3}, "unknown field"),
-    ({"type": "normal", "low": 0.0, "high": 1.0}, "type must be"),
-    ({"type": "float", "low": "a", "high": 1.0}, "must be a number"),
-    ({"type": "float", "low": 0.0, "high": 1.0, "step": 2.0}, "step"),
-])
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        ({"type": "float", "low": 1.0, "high": 1.0}, "empty range"),
+        ({"type": "float", "low": 2.0, "high": 1.0}, "empty range"),
+        ({"type": "int", "low": 5, "high": 1}, "empty range"),
+        ({"type": "float", "low": 0.0, "high": 1.0, "log": True}, "low > 0"),
+        ({"type": "categorical", "choices": []}, "non-empty"),
+        ({"type": "float", "low": 0.0}, "'high' is required"),
+        ({"type": "float", "low": 0.0, "high": 1.0, "lo": 3}, "unknown field"),
+        ({"type": "normal", "low": 0.0, "high": 1.0}, "type must be"),
+        ({"type": "float", "low": "a", "high": 1.0}, "must be a number"),
+        ({"type": "float", "low": 0.0, "high": 1.0, "step": 2.0}, "step"),
+    ],
+)
 def test_bad_specs_are_one_line_user_errors(spec, words):
     with pytest.raises(UserError) as e:
         parse_param("algo.tau", spec)
@@ -37,17 +40,25 @@ def test_empty_space_is_an_error():
 
 
 def test_nested_and_dotted_keys_flatten_alike():
-    nested = parse_space({"algo": {"tau": [0.01, 0.1], "amp": {"lr": {"type": "float", "low": 1e-4, "high": 1e-3}}},
-                          "replay": {"type": "categorical", "choices": ["uniform", "recent"]}})
+    nested = parse_space(
+        {
+            "algo": {"tau": [0.01, 0.1], "amp": {"lr": {"type": "float", "low": 1e-4, "high": 1e-3}}},
+            "replay": {"type": "categorical", "choices": ["uniform", "recent"]},
+        }
+    )
     assert [p.key for p in nested] == ["algo.tau", "algo.amp.lr", "replay"]
     with pytest.raises(UserError, match="given twice"):
         parse_space({"algo": {"tau": [0.1, 0.2]}, "algo.tau": [0.1, 0.2]})
 
 
 def test_grid_and_suggest_follow_the_spec():
-    space = parse_space({"a": {"type": "int", "low": 1, "high": 5, "step": 2},
-                         "b": [256, 1024],
-                         "c": {"type": "float", "low": 0.0, "high": 1.0, "step": 0.5}})
+    space = parse_space(
+        {
+            "a": {"type": "int", "low": 1, "high": 5, "step": 2},
+            "b": [256, 1024],
+            "c": {"type": "float", "low": 0.0, "high": 1.0, "step": 0.5},
+        }
+    )
     assert [p.grid() for p in space] == [[1, 3, 5], [256, 1024], [0.0, 0.5, 1.0]]
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     for _ in range(20):
@@ -61,20 +72,38 @@ def test_grid_and_suggest_follow_the_spec():
 
 
 def test_ratio_parameter_multiplies_its_reference():
-    space = parse_space({"algo.amp.lambda_amp": {"type": "float", "low": 0.1, "high": 1.0},
-                         "algo.amp.lambda_grad": {"type": "float", "low": 0.01, "high": 10.0, "log": True,
-                                                  "times": "algo.amp.lambda_amp"},
-                         "algo.amp.style_weight": {"type": "float", "low": 0.1, "high": 1.0, "times": "algo.amp.task_weight"}})
+    space = parse_space(
+        {
+            "algo.amp.lambda_amp": {"type": "float", "low": 0.1, "high": 1.0},
+            "algo.amp.lambda_grad": {
+                "type": "float",
+                "low": 0.01,
+                "high": 10.0,
+                "log": True,
+                "times": "algo.amp.lambda_amp",
+            },
+            "algo.amp.style_weight": {
+                "type": "float",
+                "low": 0.1,
+                "high": 1.0,
+                "times": "algo.amp.task_weight",
+            },
+        }
+    )
     assert space[1].name == "algo.amp.lambda_grad/algo.amp.lambda_amp"
-    values = {"algo.amp.lambda_amp": 0.5, "algo.amp.lambda_grad/algo.amp.lambda_amp": 4.0,
-              "algo.amp.style_weight/algo.amp.task_weight": 2.0}
+    values = {
+        "algo.amp.lambda_amp": 0.5,
+        "algo.amp.lambda_grad/algo.amp.lambda_amp": 4.0,
+        "algo.amp.style_weight/algo.amp.task_weight": 2.0,
+    }
     over = to_overrides(space, values, lookup={"algo.amp.task_weight": 0.4}.__getitem__)
     assert over == ["algo.amp.lambda_amp=0.5", "algo.amp.lambda_grad=2.0", "algo.amp.style_weight=0.8"]
 
 
 def _table():
-    return pd.DataFrame({"step": [1, 2, 3, 4, 5], "env_steps": [10, 20, 30, 40, 50],
-                         "task_reward": [0.0, 1.0, 2.0, 3.0, 4.0]})
+    return pd.DataFrame(
+        {"step": [1, 2, 3, 4, 5], "env_steps": [10, 20, 30, 40, 50], "task_reward": [0.0, 1.0, 2.0, 3.0, 4.0]}
+    )
 
 
 def test_reductions_of_a_metrics_table():
@@ -90,15 +119,18 @@ def test_reductions_of_a_metrics_table():
     assert normalise(3.0, [1.0, 5.0]) == 0.5 and normalise(9.0, [1.0, 5.0]) == 2.0
 
 
-@pytest.mark.parametrize("reduce, fraction, bounds", [("mean", 0.2, [0, 1]), ("auc", 0.0, [0, 1]), ("auc", 0.2, [1, 1])])
+@pytest.mark.parametrize(
+    "reduce, fraction, bounds", [("mean", 0.2, [0, 1]), ("auc", 0.0, [0, 1]), ("auc", 0.2, [1, 1])]
+)
 def test_bad_objective_definitions(reduce, fraction, bounds):
     with pytest.raises(UserError):
         check_objective(reduce, fraction, bounds)
 
 
 def test_pruning_callback_reports_and_raises_run_pruned():
-    study = optuna.create_study(direction="maximize",
-                                pruner=optuna.pruners.MedianPruner(n_startup_trials=1, n_warmup_steps=0))
+    study = optuna.create_study(
+        direction="maximize", pruner=optuna.pruners.MedianPruner(n_startup_trials=1, n_warmup_steps=0)
+    )
     good = study.ask()
     cb = PruningCallback(good, "r", "last", 0.2, [0.0, 10.0])
     for step in range(1, 4):

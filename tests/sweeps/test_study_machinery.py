@@ -27,8 +27,15 @@ def _cfg(**kw) -> SweepConfig:
     return SweepConfig(**{"name": "toy", "params": SPACE, "n_startup_trials": 2, **kw})
 
 
-@pytest.mark.parametrize("url", ["sqlite:////nonexistent_dir_ampbench/x.db", "nosuchdb://host/db",
-                                 "postgresql://user@127.0.0.1:1/db", "journal:/nonexistent_dir_ampbench/j.log"])
+@pytest.mark.parametrize(
+    "url",
+    [
+        "sqlite:////nonexistent_dir_ampbench/x.db",
+        "nosuchdb://host/db",
+        "postgresql://user@127.0.0.1:1/db",
+        "journal:/nonexistent_dir_ampbench/j.log",
+    ],
+)
 def test_unreachable_storage_is_a_one_line_user_error(url, tmp_path):
     with pytest.raises(UserError, match="unreachable") as e:
         open_storage(url)
@@ -46,7 +53,9 @@ def test_study_is_continued_and_keeps_params(kind, tmp_path):
     cfg, space = _cfg(), parse_space(SPACE)
     for _ in range(2):  # the second creation loads the same study
         study = create_study(cfg, open_storage(url), space)
-        study.optimize(lambda t: -(t.suggest_float("x", -2, 2) ** 2) - 0.01 * t.suggest_float("y", -2, 2), n_trials=2)
+        study.optimize(
+            lambda t: -(t.suggest_float("x", -2, 2) ** 2) - 0.01 * t.suggest_float("y", -2, 2), n_trials=2
+        )
     again = load_study(cfg, open_storage(url), space, worker=1)
     assert len(again.trials) == 4 and all(set(t.params) == {"x", "y"} for t in again.trials)
     assert "task_reward" in again.user_attrs["objective"]
@@ -66,8 +75,13 @@ def test_sampler_seeds_differ_per_worker_and_repeat_per_seed():
 
 def test_settings_that_cannot_work_are_rejected():
     space = parse_space(SPACE)
-    for bad in (dict(sampler="bayes"), dict(pruner="asha"), dict(direction="up"), dict(sampler="grid"),
-                dict(seeds_per_trial=0)):
+    for bad in (
+        dict(sampler="bayes"),
+        dict(pruner="asha"),
+        dict(direction="up"),
+        dict(sampler="grid"),
+        dict(seeds_per_trial=0),
+    ):
         with pytest.raises(UserError):
             check_settings(_cfg(**bad), space)
     with pytest.raises(UserError):
@@ -116,7 +130,7 @@ def test_sensitivity_outputs_rank_the_parameter_that_matters(tmp_path):
     def objective(t):
         x, y = t.suggest_float("x", -2, 2), t.suggest_float("y", -2, 2)
         t.set_user_attr("raw", [x])
-        return -(x ** 2) + 0.001 * y
+        return -(x**2) + 0.001 * y
 
     study.optimize(objective, n_trials=30)
     study.optimize(lambda t: 1 / 0, n_trials=1, catch=(ZeroDivisionError,))
@@ -169,7 +183,9 @@ def test_journal_trial_of_a_dead_worker_goes_back_to_waiting(tmp_path):
 
     from ampbench.sweeps.worker import requeue_dead_trials
 
-    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "j.log")))
+    storage = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "j.log"))
+    )
     study = optuna.create_study(storage=storage, study_name="j")
     proc = subprocess.Popen([sys.executable, "-c", "pass"])
     proc.wait()
@@ -180,5 +196,5 @@ def test_journal_trial_of_a_dead_worker_goes_back_to_waiting(tmp_path):
     assert requeue_dead_trials(study) == [dead.number]
     states = {t.number: t.state for t in study.get_trials()}
     assert states == {dead.number: TrialState.WAITING, alive.number: TrialState.RUNNING}
-    again = study.ask()                      # the next worker takes it, with its parameters
+    again = study.ask()  # the next worker takes it, with its parameters
     assert again.number == dead.number and again.suggest_float("x", 0, 1) == dead.params["x"]

@@ -11,9 +11,18 @@ from ampbench.cmd_sweep import sweep_platform
 pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
 
 # 40 env steps of a tiny SAC on Pendulum: a couple of seconds per trial
-TRIAL = ["total_env_steps=40", "env.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20",
-         "algo.actor.hidden=[16,16]", "algo.critic.hidden=[16,16]", "replay.capacity=1000",
-         "sweep.params.algo.batch_size.choices=[16]", "sweep.pruner=none"]
+TRIAL = [
+    "total_env_steps=40",
+    "env.num_envs=1",
+    "algo.updates_per_step=1",
+    "log.interval=20",
+    "algo.warmup_steps=20",
+    "algo.actor.hidden=[16,16]",
+    "algo.critic.hidden=[16,16]",
+    "replay.capacity=1000",
+    "sweep.params.algo.batch_size.choices=[16]",
+    "sweep.pruner=none",
+]
 
 
 def _prepare(folder, *extra):
@@ -48,7 +57,10 @@ def test_a_trial_past_its_time_limit_is_pruned_and_says_why(tmp_path, capsys):
     run = Path(t.user_attrs["run_dirs"][0])
     assert json.loads((run / "meta.json").read_text())["status"] == "pruned"
     out = capsys.readouterr().out
-    assert "trial 0: PRUNED value=- " in out and "trial time limit sweep.trial_timeout_s=1e-06 reached at step" in out
+    assert (
+        "trial 0: PRUNED value=- " in out
+        and "trial time limit sweep.trial_timeout_s=1e-06 reached at step" in out
+    )
 
 
 def test_a_non_positive_time_limit_is_refused_before_the_folder(tmp_path):

@@ -16,11 +16,11 @@ from ampbench.sweeps.trial import SweepPlatform, validate_space
 
 def test_each_worker_sees_only_its_own_gpu(monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
-    monkeypatch.setattr(torch.cuda, "device_count", lambda: 3)   # what CUDA_VISIBLE_DEVICES=2,5,7 gives
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 3)  # what CUDA_VISIBLE_DEVICES=2,5,7 gives
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "2,5,7")
     platform = sweep_platform()
     assert [worker_env(i, platform)["CUDA_VISIBLE_DEVICES"] for i in range(4)] == ["2", "5", "7", "2"]
-    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)   # one GPU: the environment as it is
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)  # one GPU: the environment as it is
     assert worker_env(0, platform)["CUDA_VISIBLE_DEVICES"] == "2,5,7"
 
 

@@ -25,9 +25,17 @@ pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalW
 USER = "ampbench"
 # The cheap real objective of test_sweep_runs.py (small SAC on Pendulum), a bit longer so that
 # the killed worker is surely mid-training.
-TRIAL = ["env.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20",
-         "algo.actor.hidden=[32,32]", "algo.critic.hidden=[32,32]", "replay.capacity=10000",
-         "sweep.params.algo.batch_size.choices=[32,64]", "total_env_steps=120"]
+TRIAL = [
+    "env.num_envs=1",
+    "algo.updates_per_step=1",
+    "log.interval=20",
+    "algo.warmup_steps=20",
+    "algo.actor.hidden=[32,32]",
+    "algo.critic.hidden=[32,32]",
+    "replay.capacity=10000",
+    "sweep.params.algo.batch_size.choices=[32,64]",
+    "total_env_steps=120",
+]
 
 
 def pg_bin_dir() -> Path | None:
@@ -66,7 +74,9 @@ def postgres():
     pytest.importorskip("psycopg2", reason="psycopg2 missing: pip install -e '.[test]' (or '.[postgres]')")
     bin_dir = pg_bin_dir()
     if bin_dir is None:
-        pytest.skip("PostgreSQL binaries (initdb, pg_ctl) missing: scripts/install-test-deps.sh installs them as root")
+        pytest.skip(
+            "PostgreSQL binaries (initdb, pg_ctl) missing: scripts/install-test-deps.sh installs them as root"
+        )
     if os.geteuid() == 0:
         try:
             nobody = pwd.getpwnam("nobody")
@@ -83,18 +93,37 @@ def postgres():
     env = {**os.environ, "PGPASSWORD": password}
 
     def server(*cmd: str, timeout: float = 120) -> subprocess.CompletedProcess:
-        return subprocess.run(as_server_user([str(bin_dir / cmd[0]), *cmd[1:]]), cwd=root, env=env,
-                              capture_output=True, text=True, timeout=timeout)
+        return subprocess.run(
+            as_server_user([str(bin_dir / cmd[0]), *cmd[1:]]),
+            cwd=root,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
 
     started = False
     try:
-        made = server("initdb", "-D", str(data), "-U", USER, f"--pwfile={pwfile}", "-A", "scram-sha-256",
-                      "--no-sync", "-E", "UTF8")
+        made = server(
+            "initdb",
+            "-D",
+            str(data),
+            "-U",
+            USER,
+            f"--pwfile={pwfile}",
+            "-A",
+            "scram-sha-256",
+            "--no-sync",
+            "-E",
+            "UTF8",
+        )
         assert made.returncode == 0, made.stderr[-2000:]
         pwfile.unlink()
         # socket in the temp folder (nobody cannot write /var/run/postgresql); fsync off: a throw-away server
         opts = f"-h 127.0.0.1 -p {port} -k {root} -c fsync=off -c max_connections=60"
-        up = server("pg_ctl", "start", "-w", "-t", "60", "-D", str(data), "-l", str(root / "server.log"), "-o", opts)
+        up = server(
+            "pg_ctl", "start", "-w", "-t", "60", "-D", str(data), "-l", str(root / "server.log"), "-o", opts
+        )
         started = up.returncode == 0
         assert started, up.stdout[-2000:] + up.stderr[-2000:]
         db = server("createdb", "-h", "127.0.0.1", "-p", str(port), "-U", USER, "sweeps")
@@ -121,11 +150,25 @@ def test_four_workers_on_postgres_survive_a_sigkill_and_keep_the_password_out(po
 
     url, password = postgres
     folder = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "ampbench.cli", "sweep", "sweep=pendulum_smoke", f"sweep.folder={folder}",
-           f"storage={url}", "workers=4", "sweep.n_trials=4", "sweep.heartbeat_interval=2",
-           "sweep.grace_period=10", "sweep.max_retry=1", *TRIAL]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ampbench.cli",
+        "sweep",
+        "sweep=pendulum_smoke",
+        f"sweep.folder={folder}",
+        f"storage={url}",
+        "workers=4",
+        "sweep.n_trials=4",
+        "sweep.heartbeat_interval=2",
+        "sweep.grace_period=10",
+        "sweep.max_retry=1",
+        *TRIAL,
+    ]
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     storage = optuna.storages.RDBStorage(engine_url(url))
     victim, deadline = None, time.time() + 300
     try:
@@ -166,12 +209,20 @@ def test_four_workers_on_postgres_survive_a_sigkill_and_keep_the_password_out(po
     assert password not in out and password not in err
 
 
-@pytest.mark.parametrize("psycopg, psycopg2, url, expected", [
-    (False, True, "postgresql://u:p@h/db", "postgresql+psycopg2://u:p@h/db"),  # only the [postgres] extra's driver
-    (True, True, "postgresql://u:p@h/db", "postgresql://u:p@h/db"),            # SQLAlchemy's default is there
-    (False, True, "postgresql+pg8000://u@h/db", "postgresql+pg8000://u@h/db"),  # a named driver is kept
-    (False, True, "sqlite:///x.db", "sqlite:///x.db"),
-])
+@pytest.mark.parametrize(
+    "psycopg, psycopg2, url, expected",
+    [
+        (
+            False,
+            True,
+            "postgresql://u:p@h/db",
+            "postgresql+psycopg2://u:p@h/db",
+        ),  # only the [postgres] extra's driver
+        (True, True, "postgresql://u:p@h/db", "postgresql://u:p@h/db"),  # SQLAlchemy's default is there
+        (False, True, "postgresql+pg8000://u@h/db", "postgresql+pg8000://u@h/db"),  # a named driver is kept
+        (False, True, "sqlite:///x.db", "sqlite:///x.db"),
+    ],
+)
 def test_bare_postgresql_url_uses_the_installed_driver(monkeypatch, psycopg, psycopg2, url, expected):
     import importlib.util
 

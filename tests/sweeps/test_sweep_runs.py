@@ -22,17 +22,38 @@ pytestmark = [pytest.mark.filterwarnings("ignore::optuna.exceptions.Experimental
 
 # The cheap real objective: 60 steps of a small SAC on Pendulum (40 updates; seconds per trial
 # on an idle CPU core).
-TRIAL = ["env.num_envs=1", "algo.updates_per_step=1", "log.interval=20", "algo.warmup_steps=20", "algo.actor.hidden=[32,32]",
-         "algo.critic.hidden=[32,32]", "replay.capacity=10000", "sweep.params.algo.batch_size.choices=[32,64]"]
+TRIAL = [
+    "env.num_envs=1",
+    "algo.updates_per_step=1",
+    "log.interval=20",
+    "algo.warmup_steps=20",
+    "algo.actor.hidden=[32,32]",
+    "algo.critic.hidden=[32,32]",
+    "replay.capacity=10000",
+    "sweep.params.algo.batch_size.choices=[32,64]",
+]
 
 
 def sweep_cli(folder: Path, *extra: str, cwd: Path, wait: bool = True, steps: int = 60, timeout: float = 900):
     """`ampbench sweep sweep=pendulum_smoke` into ``folder``; a Popen when wait is False."""
-    cmd = [sys.executable, "-m", "ampbench.cli", "sweep", "sweep=pendulum_smoke", f"sweep.folder={folder}",
-           "sweep.heartbeat_interval=2", "sweep.grace_period=10", f"total_env_steps={steps}", *TRIAL, *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ampbench.cli",
+        "sweep",
+        "sweep=pendulum_smoke",
+        f"sweep.folder={folder}",
+        "sweep.heartbeat_interval=2",
+        "sweep.grace_period=10",
+        f"total_env_steps={steps}",
+        *TRIAL,
+        *extra,
+    ]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     if not wait:
-        return subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        return subprocess.Popen(
+            cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
     return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
@@ -46,7 +67,10 @@ def meta(run_dir) -> dict:
 
 def digest(folder: Path) -> dict:
     """Content hashes of the files that say what the study is."""
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (folder / "study.db", folder / "sweep.yaml")}
+    return {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in (folder / "study.db", folder / "sweep.yaml")
+    }
 
 
 @pytest.fixture(scope="module")
@@ -88,12 +112,15 @@ def test_two_workers_complete_every_trial(done_sweep):
         assert f"trial {t.number}: COMPLETE value={t.value:.4g} " in proc.stdout
 
 
-@pytest.mark.parametrize("bad, words", [
-    (["+sweep.params.algo.no_such_lr={type:float,low:0.1,high:1.0}"], "no_such_lr"),
-    (["sweep.params.algo.tau.high=0.001"], "empty range"),
-    (["storage=postgresql://nobody@127.0.0.1:1/none"], "unreachable"),
-    (["sweep.sampler=bayes"], "sampler"),
-])
+@pytest.mark.parametrize(
+    "bad, words",
+    [
+        (["+sweep.params.algo.no_such_lr={type:float,low:0.1,high:1.0}"], "no_such_lr"),
+        (["sweep.params.algo.tau.high=0.001"], "empty range"),
+        (["storage=postgresql://nobody@127.0.0.1:1/none"], "unreachable"),
+        (["sweep.sampler=bayes"], "sampler"),
+    ],
+)
 def test_bad_input_exits_2_and_leaves_the_study_untouched(done_sweep, bad, words):
     folder, _ = done_sweep
     before = digest(folder)
@@ -107,8 +134,9 @@ def test_bad_input_exits_2_and_leaves_the_study_untouched(done_sweep, bad, words
 def test_sigkill_of_a_worker_loses_no_other_trial_and_rerun_continues(tmp_path):
     folder = tmp_path / "sweep"
     # Longer trials, and the victim is taken at its first metrics row: it is surely mid-training.
-    proc = sweep_cli(folder, "workers=2", "sweep.n_trials=3", "sweep.pruner=none", cwd=tmp_path, wait=False,
-                     steps=300)
+    proc = sweep_cli(
+        folder, "workers=2", "sweep.n_trials=3", "sweep.pruner=none", cwd=tmp_path, wait=False, steps=300
+    )
     victim = None
     deadline = time.time() + 600
     while victim is None and time.time() < deadline and proc.poll() is None:
@@ -116,8 +144,13 @@ def test_sigkill_of_a_worker_loses_no_other_trial_and_rerun_continues(tmp_path):
         if not (folder / "sweep.yaml").exists():  # written once the study exists
             continue
         trials = load(folder).get_trials()
-        running = [t for t in trials if t.state == TrialState.RUNNING
-                   and "worker_pid" in t.user_attrs and list(t.intermediate_values) == [20]]
+        running = [
+            t
+            for t in trials
+            if t.state == TrialState.RUNNING
+            and "worker_pid" in t.user_attrs
+            and list(t.intermediate_values) == [20]
+        ]
         if running:
             victim = running[0]
             os.kill(victim.user_attrs["worker_pid"], signal.SIGKILL)
@@ -132,7 +165,9 @@ def test_sigkill_of_a_worker_loses_no_other_trial_and_rerun_continues(tmp_path):
     assert len(retry) == 1 and retry[0].params == killed.params and retry[0].state == TrialState.COMPLETE
     others = [t for t in trials if t.number != killed.number]
     assert len(others) in (3, 4) and all(t.state == TrialState.COMPLETE for t in others)
-    again = sweep_cli(folder, "workers=1", f"sweep.n_trials={len(others) + 1}", "sweep.pruner=none", cwd=tmp_path)
+    again = sweep_cli(
+        folder, "workers=1", f"sweep.n_trials={len(others) + 1}", "sweep.pruner=none", cwd=tmp_path
+    )
     assert again.returncode == 0, again.stderr[-3000:]
     after = load(folder).get_trials()
     assert len(after) == len(trials) + 1 and after[-1].state == TrialState.COMPLETE
@@ -145,7 +180,9 @@ def test_sigterm_of_a_sweep_leaves_its_trial_waiting_and_the_rerun_resumes_its_r
     proc = sweep_cli(folder, *args, cwd=tmp_path, wait=False, steps=400)
     run = folder / "trial_0"
     deadline = time.time() + 600
-    while time.time() < deadline and not ((run / "metrics.csv").exists() and (run / "checkpoints/last.pt").exists()):
+    while time.time() < deadline and not (
+        (run / "metrics.csv").exists() and (run / "checkpoints/last.pt").exists()
+    ):
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
     out, _ = proc.communicate(timeout=300)
@@ -155,15 +192,22 @@ def test_sigterm_of_a_sweep_leaves_its_trial_waiting_and_the_rerun_resumes_its_r
     again = sweep_cli(folder, *args, cwd=tmp_path, steps=400)
     assert again.returncode == 0, again.stderr[-3000:]
     (trial,) = load(folder).get_trials()
-    assert trial.state == TrialState.COMPLETE and meta(run)["status"] == "completed" and "resumed_at" in meta(run)
+    assert (
+        trial.state == TrialState.COMPLETE
+        and meta(run)["status"] == "completed"
+        and "resumed_at" in meta(run)
+    )
     steps = [r["step"] for r in read_run_metrics(run / "metrics.csv")]
-    assert steps == list(range(20, 401, 20))    # resumed: no row lost or repeated
+    assert steps == list(range(20, 401, 20))  # resumed: no row lost or repeated
 
 
 def _prepare(folder: Path, *extra: str):
     from ampbench.sweeps.runner import prepare
 
-    return prepare(["sweep=pendulum_smoke", f"sweep.folder={folder}", "total_env_steps=60", *TRIAL, *extra], sweep_platform())
+    return prepare(
+        ["sweep=pendulum_smoke", f"sweep.folder={folder}", "total_env_steps=60", *TRIAL, *extra],
+        sweep_platform(),
+    )
 
 
 def test_pruned_trial_run_folder_says_pruned(tmp_path):
@@ -171,9 +215,15 @@ def test_pruned_trial_run_folder_says_pruned(tmp_path):
 
     # alpha starts at init_alpha: the second trial's is 4 orders of magnitude lower at every
     # logged step, so the median pruner (one startup trial) must stop it.
-    cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=2", "sweep.n_startup_trials=1",
-                                  "sweep.objective_metric=alpha", "sweep.objective_bounds=[0,1]",
-                                  "sweep.pruner=median", "sweep.params.algo.init_alpha.low=1e-5")
+    cfg, folder, study = _prepare(
+        tmp_path / "s",
+        "sweep.n_trials=2",
+        "sweep.n_startup_trials=1",
+        "sweep.objective_metric=alpha",
+        "sweep.objective_bounds=[0,1]",
+        "sweep.pruner=median",
+        "sweep.params.algo.init_alpha.low=1e-5",
+    )
     base = {"algo.actor_lr": 1e-3, "algo.critic_lr": 1e-3, "algo.tau": 0.01, "algo.batch_size": 64}
     study.enqueue_trial({**base, "algo.init_alpha": 1.0})
     study.enqueue_trial({**base, "algo.init_alpha": 1e-4})
@@ -191,7 +241,9 @@ def test_crashed_trials_fail_with_their_error_and_the_study_goes_on(tmp_path):
     cfg, folder, study = _prepare(tmp_path / "s", "sweep.n_trials=2", "+sweep.params.env.id=[CartPole-v1]")
     assert run_worker(folder, 0, sweep_platform()) == 2
     for t in study.get_trials():
-        assert t.state == TrialState.FAIL and "only Box observation and action spaces" in t.user_attrs["error"]
+        assert (
+            t.state == TrialState.FAIL and "only Box observation and action spaces" in t.user_attrs["error"]
+        )
         assert meta(t.user_attrs["run_dirs"][0])["status"] == "failed"
         assert json.loads((Path(t.user_attrs["run_dirs"][0]) / "trial.json").read_text())["trial"] == t.number
 

@@ -33,8 +33,12 @@ def episode_length_section(folders: list[Path], out: Path, grid_step: float | No
     cs = curves(have, METRIC, "step", grid_step, normalise=False)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     fig = figures.plot_curves(cs, out / "figures" / f"{METRIC}.png", "Episode length (mean ± std over seeds)")
-    lines += [f"![episode length](figures/{fig.name})", "",
-              "| group | seeds | last grid step | mean | std |", "|---|---|---|---|---|"]
+    lines += [
+        f"![episode length](figures/{fig.name})",
+        "",
+        "| group | seeds | last grid step | mean | std |",
+        "|---|---|---|---|---|",
+    ]
     for c in cs:
         ok = np.flatnonzero(c.n > 0)
         i = ok[-1]
@@ -47,7 +51,9 @@ def add_to_report(folders: list[Path], out: Path, grid_step: float | None = None
     md = Path(out) / "report.md"
     if not md.is_file():
         raise FileNotFoundError(f"{md}: run `ampbench report ... --out {out}` first")
-    md.write_text(md.read_text().rstrip("\n") + "\n\n" + episode_length_section(folders, Path(out), grid_step))
+    md.write_text(
+        md.read_text().rstrip("\n") + "\n\n" + episode_length_section(folders, Path(out), grid_step)
+    )
     return md
 
 

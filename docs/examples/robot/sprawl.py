@@ -18,6 +18,11 @@ if "Sprawl-v0" not in gym.registry:
         id="Sprawl-v0",
         entry_point="gymnasium.envs.mujoco.ant_v5:AntEnv",
         max_episode_steps=500,
-        kwargs={"xml_file": str(XML), "frame_skip": 2, "healthy_z_range": (0.1, 1.0),
-                "ctrl_cost_weight": 0.1, "include_cfrc_ext_in_observation": False},
+        kwargs={
+            "xml_file": str(XML),
+            "frame_skip": 2,
+            "healthy_z_range": (0.1, 1.0),
+            "ctrl_cost_weight": 0.1,
+            "include_cfrc_ext_in_observation": False,
+        },
     )

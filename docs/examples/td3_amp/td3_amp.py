@@ -24,7 +24,12 @@ from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from ampbench.algorithms.base import (
-    Learner, MetricAccumulator, action_bounds, check_parts, record_env_signals)
+    Learner,
+    MetricAccumulator,
+    action_bounds,
+    check_parts,
+    record_env_signals,
+)
 from ampbench.algorithms.config import AMPConfig, MLPConfig
 from ampbench.algorithms.networks import build_mlp, load_widened
 from ampbench.plugins import register_learner
@@ -38,15 +43,15 @@ class TD3Config:
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
     gamma: float = 0.99
-    tau: float = 0.005                 # target networks: p_target += tau * (p - p_target)
+    tau: float = 0.005  # target networks: p_target += tau * (p - p_target)
     batch_size: int = 256
-    updates_per_step: int = 1          # gradient updates per vectorised env step
-    warmup_steps: int = 100            # vectorised steps of uniform random actions before updates
-    policy_delay: int = 2              # critic updates per actor / target update
-    exploration_noise: float = 0.1     # Gaussian action noise, in units of half the action range
-    policy_noise: float = 0.2          # target policy smoothing noise (same units)
+    updates_per_step: int = 1  # gradient updates per vectorised env step
+    warmup_steps: int = 100  # vectorised steps of uniform random actions before updates
+    policy_delay: int = 2  # critic updates per actor / target update
+    exploration_noise: float = 0.1  # Gaussian action noise, in units of half the action range
+    policy_noise: float = 0.2  # target policy smoothing noise (same units)
     noise_clip: float = 0.5
-    capacity: int = 100_000            # replay transitions
+    capacity: int = 100_000  # replay transitions
     amp: AMPConfig = field(default_factory=AMPConfig)
 
 
@@ -82,16 +87,20 @@ class TD3Learner(Learner):
         low, high = action_bounds(env, self.device)
         self.scale, self.bias = (high - low) / 2, (high + low) / 2
         self.actor = nn.Sequential(build_mlp(obs_dim, act_dim, cfg.actor), nn.Tanh()).to(self.device)
-        self.critics = nn.ModuleList(build_mlp(obs_dim + act_dim, 1, cfg.critic) for _ in range(2)).to(self.device)
+        self.critics = nn.ModuleList(build_mlp(obs_dim + act_dim, 1, cfg.critic) for _ in range(2)).to(
+            self.device
+        )
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critics_target = copy.deepcopy(self.critics).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
         self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.critic_lr)
-        self.disc_opt = (torch.optim.AdamW(amp.parameter_groups(), lr=amp.cfg.lr) if amp is not None else None)
-        self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.capacity, device=self.device),
-                                             batch_size=cfg.batch_size)
-        self._policy = TensorDictModule(_Scaled(self.actor, self.scale, self.bias),
-                                        in_keys=["observation"], out_keys=["action"])
+        self.disc_opt = torch.optim.AdamW(amp.parameter_groups(), lr=amp.cfg.lr) if amp is not None else None
+        self.buffer = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.capacity, device=self.device), batch_size=cfg.batch_size
+        )
+        self._policy = TensorDictModule(
+            _Scaled(self.actor, self.scale, self.bias), in_keys=["observation"], out_keys=["action"]
+        )
         self._td = None
 
     @property
@@ -103,7 +112,7 @@ class TD3Learner(Learner):
 
     def _q(self, critics, obs: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         x = torch.cat((obs, a), dim=-1)
-        return torch.stack([c(x).squeeze(-1) for c in critics])   # [2, B]
+        return torch.stack([c(x).squeeze(-1) for c in critics])  # [2, B]
 
     def iterate(self) -> None:
         cfg, n = self.cfg, self.num_envs
@@ -119,8 +128,12 @@ class TD3Learner(Learner):
         nxt = td["next"]
         task = nxt["reward"].reshape(n)
         reward = task
-        data = {"obs": td["observation"], "action": a, "next_obs": nxt["observation"],
-                "terminated": nxt["terminated"].reshape(n).float()}
+        data = {
+            "obs": td["observation"],
+            "action": a,
+            "next_obs": nxt["observation"],
+            "terminated": nxt["terminated"].reshape(n).float(),
+        }
         if self.amp is not None:
             s, s_next = td["amp_obs"], nxt["amp_obs"]
             style = self.amp.style_reward(s, s_next)
@@ -132,7 +145,7 @@ class TD3Learner(Learner):
         self.buffer.extend(TensorDict(data, batch_size=[n]))
         self.metrics.add("task_reward", task.mean())
         self.metrics.add("reward", reward.mean())
-        record_env_signals(self.metrics, nxt)   # episode_return, episode_length, the env's reward terms
+        record_env_signals(self.metrics, nxt)  # episode_return, episode_length, the env's reward terms
         self.step += 1
         if self.step > cfg.warmup_steps:
             for _ in range(cfg.updates_per_step):
@@ -142,8 +155,9 @@ class TD3Learner(Learner):
         cfg = self.cfg
         b = self.buffer.sample()
         with torch.no_grad():
-            noise = (torch.randn(b["action"].shape, device=self.device, generator=self.gen)
-                     * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+            noise = (
+                torch.randn(b["action"].shape, device=self.device, generator=self.gen) * cfg.policy_noise
+            ).clamp(-cfg.noise_clip, cfg.noise_clip)
             a_next = (self.actor_target(b["next_obs"]) + noise).clamp(-1, 1)
             q_next = self._q(self.critics_target, b["next_obs"], a_next).min(0).values
             target = b["reward"] + cfg.gamma * (1 - b["terminated"]) * q_next
@@ -173,10 +187,16 @@ class TD3Learner(Learner):
                     self.metrics.add(k, out[k].detach())
 
     def state_dict(self) -> dict[str, Any]:
-        state = {"actor": self.actor.state_dict(), "critics": self.critics.state_dict(),
-                 "actor_target": self.actor_target.state_dict(), "critics_target": self.critics_target.state_dict(),
-                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-                 "step": self.step, "updates": self.updates}
+        state = {
+            "actor": self.actor.state_dict(),
+            "critics": self.critics.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critics_target": self.critics_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "step": self.step,
+            "updates": self.updates,
+        }
         if self.amp is not None:
             state.update(amp=self.amp.state_dict(), disc_opt=self.disc_opt.state_dict())
         return state
