@@ -7,14 +7,11 @@ import dataclasses
 import numpy as np
 import torch
 from tensordict import TensorDict
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import step_mdp
 
-from ampbench.envs import options, rotations
+from ampbench.envs import options
 from ampbench.envs.terms import (
-    CONTACT_THRESHOLD,
-    TERMS,
     TaskState,
     TermParams,
     compute_terms,
@@ -26,10 +23,8 @@ from ampbench.envs.backends.base import make_backend
 from ampbench.cuda_graph import TorchGraph
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.errors import NonFiniteActionError
-from ampbench.envs.features import AMP_LAYOUT
 from ampbench.envs.go2.model import (
     GROUND_FRICTION,
-    SENSOR_BASE,
     SENSOR_CALF,
     SENSOR_FOOT,
     SENSOR_THIGH,
@@ -39,18 +34,20 @@ from ampbench.envs.go2.model import (
 )
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2_setup import (
-    OBS_EXTRA,
     action_scale_per_joint,
     build_scene,
     check_config,
     std_floor_ranges,
     warn_if_clips_unreachable,
 )
+from ampbench.envs.go2_observe import StateReadout
 from ampbench.envs.go2_reset import ResetDraws
 from ampbench.envs.terrain import level_distribution
 
 
-class Go2Env(ResetDraws, EnvBase):
+# The readout (observations, terminations, specs) and the reset are mixins, each in its own module so
+# that this one stays within the size rule: envs/go2_observe.py, envs/go2_reset.py.
+class Go2Env(StateReadout, ResetDraws, EnvBase):
     """Unitree Go2 forward-velocity task (paper settings); see docs/architecture.md, "Env contract"."""
 
     def __init__(
@@ -201,39 +198,6 @@ class Go2Env(ResetDraws, EnvBase):
         self._cell_pinned = torch.zeros((), dtype=torch.bool, device=self.device)  # set_terrain_cell
         self._cell = torch.zeros(2, dtype=torch.long, device=self.device)
 
-    def _obs_dim(self) -> int:
-        extra = sum(OBS_EXTRA[k] for k in self.cfg.obs_extra)
-        return 1 + 2 * robot.NUM_JOINTS + 3 + extra + (2 if self._terrain_obs else 0) + self.opts.scan_dim
-
-    @property
-    def _terrain_obs(self) -> bool:
-        return self.terrain is not None and self.terrain_cfg.in_observation
-
-    def _make_specs(self) -> None:
-        n, dev = self.n, self.device
-        terms = Composite({k: Unbounded((n,), device=dev) for k in TERMS if self.scales[k] != 0}, shape=(n,))
-        self.observation_spec = Composite(
-            observation=Unbounded((n, self._obs_dim()), device=dev),
-            amp_obs=Unbounded((n, AMP_LAYOUT.dim), device=dev),
-            reward_terms=terms,
-            tracking_ratio=Unbounded((n,), device=dev),
-            # what TorchRL's RewardSum and StepCounter would add, kept here so no transform wraps the env
-            episode_reward=Unbounded((n, 1), device=dev),
-            step_count=Unbounded((n, 1), dtype=torch.int64, device=dev),
-            shape=(n,),
-            device=dev,
-        )
-        self.action_spec = Bounded(-1.0, 1.0, (n, robot.NUM_JOINTS), device=dev)
-        self.reward_spec = Unbounded((n, 1), device=dev)
-        self.done_spec = Composite(
-            {
-                k: Categorical(2, (n, 1), dtype=torch.bool, device=dev)
-                for k in ("done", "terminated", "truncated")
-            },
-            shape=(n,),
-            device=dev,
-        )
-
     def _set_seed(self, seed):
         self.rng.manual_seed(int(seed or 0))
 
@@ -259,92 +223,14 @@ class Go2Env(ResetDraws, EnvBase):
         """Share of worlds on each terrain level ([1] on flat ground)."""
         return level_distribution(self.levels, self.terrain.levels if self.terrain is not None else 1)
 
-    def inspect(self) -> dict[str, torch.Tensor]:
-        """Current state of every world (see the env contract)."""
-        st = self._read_state()
-        body_pos, body_quat = self.kin.bodies(st["qpos"])
-        foot = (
-            rotations.quat_rotate(st["base_quat"][:, None].expand(-1, 4, 4), st["foot_base"])
-            + st["base_pos"][:, None]
-        )
-        return {
-            "base_pos": st["base_pos"],
-            "base_quat": st["base_quat"],
-            "base_lin_vel": st["base_lin_vel"],
-            "base_ang_vel": st["base_ang_vel"],
-            "joint_pos": st["joint_pos"],
-            "joint_vel": st["joint_vel"],
-            "foot_pos": foot,
-            "foot_contact_force": st["sensor"][:, SENSOR_FOOT],
-            "body_pos": body_pos,
-            "body_quat": body_quat,
-            "command": self.command.clone(),
-        }
-
-    # ----- state readout -----
-    def _read_state(self, bad: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-        """Task quantities of every world; rows flagged in ``bad`` read as zeros (exploded worlds)."""
-        qpos = self.physics.qpos.to(self.device, torch.float32)
-        qvel = self.physics.qvel.to(self.device, torch.float32)
-        sensor = self.physics.sensordata.to(self.device, torch.float32)
-        if bad is not None:
-            if self.physics.qpos.dtype == torch.float32:  # .to() returned the backend's own tensors
-                qpos, qvel, sensor = (
-                    torch.where(bad[:, None], torch.zeros_like(x), x) for x in (qpos, qvel, sensor)
-                )
-            else:  # float64 MuJoCo C: .to() made float32 copies, zeroed in place
-                for x in (qpos, qvel, sensor):
-                    x.masked_fill_(bad[:, None], 0.0)
-        quat = rotations.quat_normalize(qpos[:, 3:7])
-        st = {
-            "qpos": qpos,
-            "qvel": qvel,
-            "base_pos": qpos[:, :3],
-            "base_quat": quat,
-            "base_lin_vel": rotations.quat_rotate_inverse(quat, qvel[:, :3]),
-            "base_ang_vel": qvel[:, 3:6],  # free-joint angular velocity is already in the body frame
-            "joint_pos": qpos[:, 7:],
-            "joint_vel": qvel[:, 6:],
-            "sensor": sensor,
-            "gravity": rotations.projected_gravity(quat),
-        }
-        st["foot_base"] = self.legs.feet(st["joint_pos"])  # [N, 4, 3] base frame
-        ground = self.terrain.height_at(qpos[:, :2]) if self.terrain is not None else 0.0
-        st["base_height"] = qpos[:, 2] - ground
-        return st
-
-    def _observe(self, st: dict) -> tuple[torch.Tensor, torch.Tensor]:
-        """(policy observation, AMP features of the state)."""
-        parts = [
-            self.command[:, None],
-            st["joint_pos"] - self.default_pose,
-            st["joint_vel"] * self.cfg.joint_vel_obs_scale,
-            st["gravity"],
-        ]
-        extra = {
-            "last_action": self.last_action,
-            "base_lin_vel": st["base_lin_vel"],
-            "base_ang_vel": st["base_ang_vel"],
-        }
-        parts += [extra[k] for k in self.cfg.obs_extra]
-        if self._terrain_obs:
-            # amplitude as a share of the maximum (raw metres are ~0.01, too small to matter to a network)
-            parts.append(self.terrain.params_at(st["base_pos"][:, :2]) * self._terrain_obs_scale)
-        if self.opts.obs_active:  # legged_gym's obs scales and height scan (envs/options.py)
-            parts = self.opts.observe(parts, st, self.terrain)
-        foot_base = st["foot_base"].reshape(self.n, -1)
-        amp = AMP_LAYOUT.build(
-            base_height=st["base_height"][:, None],
-            base_lin_vel=st["base_lin_vel"],
-            base_ang_vel=st["base_ang_vel"],
-            joint_pos=st["joint_pos"],
-            joint_vel=st["joint_vel"],
-            foot_pos=foot_base,
-        )
-        obs = torch.cat(parts, dim=-1)
-        return (
-            obs if self.opts.noise is None else options.uniform_noise(obs, self.opts.noise, self.rng)
-        ), amp
+    def set_terrain_cell(self, level: int, column: int) -> None:
+        """Pin every later episode to wave strip (level, column), curriculum off (`ampbench eval`)."""
+        if self.terrain is None or not (
+            0 <= level < self.terrain.levels and 0 <= column < self.terrain.columns
+        ):
+            raise ValueError(f"terrain cell ({level}, {column}) is not on this terrain")
+        self._cell.copy_(torch.tensor([level, column]))  # in place: a captured reset graph reads them
+        self._cell_pinned.fill_(True)
 
     # ----- step -----
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
@@ -421,6 +307,37 @@ class Go2Env(ResetDraws, EnvBase):
         # Exploded worlds: zero their readout (no host sync), terminate them, count them on the device.
         self._bad_worlds += bad.sum()
         st = self._read_state(bad)
+        tracking, terms, reward = self._step_rewards(st)
+        self.last_action.copy_(self._action)
+        self.last_joint_vel.copy_(st["joint_vel"])
+        self.episode_steps += 1
+        if self.opts.push_steps:
+            self.opts.push(self)
+        self.tracking_sum += tracking
+        terminated = self._terminated(st, st["sensor"]) | bad
+        truncated = (self.episode_steps >= self.cfg.max_episode_steps) & ~terminated
+        obs, amp = self._observe(st)
+        reward = torch.where(bad, torch.zeros_like(reward), reward)
+        self.episode_return += reward
+        return {
+            "observation": obs,
+            "amp_obs": amp,
+            "reward": reward[:, None],
+            **self._episode_stats(),
+            "done": (terminated | truncated)[:, None],
+            "terminated": terminated[:, None],
+            "truncated": truncated[:, None],
+            "tracking_ratio": tracking,
+            "reward_terms": terms,
+        }
+
+    def _step_rewards(self, st: dict) -> tuple[torch.Tensor, dict, torch.Tensor]:
+        """(tracking score, weighted reward terms, their sum) of the step; part of :meth:`_post_step`.
+
+        Kept apart only for length: it runs at the same point of the step, in the same order (the
+        task state reads ``last_joint_vel`` before _post_step updates it; a command resample changes
+        ``self.command`` in place before the terms read it).
+        """
         sensor = st["sensor"]
         task = TaskState(
             command=self.command,
@@ -450,99 +367,7 @@ class Go2Env(ResetDraws, EnvBase):
         )
         if self.cfg.only_positive_rewards:
             reward = options.only_positive(reward)
-        self.last_action.copy_(self._action)
-        self.last_joint_vel.copy_(st["joint_vel"])
-        self.episode_steps += 1
-        if self.opts.push_steps:
-            self.opts.push(self)
-        self.tracking_sum += tracking
-        terminated = self._terminated(st, sensor) | bad
-        truncated = (self.episode_steps >= self.cfg.max_episode_steps) & ~terminated
-        obs, amp = self._observe(st)
-        reward = torch.where(bad, torch.zeros_like(reward), reward)
-        self.episode_return += reward
-        return {
-            "observation": obs,
-            "amp_obs": amp,
-            "reward": reward[:, None],
-            **self._episode_stats(),
-            "done": (terminated | truncated)[:, None],
-            "terminated": terminated[:, None],
-            "truncated": truncated[:, None],
-            "tracking_ratio": tracking,
-            "reward_terms": terms,
-        }
-
-    def _terminated(self, st: dict, sensor: torch.Tensor) -> torch.Tensor:
-        """Base or thigh contact, base too low, or body too tilted."""
-        if self.opts.contact_index is None:
-            contact = (sensor[:, SENSOR_BASE].squeeze(-1) > CONTACT_THRESHOLD) | (
-                sensor[:, SENSOR_THIGH] > CONTACT_THRESHOLD
-            ).any(-1)
-        else:  # env.termination_contacts / termination_contact_force
-            contact = options.contact_terminated(
-                sensor, self.opts.contact_index, self.cfg.termination_contact_force
-            )
-        low = st["base_height"] < self.cfg.termination_height
-        tilted = st["gravity"][:, :2].norm(dim=-1) > self.cfg.termination_tilt
-        return contact | low | tilted
-
-    # ----- reset -----
-    def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
-        mask = None if tensordict is None else tensordict.get("_reset", None)
-        if mask is None or self._first_reset:
-            self._reset_mask.fill_(True)
-        else:
-            self._reset_mask.copy_(mask.reshape(self.n))
-        out = {k: v.clone() for k, v in self._replay_reset().items()}  # replay outputs are reused
-        self._first_reset = False
-        zeros = torch.zeros(self.n, device=self.device)
-        terms = {k: zeros.clone() for k in self.observation_spec["reward_terms"].keys()}
-        return TensorDict(
-            {**out, "tracking_ratio": zeros.clone(), "reward_terms": TensorDict(terms, batch_size=[self.n])},
-            batch_size=[self.n],
-            device=self.device,
-        )
-
-    def _replay_reset(self) -> dict:
-        """:meth:`_reset_masked`, as a CUDA-graph replay once the first reset has run (outputs are reused)."""
-        if self._reset_graph is None or self._first_reset:
-            return self._reset_masked()
-        return self._reset_graph()
-
-    def _reset_masked(self) -> dict:
-        """Reset the worlds flagged in ``_reset_mask``: candidates for every world, kept where flagged.
-
-        Fixed shapes and no host syncs, so that on CUDA the whole reset replays as one graph.
-        """
-        m = self._reset_mask
-
-        def where(new, old):
-            return torch.where(m.view(-1, *[1] * (old.dim() - 1)), new.to(old.dtype), old)
-
-        if self.terrain is not None:
-            self._update_curriculum(where)
-        draws = self._reset_draws()
-        qpos, qvel = self._sample_states(draws)
-        dev = self.physics.device
-        self.physics.qpos.copy_(where(qpos.to(dev), self.physics.qpos))
-        self.physics.qvel.copy_(where(qvel.to(dev), self.physics.qvel))
-        self.physics.reset_warmstart_masked(m.to(dev))
-        self._randomize(where, draws)
-        cmd = torch.where(self._cmd_fixed, self._cmd_value, draws["command"])
-        self.command.copy_(where(cmd, self.command))
-        self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
-        for buf in (
-            self.last_action,
-            self.episode_steps,
-            self.tracking_sum,
-            self.episode_return,
-            self.feet_air,
-            self.last_foot_contact,
-        ):  # in place, one op each (capture-safe: fixed shapes, no sync)
-            buf.masked_fill_(m.view(-1, *[1] * (buf.dim() - 1)), 0)
-        obs, amp = self._observe(self._read_state())
-        return {"observation": obs, "amp_obs": amp, **self._episode_stats()}
+        return tracking, terms, reward
 
     def _episode_stats(self) -> dict[str, torch.Tensor]:
         """Return and length of each world's episode so far (copies: the buffers change in place)."""
@@ -550,12 +375,3 @@ class Go2Env(ResetDraws, EnvBase):
             "episode_reward": self.episode_return[:, None].clone(),
             "step_count": self.episode_steps[:, None].clone(),
         }
-
-    def set_terrain_cell(self, level: int, column: int) -> None:
-        """Pin every later episode to wave strip (level, column), curriculum off (`ampbench eval`)."""
-        if self.terrain is None or not (
-            0 <= level < self.terrain.levels and 0 <= column < self.terrain.columns
-        ):
-            raise ValueError(f"terrain cell ({level}, {column}) is not on this terrain")
-        self._cell.copy_(torch.tensor([level, column]))  # in place: a captured reset graph reads them
-        self._cell_pinned.fill_(True)

@@ -1,4 +1,4 @@
-"""Go2Env's reset draws: curriculum moves, random numbers, reference or default start states, randomisation.
+"""Go2Env's reset: the masked reset, its draws (curriculum, random numbers, start states), randomisation.
 
 A mixin of Go2Env (envs/go2_env.py), kept apart to hold that file to one subject; every method
 reads and writes the env's own buffers in place, as the masked (graph) reset needs.
@@ -7,6 +7,7 @@ reads and writes the env's own buffers in place, as the masked (graph) reset nee
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDict
 
 from ampbench.envs import rotations
 from ampbench.envs.go2 import robot
@@ -14,7 +15,7 @@ from ampbench.envs.terrain import update_levels
 
 
 class ResetDraws:
-    """The per-world draws of Go2Env's masked reset (see Go2Env._reset_masked)."""
+    """Go2Env's masked reset (:meth:`_reset_masked`) and its per-world draws."""
 
     def _update_curriculum(self, where) -> None:
         """Move worlds between levels by their episode's tracking score; the first reset places them."""
@@ -118,3 +119,59 @@ class ResetDraws:
             self.rand["pd_gain_factor"],
             self.rand["friction"],
         )
+
+    def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        if mask is None or self._first_reset:
+            self._reset_mask.fill_(True)
+        else:
+            self._reset_mask.copy_(mask.reshape(self.n))
+        out = {k: v.clone() for k, v in self._replay_reset().items()}  # replay outputs are reused
+        self._first_reset = False
+        zeros = torch.zeros(self.n, device=self.device)
+        terms = {k: zeros.clone() for k in self.observation_spec["reward_terms"].keys()}
+        return TensorDict(
+            {**out, "tracking_ratio": zeros.clone(), "reward_terms": TensorDict(terms, batch_size=[self.n])},
+            batch_size=[self.n],
+            device=self.device,
+        )
+
+    def _replay_reset(self) -> dict:
+        """:meth:`_reset_masked`, as a CUDA-graph replay once the first reset has run (outputs are reused)."""
+        if self._reset_graph is None or self._first_reset:
+            return self._reset_masked()
+        return self._reset_graph()
+
+    def _reset_masked(self) -> dict:
+        """Reset the worlds flagged in ``_reset_mask``: candidates for every world, kept where flagged.
+
+        Fixed shapes and no host syncs, so that on CUDA the whole reset replays as one graph.
+        """
+        m = self._reset_mask
+
+        def where(new, old):
+            return torch.where(m.view(-1, *[1] * (old.dim() - 1)), new.to(old.dtype), old)
+
+        if self.terrain is not None:
+            self._update_curriculum(where)
+        draws = self._reset_draws()
+        qpos, qvel = self._sample_states(draws)
+        dev = self.physics.device
+        self.physics.qpos.copy_(where(qpos.to(dev), self.physics.qpos))
+        self.physics.qvel.copy_(where(qvel.to(dev), self.physics.qvel))
+        self.physics.reset_warmstart_masked(m.to(dev))
+        self._randomize(where, draws)
+        cmd = torch.where(self._cmd_fixed, self._cmd_value, draws["command"])
+        self.command.copy_(where(cmd, self.command))
+        self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
+        for buf in (
+            self.last_action,
+            self.episode_steps,
+            self.tracking_sum,
+            self.episode_return,
+            self.feet_air,
+            self.last_foot_contact,
+        ):  # in place, one op each (capture-safe: fixed shapes, no sync)
+            buf.masked_fill_(m.view(-1, *[1] * (buf.dim() - 1)), 0)
+        obs, amp = self._observe(self._read_state())
+        return {"observation": obs, "amp_obs": amp, **self._episode_stats()}
