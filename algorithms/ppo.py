@@ -22,7 +22,6 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
 
 from ampbench.algorithms.amp import AMPComponent
 from ampbench.algorithms.base import (
@@ -44,15 +43,21 @@ from ampbench.algorithms.networks import (
     make_obs_norm,
     norm_module,
 )
+from ampbench.algorithms.ppo_rollout import (
+    LOG_PROB,
+    LOSS_KEYS,
+    RAW_ACTION,
+    allocate_rollout,
+    make_gae,
+    normalised_advantages,
+    rollout_keys,
+)
 from ampbench.algorithms.replay import Replay
 from ampbench.plugins import register_learner
 
-RAW_ACTION = "raw_action"  # the Gaussian sample the log-prob belongs to; "action" is it clamped to the spec
-LOG_PROB = "raw_action_log_prob"
 _MIN_LR, _MAX_LR = 1e-5, 1e-2  # rsl_rl's bounds of the adaptive learning rate
 _PPO_METRICS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl", "lr")
 _HALF_LOG_2PI_E = 0.5 * math.log(2 * math.pi * math.e)  # entropy of N(0, 1) per dimension
-_LOSS_KEYS = ("observation", RAW_ACTION, "loc", "scale", LOG_PROB, "advantage", "value_target", "state_value")
 
 
 def gaussian_kl(
@@ -71,23 +76,6 @@ def adapt_lr(lr: torch.Tensor, kl: torch.Tensor, target_kl: float) -> torch.Tens
     down = (lr / 1.5).clamp_min(_MIN_LR)
     up = (lr * 1.5).clamp_max(_MAX_LR)
     return torch.where(kl > 2.0 * target_kl, down, torch.where((kl < 0.5 * target_kl) & (kl > 0.0), up, lr))
-
-
-def make_gae(cfg: PPOConfig, critic: TensorDictModule) -> GAE:
-    """GAE that bootstraps through ``truncated`` and stops at ``terminated``.
-
-    TorchRL's GAE cuts the recursion at ``done`` and zeroes the next value only at
-    ``terminated``, so a time-limit end keeps V(s_final). ``vectorized=False``: the vectorised
-    variant splits trajectories with data-dependent shapes (a host sync); 24 steps loop cheaply.
-    """
-    gae = GAE(
-        gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic, average_gae=False, vectorized=False
-    )
-    if hasattr(gae, "_sanitize_next_obs_nan"):
-        # TorchRL 0.13+ checks next observations for NaN placeholders (left by compact-observation
-        # collectors, which this learner does not use) with a host read per rollout: skipped
-        gae._sanitize_next_obs_nan = lambda data, in_keys: data
-    return gae
 
 
 class _Clamp(nn.Module):
@@ -223,13 +211,8 @@ class PPOLearner(Learner):
         self._log_rollout(rollout)
         if self.amp is not None:
             self._apply_style_reward(rollout)
-        with torch.no_grad():
-            self.gae(rollout)
-            adv = rollout.get("advantage")
-            # whole-batch advantage normalisation (rsl_rl), not per minibatch
-            rollout.set("advantage", (adv - adv.mean()) / (adv.std() + 1e-8))
-        # only what the loss reads, so each minibatch gathers no next-step data
-        self._update(rollout.select(*_LOSS_KEYS).reshape(-1))
+        normalised_advantages(self.gae, rollout)
+        self._update(rollout.select(*LOSS_KEYS).reshape(-1))
         if not self.cfg.freeze_actor:  # a frozen policy keeps its input normalisation too
             self.obs_norm.update(rollout.get("observation"))
         if self.amp is not None:
@@ -254,36 +237,9 @@ class PPOLearner(Learner):
     def _store(self, t: int, td: TensorDictBase) -> None:
         """Write step ``t`` into the rollout (allocated on the first step, reused afterwards)."""
         if self._rollout is None:
-            self._keys = self._rollout_keys(td)
-            first = td.select(*self._keys).clone()
-            self._rollout = first.unsqueeze(1).expand(*first.batch_size, self.cfg.num_steps).clone()
+            self._keys = rollout_keys(td, with_amp=self.amp is not None)
+            self._rollout = allocate_rollout(td, self._keys, self.cfg.num_steps)
         self._rollout[:, t] = td.select(*self._keys)
-
-    def _rollout_keys(self, td: TensorDictBase) -> list:
-        keys = [
-            "observation",
-            RAW_ACTION,
-            "loc",
-            "scale",
-            LOG_PROB,
-            ("next", "observation"),
-            ("next", "reward"),
-            ("next", "done"),
-            ("next", "terminated"),
-        ]
-        optional = [
-            ("next", "truncated"),
-            ("next", "episode_reward"),
-            ("next", "step_count"),
-            ("next", "reward_terms"),
-            ("next", "tracking_ratio"),
-            "amp_obs",
-            ("next", "amp_obs"),
-        ]
-        present = set(td.keys(include_nested=True))
-        if self.amp is not None and not {"amp_obs", ("next", "amp_obs")} <= present:
-            raise KeyError("AMP needs the env to emit 'amp_obs' and ('next', 'amp_obs')")
-        return keys + [k for k in optional if k in present]
 
     def _log_rollout(self, ro: TensorDictBase) -> None:
         """Per-iteration means of the rollout's env signals (tensors, reduced at log time)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -95,6 +96,11 @@ def terrain_note(evals) -> str:
     return f", on {' / '.join(sorted(cells))}" if cells else ""
 
 
+def _fig_path(fig_dir: Path, slug: str, name: str) -> Path:
+    """A figure's path: ``<fig_dir>/<slug>_<name>``."""
+    return fig_dir / f"{slug}_{name}"
+
+
 def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, snapshots: bool = True) -> dict:
     """Figures, tables and notes of one group's gait analysis (empty with a note without eval.npz)."""
     out = {"group": group.label, "figures": [], "rows": [], "notes": []}
@@ -108,39 +114,55 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
         out["notes"].append("no eval.npz in this group's runs: run `ampbench eval <run>` to record rollouts")
         return out
     names = sorted({str(ev.get("terrain_name", "flat")) for _, ev in evals})  # older eval.npz: flat
-    gaits, where = [], terrain_note(evals) or f", on {' / '.join(names)} terrain"
+    where = terrain_note(evals) or f", on {' / '.join(names)} terrain"
     # captions say over how many seeds' eval rollouts the cycles are pooled
     seeds = sorted({str(r.seed) for r, _ in evals})
     over = f"cycles pooled over {len(seeds)} seed{'s' if len(seeds) != 1 else ''} ({', '.join(seeds)})"
+    fig = partial(_fig_path, fig_dir, slug)
+    gaits = []
     for label, segs in pooled.items():
-        try:
-            st = summarise(label, segs, cfg.cycle_points)
-        except UserError as exc:
-            out["notes"].append(str(exc))
-            continue
-        ref_seg = refs.get(label)
-        ref = summarise(ref_seg.label, [ref_seg], cfg.cycle_points) if ref_seg and ref_seg.cycles else None
-        costs = [c for s in segs for c in dtw_to_reference(s, ref_seg)] if ref_seg else []
-        dtw = (float(np.mean(costs)), float(np.std(costs))) if costs else (np.nan, np.nan)
-        gaits.append((st, ref))
-        out["rows"] += gait_rows(label, st, ref, dtw)
-        rom_path = figures.plot_rom(
-            st,
-            ref,
-            fig_dir / f"{slug}_rom_{label.replace(' ', '_')}.png",
-            f"{group.label}: joint ROM, left side, {label}{where} (mean ± std over cycles)",
-        )
-        out["figures"].append(
-            {
-                "title": f"Range of motion of the left legs' joints, {label}{where}; "
-                f"mean ± std over gait cycles, {over}",
-                "path": rom_path,
-            }
-        )
+        gait = _gait_label(out, group, cfg, label, segs, refs.get(label), fig, where, over)
+        if gait is not None:
+            gaits.append(gait)
+    _overview_figures(out, group, evals, gaits, fig, where, over, seeds)
+    if snapshots:
+        _snapshot_figure(out, evals, cfg, fig("snapshots.png"), where)
+    return out
+
+
+def _gait_label(out, group, cfg, label, segs, ref_seg, fig, where: str, over: str):
+    """One gait label's table rows and ROM figure into ``out``; its (policy, reference) stats or None."""
+    try:
+        st = summarise(label, segs, cfg.cycle_points)
+    except UserError as exc:
+        out["notes"].append(str(exc))
+        return None
+    ref = summarise(ref_seg.label, [ref_seg], cfg.cycle_points) if ref_seg and ref_seg.cycles else None
+    costs = [c for s in segs for c in dtw_to_reference(s, ref_seg)] if ref_seg else []
+    dtw = (float(np.mean(costs)), float(np.std(costs))) if costs else (np.nan, np.nan)
+    out["rows"] += gait_rows(label, st, ref, dtw)
+    rom_path = figures.plot_rom(
+        st,
+        ref,
+        fig(f"rom_{label.replace(' ', '_')}.png"),
+        f"{group.label}: joint ROM, left side, {label}{where} (mean ± std over cycles)",
+    )
+    out["figures"].append(
+        {
+            "title": f"Range of motion of the left legs' joints, {label}{where}; "
+            f"mean ± std over gait cycles, {over}",
+            "path": rom_path,
+        }
+    )
+    return st, ref
+
+
+def _overview_figures(out, group, evals, gaits, fig, where: str, over: str, seeds) -> None:
+    """The gait-cycle figure (first, when any gait was summarised) and the base-velocity figure."""
     if gaits:
         p = figures.plot_gait_cycle(
             gaits,
-            fig_dir / f"{slug}_gait_cycle.png",
+            fig("gait_cycle.png"),
             f"{group.label}: front-left joint angles and foot contacts over a gait cycle{where}",
         )
         out["figures"].insert(
@@ -152,7 +174,7 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
         )
     p = figures.plot_base_velocity(
         [(r.name, ev) for r, ev in evals],
-        fig_dir / f"{slug}_base_velocity.png",
+        fig("base_velocity.png"),
         f"{group.label}: base velocity through the command schedule",
     )
     out["figures"].append(
@@ -162,15 +184,16 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
             "path": p,
         }
     )
-    if snapshots:
-        run, ev = evals[0]
-        frames = pick_frames(ev, command_segments(ev["command"], ev["dt"], cfg.settle_time))
-        snap = fig_dir / f"{slug}_snapshots.png"
-        why = render_snapshots(run.eval_path, frames, snap)
-        if why:
-            out["notes"].append(f"snapshots missing: {why}")
-        else:
-            out["figures"].append(
-                {"title": f"Snapshots of {run.name}'s eval rollout (1 seed: {run.seed}){where}", "path": snap}
-            )
-    return out
+
+
+def _snapshot_figure(out, evals, cfg, snap: Path, where: str) -> None:
+    """Snapshots of the first run's eval rollout, or a note why they are missing."""
+    run, ev = evals[0]
+    frames = pick_frames(ev, command_segments(ev["command"], ev["dt"], cfg.settle_time))
+    why = render_snapshots(run.eval_path, frames, snap)
+    if why:
+        out["notes"].append(f"snapshots missing: {why}")
+    else:
+        out["figures"].append(
+            {"title": f"Snapshots of {run.name}'s eval rollout (1 seed: {run.seed}){where}", "path": snap}
+        )

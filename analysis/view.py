@@ -197,14 +197,7 @@ def record_view(
     """
     cfg = cfg or AnalysisConfig()
     run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise UserError(f"{run_dir}: not a run folder")
-    name = "/".join(run_dir.resolve().parts[-2:])
-    ev_path = run_dir / "eval.npz"
-    if not ev_path.is_file():
-        if record_rollout is None:
-            raise UserError(f"{run_dir}: no eval.npz (record one with `ampbench eval {run_dir}`)")
-        ev_path = record_rollout(run_dir)
+    name, ev_path = _rollout_path(run_dir, record_rollout)
     ev = load_eval(ev_path, name)
     rr = import_rerun()
     out = Path(out) if out else run_dir / "view.rrd"
@@ -214,6 +207,34 @@ def record_view(
     with _rerun_enabled():
         rec = rr.RecordingStream("ampbench_view", recording_id=name, default_enabled=True)
     rec.save(str(out))
+    _log_world(rec, rr)
+    notes = [f"run {name}", f"rollout {ev_path}"]
+    model = _load_model(notes)
+    _log_robot(rec, rr, model, names, times, ev)
+    _log_ghost(rec, rr, model, names, times, ev, cfg, notes)
+    _send_scalars(rec, rr, times, ev, stance)
+    _send_contacts(rec, rr, times, ev, stance)
+    rec.log("notes", rr.TextDocument("\n\n".join(notes), media_type="text/markdown"), static=True)
+    rec.flush()
+    rec.disconnect()
+    return out
+
+
+def _rollout_path(run_dir: Path, record_rollout: Optional[Callable[[Path], Path]]) -> tuple[str, Path]:
+    """The run's display name and its eval.npz, recorded with ``record_rollout`` when missing."""
+    if not run_dir.is_dir():
+        raise UserError(f"{run_dir}: not a run folder")
+    name = "/".join(run_dir.resolve().parts[-2:])
+    ev_path = run_dir / "eval.npz"
+    if not ev_path.is_file():
+        if record_rollout is None:
+            raise UserError(f"{run_dir}: no eval.npz (record one with `ampbench eval {run_dir}`)")
+        ev_path = record_rollout(run_dir)
+    return name, ev_path
+
+
+def _log_world(rec, rr) -> None:
+    """Z-up world axes and a flat ground box (static)."""
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log(
         "world/ground",
@@ -225,8 +246,10 @@ def record_view(
         ),
         static=True,
     )
-    notes = [f"run {name}", f"rollout {ev_path}"]
-    model = _load_model(notes)
+
+
+def _log_robot(rec, rr, model, names: list[str], times: np.ndarray, ev) -> None:
+    """The robot's meshes (or, without the Go2 model, its body origins as points) and their poses."""
     if model is not None:
         log_geometry(rec, rr, model, "world/robot", names, ROBOT_RGBA)
     else:
@@ -238,6 +261,10 @@ def record_view(
             ),
         )
     _send_poses(rec, rr, "world/robot", names, times, ev["body_pos"], ev["body_quat"])
+
+
+def _log_ghost(rec, rr, model, names: list[str], times: np.ndarray, ev, cfg, notes: list[str]) -> None:
+    """The reference ghost in step with the robot, or a note why there is none."""
     clips, why = load_clips(["walk", "trot"])
     if model is not None and clips:
         gpos, gquat = ghost_poses(ev, model, clips, cfg)
@@ -248,12 +275,6 @@ def record_view(
         )
     else:
         notes.append(f"no reference ghost: {why or 'no Go2 model'}")
-    _send_scalars(rec, rr, times, ev, stance)
-    _send_contacts(rec, rr, times, ev, stance)
-    rec.log("notes", rr.TextDocument("\n\n".join(notes), media_type="text/markdown"), static=True)
-    rec.flush()
-    rec.disconnect()
-    return out
 
 
 def _load_model(notes: list[str]):
