@@ -7,10 +7,13 @@ trailing comment on its field in the dataclass source (the schemas are the one p
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import inspect
-import re
+import io
 import sys
+import textwrap
+import tokenize
 from typing import Any
 
 import yaml
@@ -19,16 +22,25 @@ from ampbench import schema
 from ampbench.compose import CONFIG_DIR
 from ampbench.sweeps.config import SweepConfig
 
-_FIELD = re.compile(r"^\s+(\w+)\s*:[^#]*?(#\s*(?P<c>.*))?$")
-
 
 def field_comments(cls: type) -> dict[str, str]:
-    """Trailing ``# comment`` of each field in a dataclass's source."""
+    """The ``# comment`` inside each field's statement in a dataclass's source.
+
+    Read from the tokens, not line by line: the formatter wraps a field whose comment makes the
+    line too long (``x: int = (\n    1  # what x is\n)``), so the comment may sit on any line
+    of the statement.
+    """
+    source = textwrap.dedent(inspect.getsource(cls))
+    comments: dict[int, str] = {}
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type == tokenize.COMMENT:
+            comments.setdefault(tok.start[0], tok.string.lstrip("#").strip())
     out = {}
-    for line in inspect.getsource(cls).splitlines():
-        m = _FIELD.match(line)
-        if m and m.group("c"):
-            out[m.group(1)] = m.group("c").strip()
+    for node in ast.parse(source).body[0].body:
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            found = [comments[n] for n in range(node.lineno, node.end_lineno + 1) if n in comments]
+            if found:
+                out[node.target.id] = found[0]
     return out
 
 
