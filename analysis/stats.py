@@ -40,10 +40,17 @@ def iqm_ci(
     n = sum(s.size for s in strata)
     if min(s.size for s in strata) < 2:
         return Estimate(value, np.nan, np.nan, n)
+    return _percentile_bootstrap(tuple(strata), _iqm_of_strata, value, n, confidence, n_resamples, seed)
+
+
+def _percentile_bootstrap(
+    samples: tuple, statistic, value: float, n: int, confidence: float, n_resamples: int, seed: int
+) -> Estimate:
+    """`value` with scipy's percentile-bootstrap CI of `statistic`, each sample resampled on its own."""
     # scipy resamples each sample independently when paired=False: that is the stratification.
     res = stats.bootstrap(
-        tuple(strata),
-        _iqm_of_strata,
+        samples,
+        statistic,
         n_resamples=n_resamples,
         confidence_level=confidence,
         method="percentile",
@@ -70,17 +77,8 @@ def probability_of_improvement(
     value = float(_prob_improvement(x, y))
     if min(x.size, y.size) < 2:
         return Estimate(value, np.nan, np.nan, x.size + y.size)
-    res = stats.bootstrap(
-        (x, y),
-        _prob_improvement,
-        n_resamples=n_resamples,
-        confidence_level=confidence,
-        method="percentile",
-        vectorized=True,
-        random_state=np.random.default_rng(seed),
-    )
-    return Estimate(
-        value, float(res.confidence_interval.low), float(res.confidence_interval.high), x.size + y.size
+    return _percentile_bootstrap(
+        (x, y), _prob_improvement, value, x.size + y.size, confidence, n_resamples, seed
     )
 
 
