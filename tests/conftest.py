@@ -111,3 +111,27 @@ PENDULUM_SAC = [
 @pytest.fixture
 def pendulum_sac():
     return list(PENDULUM_SAC)
+
+
+# Tiny but real settings for CLI runs of AMP+SAC on the Go2 (MuJoCo C, 16 env steps: seconds);
+# callers add the terrain, the eval schedule and the experiment name they need.
+GO2_TINY_SAC_AMP = [
+    "algo=sac_amp",
+    "scale=cpu",
+    "backend=mujoco",
+    "total_env_steps=16",
+    "env.num_envs=2",
+    "algo.batch_size=16",
+    "algo.warmup_steps=2",
+    "algo.updates_per_step=1",
+    "replay.capacity=1000",
+    "algo.actor.hidden=[16,16]",
+    "algo.critic.hidden=[16,16]",
+    "algo.amp.batch_size=16",
+    "algo.amp.discriminator.hidden=[16,16]",
+    "algo.amp.expert_transitions=500",
+    "eval.interval=0",
+    "log.interval=4",
+    "log.checkpoint_interval=8",
+    "--quiet",
+]

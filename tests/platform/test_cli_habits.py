@@ -4,7 +4,7 @@ experiment names for report / eval / view / init_from, ls columns."""
 import pytest
 
 from ampbench.cli import main
-from tests.conftest import PENDULUM_SAC
+from tests.conftest import GO2_TINY_SAC_AMP, PENDULUM_SAC
 
 TINY = [o for o in PENDULUM_SAC if not o.startswith(("total_env_steps=", "log."))] + [
     "total_env_steps=40",
@@ -64,27 +64,7 @@ def test_a_finished_run_prints_the_next_steps(tmp_path, monkeypatch, capsys):
 
 
 # A tiny but real AMP+SAC flat experiment of two seeds on the CPU (about 15 s), shared below.
-GO2_TINY = [
-    "algo=sac_amp",
-    "scale=cpu",
-    "backend=mujoco",
-    "total_env_steps=16",
-    "env.num_envs=2",
-    "algo.batch_size=16",
-    "algo.warmup_steps=2",
-    "algo.updates_per_step=1",
-    "replay.capacity=1000",
-    "algo.actor.hidden=[16,16]",
-    "algo.critic.hidden=[16,16]",
-    "algo.amp.batch_size=16",
-    "algo.amp.discriminator.hidden=[16,16]",
-    "algo.amp.expert_transitions=500",
-    "eval.interval=0",
-    "log.interval=4",
-    "log.checkpoint_interval=8",
-    "eval.schedule=[[0.5,0.3]]",
-    "--quiet",
-]
+GO2_TINY = [*GO2_TINY_SAC_AMP, "eval.schedule=[[0.5,0.3]]"]
 
 
 @pytest.fixture(scope="module")

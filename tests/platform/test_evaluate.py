@@ -6,30 +6,10 @@ from omegaconf import OmegaConf
 
 from ampbench.errors import UserError
 from ampbench.evaluate import evaluate_run, terrain_cell
+from tests.conftest import GO2_TINY_SAC_AMP
 
 # A tiny but real AMP+SAC wave run on the CPU (seconds), and a short eval schedule (0.6 s).
-TINY_WAVE = [
-    "algo=sac_amp",
-    "terrain=wave",
-    "scale=cpu",
-    "total_env_steps=16",
-    "env.num_envs=2",
-    "algo.batch_size=16",
-    "algo.warmup_steps=2",
-    "algo.updates_per_step=1",
-    "replay.capacity=1000",
-    "algo.actor.hidden=[16,16]",
-    "algo.critic.hidden=[16,16]",
-    "algo.amp.batch_size=16",
-    "algo.amp.discriminator.hidden=[16,16]",
-    "algo.amp.expert_transitions=500",
-    "eval.interval=0",
-    "log.interval=4",
-    "log.checkpoint_interval=8",
-    "eval.schedule=[[0.5,0.6]]",
-    "experiment=w",
-    "--quiet",
-]
+TINY_WAVE = [*GO2_TINY_SAC_AMP, "terrain=wave", "eval.schedule=[[0.5,0.6]]", "experiment=w"]
 
 
 @pytest.fixture(scope="module")
