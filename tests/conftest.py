@@ -113,6 +113,20 @@ def pendulum_sac():
     return list(PENDULUM_SAC)
 
 
+# The cheap real sweep objective (small SAC on Pendulum, a batch-size choice): sweep tests add
+# the trial budget (total_env_steps) they need.
+SWEEP_TRIAL = [
+    "env.num_envs=1",
+    "algo.updates_per_step=1",
+    "log.interval=20",
+    "algo.warmup_steps=20",
+    "algo.actor.hidden=[32,32]",
+    "algo.critic.hidden=[32,32]",
+    "replay.capacity=10000",
+    "sweep.params.algo.batch_size.choices=[32,64]",
+]
+
+
 # Tiny but real settings for CLI runs of AMP+SAC on the Go2 (MuJoCo C, 16 env steps: seconds);
 # callers add the terrain, the eval schedule and the experiment name they need.
 GO2_TINY_SAC_AMP = [

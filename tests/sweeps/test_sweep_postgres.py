@@ -19,23 +19,14 @@ import pytest
 from optuna.trial import TrialState
 
 from ampbench.sweeps.storage import engine_url
+from tests.conftest import SWEEP_TRIAL
 
 pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
 
 USER = "ampbench"
 # The cheap real objective of test_sweep_runs.py (small SAC on Pendulum), a bit longer so that
 # the killed worker is surely mid-training.
-TRIAL = [
-    "env.num_envs=1",
-    "algo.updates_per_step=1",
-    "log.interval=20",
-    "algo.warmup_steps=20",
-    "algo.actor.hidden=[32,32]",
-    "algo.critic.hidden=[32,32]",
-    "replay.capacity=10000",
-    "sweep.params.algo.batch_size.choices=[32,64]",
-    "total_env_steps=120",
-]
+TRIAL = [*SWEEP_TRIAL, "total_env_steps=120"]
 
 
 def pg_bin_dir() -> Path | None:

@@ -17,21 +17,13 @@ from optuna.trial import TrialState
 
 from ampbench.cmd_sweep import sweep_platform
 from ampbench.runstore import read_metrics as read_run_metrics
+from tests.conftest import SWEEP_TRIAL
 
 pytestmark = [pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning"), pytest.mark.slow]
 
 # The cheap real objective: 60 steps of a small SAC on Pendulum (40 updates; seconds per trial
 # on an idle CPU core).
-TRIAL = [
-    "env.num_envs=1",
-    "algo.updates_per_step=1",
-    "log.interval=20",
-    "algo.warmup_steps=20",
-    "algo.actor.hidden=[32,32]",
-    "algo.critic.hidden=[32,32]",
-    "replay.capacity=10000",
-    "sweep.params.algo.batch_size.choices=[32,64]",
-]
+TRIAL = SWEEP_TRIAL
 
 
 def sweep_cli(folder: Path, *extra: str, cwd: Path, wait: bool = True, steps: int = 60, timeout: float = 900):
