@@ -119,13 +119,31 @@ def _release_generators(generators: tuple) -> None:
             warnings.warn(f"could not restore CUDA generator {g} after a failed capture: {err}")
 
 
+def warm_up(fn: Callable[[], Any], buffers: list[torch.Tensor], generators: tuple, n: int) -> None:
+    """Call ``fn()`` n times, then put ``buffers`` and the ``generators``' states back as they were.
+
+    The generators too: a warm-up's random draws (the masked reset's start states and commands) must
+    not shift the stream, or the graphed env would draw other numbers than the eager one from the
+    same seed, and a world reset after capture would start elsewhere.
+    """
+    saved = [b.clone() for b in buffers]
+    states = [g.get_state() for g in generators]
+    for _ in range(n):
+        fn()
+    for b, s in zip(buffers, saved):
+        b.copy_(s)
+    for g, s in zip(generators, states):
+        g.set_state(s)
+
+
 class TorchGraph:
     """Captures ``fn()`` into a torch CUDA graph on first call; later calls replay it.
 
     ``fn`` must read only tensors with fixed addresses (the simulator's zero-copy views, env buffers
     updated in place) and return a (nested) dict of tensors: those become the graph's static outputs,
     overwritten by each replay, so callers clone what they keep. ``fn``'s in-place updates of
-    ``buffers`` run during the warm-up too; they are undone before capture so each replay applies them once.
+    ``buffers`` run during the warm-up too; they are undone before capture so each replay applies them once,
+    and the ``generators`` are put back too (:func:`warm_up`).
     """
 
     def __init__(
@@ -142,14 +160,10 @@ class TorchGraph:
         self.eager = eager
 
     def _capture(self) -> None:
-        saved = [b.clone() for b in self.buffers]
         side = torch.cuda.Stream()  # warm-up and capture on one stream
         side.wait_stream(torch.cuda.current_stream())
-        with torch.cuda.stream(side):
-            for _ in range(self.warmup):  # compile lazy kernels and settle the allocator before capture
-                self.fn()
-            for b, s in zip(self.buffers, saved):
-                b.copy_(s)
+        with torch.cuda.stream(side):  # compile lazy kernels and settle the allocator before capture
+            warm_up(self.fn, self.buffers, self.generators, self.warmup)
         torch.cuda.current_stream().wait_stream(side)
         self.graph, self.outputs = capture(self.fn, self.generators, side)
 

@@ -195,12 +195,24 @@ def check_memory(
             )
 
 
+# A process's CUDA context and libraries (cuBLAS, MuJoCo Warp's modules) beside torch's allocator:
+# 0.96 GiB in the H100 OOM report of 2026-12-22 (16.39 GiB in use, 15.43 reserved by torch)
+CUDA_CONTEXT_BYTES = 1 << 30
+
+
+def footprint(meta: dict) -> Optional[int]:
+    """The card memory one run of this meta.json needs: torch's peak reserve (else its peak of live
+    tensors, all older runs recorded) plus the CUDA context. Tensors alone undercount: five AMP+SAC
+    runs of 13.7 GiB peak tensors each passed the check on an H100 and ran out of memory at 16.4 GiB
+    each."""
+    peak = meta.get("peak_gpu_reserved_bytes") or meta.get("peak_gpu_memory_bytes")
+    return int(peak) + CUDA_CONTEXT_BYTES if peak else None
+
+
 def recorded_peak(run_dirs) -> Optional[int]:
-    """The largest peak GPU memory the finished runs among these folders recorded in meta.json."""
-    peaks = [
-        RunStore(d).meta().get("peak_gpu_memory_bytes") for d in run_dirs if (Path(d) / "meta.json").is_file()
-    ]
-    peaks = [int(p) for p in peaks if p]
+    """The largest footprint the finished runs among these folders recorded in meta.json."""
+    peaks = [footprint(RunStore(d).meta()) for d in run_dirs if (Path(d) / "meta.json").is_file()]
+    peaks = [p for p in peaks if p]
     return max(peaks) if peaks else None
 
 
@@ -208,7 +220,7 @@ def study_peak(plan: StudyPlan, runs: list[RunSpec], probe=None) -> Optional[tup
     """The study's largest recorded peak; before any, with packing, a probe of each arm to start."""
     found = recorded_peak([plan.run_dir(r) for r in plan.runs])
     if found is not None:
-        return found, "the study's largest recorded peak"
+        return found, "the study's largest recorded peak, with the CUDA context"
     if plan.cfg.runs_per_gpu <= 1:  # one run per card: nothing to pack, no probe's minutes spent
         return None
     probe = probe or probe_peak
@@ -250,7 +262,7 @@ def probe_peak(overrides: list[str], gpu: int = 0) -> int:
             text=True,
             env={**os.environ, "CUDA_VISIBLE_DEVICES": visible_device(gpu)},
         )
-        peak = RunStore(Path(tmp) / "probe" / "probe").meta().get("peak_gpu_memory_bytes")
+        peak = footprint(RunStore(Path(tmp) / "probe" / "probe").meta())
         if proc.returncode != 0 or not peak:
             last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
             raise UserError(

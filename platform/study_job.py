@@ -10,6 +10,21 @@ import sys
 from pathlib import Path
 
 
+def release_gpu_memory() -> None:
+    """Give the finished training's cached blocks back to the card before the evaluation starts.
+
+    Without it the evaluation allocated on top of the training's 15 GiB cache: with four AMP+SAC
+    runs of a study packed on an H100 ending together, three evaluations ran out of memory.
+    """
+    import gc
+
+    import torch
+
+    gc.collect()  # the learner, replay and graphs of the training, no longer referenced
+    if torch.cuda.is_initialized():
+        torch.cuda.empty_cache()
+
+
 def run_one(folder: Path, run_id: str) -> int:
     from ampbench.errors import UserError
     from ampbench.launchers import train_job
@@ -30,6 +45,7 @@ def run_one(folder: Path, run_id: str) -> int:
     if run.rollout and not (run_dir / "eval.npz").is_file():
         from ampbench.evaluate import evaluate_run
 
+        release_gpu_memory()
         evaluate_run(run_dir)
     return 0
 

@@ -243,6 +243,8 @@ class _Trainer:
         fields: dict[str, Any] = {"stopped_by": self.stopped_by or "steps"}
         if self.objs.device.type == "cuda":
             fields["peak_gpu_memory_bytes"] = int(torch.cuda.max_memory_allocated(self.objs.device))
+            # what the process held from the card: tensors plus the allocator's cache and graph pools
+            fields["peak_gpu_reserved_bytes"] = int(torch.cuda.max_memory_reserved(self.objs.device))
         self.store.update_meta(**fields)
 
     def _loop(self) -> dict[str, float]:

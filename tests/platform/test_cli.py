@@ -4,6 +4,7 @@ import json
 import os
 
 import pytest
+import torch
 import yaml
 
 from ampbench.runstore import read_metrics
@@ -44,7 +45,13 @@ def test_run_leaves_a_complete_run_folder(cli, tmp_path, pendulum_sac):
         (["algo=nosuch"], "algo/nosuch"),
         (["seed=5..1"], "5..1"),
         (["seed=a..b"], "a..b"),
-        (["backend=mjwarp", "env=go2"], "CUDA"),
+        pytest.param(
+            ["backend=mjwarp", "env=go2"],
+            "CUDA",
+            marks=pytest.mark.skipif(
+                torch.cuda.is_available(), reason="the error is for machines without CUDA"
+            ),
+        ),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, pendulum_sac, args, needle):

@@ -6,6 +6,7 @@ In-process (``ampbench.cli.main``): these fail while composing, before anything 
 import json
 
 import pytest
+import torch
 
 from ampbench.cli import main
 from tests.conftest import PENDULUM_SAC
@@ -27,7 +28,13 @@ GO2 = ["backend=mujoco", "total_env_steps=8"]
         (["replay.kind=fifo"], "replay.kind=fifo: choose one of uniform, prioritized, recent"),
         (["replay.capacity=0"], "replay.capacity=0: must be >= 1"),
         (["backend.device=tpu"], "backend.device=tpu: choose auto, cpu, cuda or cuda:N"),
-        (["backend.device=cuda:0"], "backend.device=cuda:0: CUDA is not available"),
+        pytest.param(
+            ["backend.device=cuda:0"],
+            "backend.device=cuda:0: CUDA is not available",
+            marks=pytest.mark.skipif(
+                torch.cuda.is_available(), reason="the error is for machines without CUDA"
+            ),
+        ),
         (["total_env_steps=0"], "total_env_steps=0: must be >= 1"),
         (["total_env_steps=-5"], "total_env_steps=-5: must be >= 1"),
         (["log.interval=0"], "log.interval=0: must be >= 1"),

@@ -251,10 +251,25 @@ def test_a_finished_run_s_peak_is_used_else_one_probe_per_arm(tmp_path):
         study_peak(plan, [r for r in plan.runs if r.arm == "ppo_amp"], probe)[0] == 3 * GiB
     )  # --only one arm
     _finished(plan, plan.runs[0], 10 * GiB)
-    assert study_peak(plan, plan.runs, probe) == (10 * GiB, "the study's largest recorded peak")
+    assert study_peak(plan, plan.runs, probe) == (
+        11 * GiB,
+        "the study's largest recorded peak, with the CUDA context",
+    )  # 10 GiB of tensors + 1 GiB context
     assert probed == ["algo=ppo_amp"]  # no probe once a run recorded its peak
     one = build_plan(["study=smoke", f"study.runs_dir={tmp_path / 'b'}", "study.runs_per_gpu=1"])
     assert study_peak(one, one.runs, probe) is None and probed == ["algo=ppo_amp"]  # no packing: no probe
+
+
+def test_a_run_s_footprint_is_torch_s_reserve_plus_the_cuda_context():
+    from ampbench.study_exec import footprint
+
+    # the H100 run of 2026-12-22: 13.7 GiB of tensors at peak, 15.43 GiB reserved, 16.39 GiB in use
+    new = {"peak_gpu_memory_bytes": int(13.7 * GiB), "peak_gpu_reserved_bytes": int(15.43 * GiB)}
+    assert footprint(new) == int(15.43 * GiB) + GiB
+    assert footprint({"peak_gpu_memory_bytes": 2 * GiB}) == 3 * GiB  # older runs: tensors only
+    assert footprint({"status": "completed"}) is None  # a CPU run records none
+    # five such runs do not fit the H100's 78.7 GiB free, four do (they ran)
+    assert 5 * footprint(new) > 78.7 * GiB > 4 * footprint(new)
 
 
 def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
