@@ -14,7 +14,7 @@ from ampbench.analysis.curves import curves, write_csv
 from ampbench.analysis.report_gait import gait_section
 from ampbench.analysis.report_render import write_html, write_markdown
 from ampbench.analysis.report_toc import nest_headings
-from ampbench.analysis.runs import ABSENT, Group, Run, group_runs, load_runs
+from ampbench.analysis.runs import ABSENT, Group, Run, group_runs, load_runs, seeds_per_group
 from ampbench.analysis.stats_controls import controls_markdown
 from ampbench.analysis.stats_summary import fmt_ci, mann_whitney_p, summary_markdown
 from ampbench.analysis.stats import final_score, iqm_ci, probability_of_improvement, time_to_threshold
@@ -235,11 +235,9 @@ def _curve_sections(
                 "short runs need a finer --grid-step"
             )
         runs = [r for g in groups for r in g.runs]
-        seeds = sorted({str(r.seed) for r in runs})
         title = (
-            f"{TITLES.get(metric, metric)}: mean ± std over {len(seeds)} "
-            f"seed{'s' if len(seeds) != 1 else ''} ({', '.join(seeds)}) "
-            f"per group; terrain {terrain_label(runs)}"
+            f"{TITLES.get(metric, metric)}: mean ± std {seeds_per_group(groups)}; "
+            f"terrain {terrain_label(runs)}"
         )
         path = figures.plot_curves(cs, fig_dir / f"curve_{slugify(metric)}_{cfg.x}.png", title)
         rows, thr, poi = stats_table(metric, groups, cfg)

@@ -17,7 +17,7 @@ from ampbench.analysis.gait import (
     dtw_to_reference,
     summarise,
 )
-from ampbench.analysis.runs import Group
+from ampbench.analysis.runs import Group, seed_list
 from ampbench.analysis.snapshots import pick_frames, render_snapshots
 from ampbench.analysis.sources import load_clips, load_eval, reference_segment, rollout_segments
 from ampbench.envs.go2 import robot
@@ -117,7 +117,7 @@ def gait_section(group: Group, cfg: AnalysisConfig, fig_dir: Path, slug: str, sn
     where = terrain_note(evals) or f", on {' / '.join(names)} terrain"
     # captions say over how many seeds' eval rollouts the cycles are pooled
     seeds = sorted({str(r.seed) for r, _ in evals})
-    over = f"cycles pooled over {len(seeds)} seed{'s' if len(seeds) != 1 else ''} ({', '.join(seeds)})"
+    over = f"cycles pooled over {seed_list(seeds)}"
     fig = partial(_fig_path, fig_dir, slug)
     gaits = []
     for label, segs in pooled.items():

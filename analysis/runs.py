@@ -60,6 +60,20 @@ class Group:
     runs: list[Run]
 
 
+def seed_list(seeds) -> str:
+    """'5 seeds (0, 1, 2, 3, 4)', '1 seed (3)'."""
+    seeds = sorted({str(s) for s in seeds}, key=lambda s: (len(s), s))
+    return f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''} ({', '.join(seeds)})"
+
+
+def seeds_per_group(groups: list[Group]) -> str:
+    """'over 5 seeds (0, ..., 4) per group', or each group's seeds where they differ (a missing run)."""
+    sets = [frozenset(str(r.seed) for r in g.runs) for g in groups]
+    if len(set(sets)) <= 1:
+        return f"over {seed_list(sets[0] if sets else [])} per group"
+    return "over each group's seeds: " + "; ".join(f"{g.label} {seed_list(s)}" for g, s in zip(groups, sets))
+
+
 def flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
     """Nested dicts to {"a.b.c": value}; lists become tuples so they compare and hash."""
     if isinstance(tree, dict):

@@ -15,7 +15,7 @@ import numpy as np
 from scipy import stats
 
 from ampbench.analysis.config import AnalysisConfig
-from ampbench.analysis.runs import Group
+from ampbench.analysis.runs import Group, seeds_per_group
 from ampbench.analysis.stats import (
     Estimate,
     final_score,
@@ -120,13 +120,12 @@ def summary_markdown(groups: list[Group], cfg: AnalysisConfig, stage: str) -> st
     metrics = [m for m in SUMMARY_METRICS if all(m in r.metrics.columns for g in groups for r in g.runs)]
     if not metrics:
         return ""
-    seeds = sorted({str(r.seed) for g in groups for r in g.runs})
     lines = [
         f"## Summary ({stage})",
         "",
         f"Final value = mean of each run's last {cfg.final_last_n} logged rows; IQM over seeds with a "
         f"{cfg.confidence:.0%} stratified-bootstrap CI ({cfg.n_resamples} resamples). "
-        f"Seeds: {', '.join(seeds)}.",
+        f"Seeds: {seeds_per_group(groups).removeprefix('over ')}.",
         "",
         "| group | runs | " + " | ".join(metrics) + " |",
         "|---|---|" + "---|" * len(metrics),

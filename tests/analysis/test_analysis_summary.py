@@ -82,3 +82,12 @@ def test_a_control_arm_is_not_a_learner_of_the_comparison(tmp_path):
     for r in groups[0].runs:
         r.flat["tags.control_of"] = "sac_amp"
     assert learner_of(groups[0]) is None
+
+
+def test_a_learner_with_a_missing_seed_is_named_with_its_own_seeds(tmp_path):
+    """The H100 study of 2026-12-22 had 4 AMP+SAC seeds and 5 AMP+PPO: no title may say 5 for both."""
+    groups = _study(tmp_path, [3, 4, 5, 6], [0, 1, 2, 3, 4])
+    md = summary_markdown(groups, AnalysisConfig(n_resamples=200), "flat")
+    assert "Seeds: each group's seeds: " in md
+    assert "sac_amp 4 seeds (0, 1, 2, 3)" in md and "ppo_amp 5 seeds (0, 1, 2, 3, 4)" in md
+    assert "4 vs 5 seeds" in md
