@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -13,6 +14,12 @@ import numpy as np  # noqa: E402
 from ampbench.analysis.curves import X_LABELS, Curve  # noqa: E402
 from ampbench.analysis.gait import LEFT_JOINTS, GaitStats  # noqa: E402
 from ampbench.envs.go2 import robot  # noqa: E402
+
+
+def _wrapped(title: str, width: int = 72) -> str:
+    """A long title on several lines: matplotlib cuts a one-line title at the figure's edge."""
+    return "\n".join(textwrap.wrap(title, width))
+
 
 FEET = robot.LEGS
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -46,7 +53,7 @@ def plot_curves(cs: list[Curve], path: Path, title: str) -> Path:
     ax.set_xlabel(X_LABELS.get(cs[0].x_key, cs[0].x_key))
     norm = "normalised (global min-max) " if cs[0].normalised else ""
     ax.set_ylabel(f"{norm}{cs[0].metric}")
-    ax.set_title(title)
+    ax.set_title(_wrapped(title))
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     return _save(fig, path)
@@ -111,7 +118,7 @@ def plot_gait_cycle(gaits: list[tuple[GaitStats, GaitStats | None]], path: Path,
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
         _contact_axis(axes[3, col], st, ref)
-    fig.suptitle(title)
+    fig.suptitle(_wrapped(title))
     return _save(fig, path)
 
 
@@ -126,7 +133,7 @@ def plot_rom(st: GaitStats, ref: GaitStats | None, path: Path, title: str) -> Pa
         ax.bar(x + w / 2, ref.rom_mean, w, yerr=ref.rom_std, capsize=3, color="0.6", label="reference")
     ax.set_xticks(x, names)
     ax.set_ylabel("range of motion, max - min per cycle (rad)")
-    ax.set_title(title)
+    ax.set_title(_wrapped(title))
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8)
     return _save(fig, path)
@@ -147,5 +154,5 @@ def plot_base_velocity(rollouts: list[tuple[str, dict]], path: Path, title: str)
     for ax in (ax_x, ax_z):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
-    ax_x.set_title(title)
+    ax_x.set_title(_wrapped(title))
     return _save(fig, path)
