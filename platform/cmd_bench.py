@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
+import sys
 from pathlib import Path
 
 NAME = "bench"
@@ -140,8 +143,28 @@ def _physics_baseline(learner, env_steps_per_s: float) -> dict:
     return {"physics_steps_per_s_policy_actions": rate, "env_steps_over_physics": env_steps_per_s / rate}
 
 
+@contextlib.contextmanager
+def stdout_to_stderr():
+    """Everything written to stdout inside goes to stderr, at the file-descriptor level.
+
+    The JSON must be the only thing on stdout, but libraries print there: warp's "Warp initialized"
+    banner and one "Module ... load" line per kernel module on the GPU, MuJoCo Warp's overflow
+    warnings. Redirecting fd 1 catches their C and Python writes alike.
+    """
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def main(args: argparse.Namespace) -> int:
-    result = {"env": _bench_env, "train": _bench_train, "replay": _bench_replay}[args.what](args)
+    with stdout_to_stderr():
+        result = {"env": _bench_env, "train": _bench_train, "replay": _bench_replay}[args.what](args)
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:

@@ -155,3 +155,27 @@ def test_bench_replay_compares_the_three_samplers_on_cpu(cli, tmp_path):
 def test_bench_replay_bad_input(cli, tmp_path):
     r = cli("bench", "replay", "--capacity", "0", cwd=tmp_path, check=False)
     assert r.returncode != 0 and "--capacity 0" in r.stderr.strip().splitlines()[-1]
+
+
+NOISY_BENCH = """
+import argparse, os
+import ampbench.cmd_bench as B
+
+def noisy(args):
+    print("Warp 1.19.0 initialized:")  # Python-level, as warp's banner
+    os.write(1, b"Module mujoco_warp._src.smooth load on device 'cuda:0' (cached)\\n")  # C-level
+    return {"env_steps_per_s": 1.0}
+
+B._bench_env = noisy
+raise SystemExit(B.main(argparse.Namespace(what="env", out=None)))
+"""
+
+
+def test_library_prints_during_a_bench_go_to_stderr_and_stdout_is_only_the_json():
+    """On the GPU warp printed a banner and a line per kernel module to stdout, before the JSON."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", NOISY_BENCH], capture_output=True, text=True, check=True)
+    assert json.loads(proc.stdout) == {"env_steps_per_s": 1.0}
+    assert "Warp 1.19.0 initialized" in proc.stderr and "Module mujoco_warp" in proc.stderr
