@@ -91,16 +91,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    # TorchRL logs INFO lines (e.g. "Initialized LazyTensorStorage") to stdout unless told otherwise;
-    # stdout is for results (`bench` prints JSON meant for a pipe), so library chatter goes to stderr.
-    # Read once, when torchrl is first imported: set before the sub-commands import anything.
-    os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")
-    sys.stdout = _PipeSafe(sys.stdout)  # `ampbench run ... | head` must not kill the training
-    parser = build_parser()
+def parse_command_line(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """parse_args, where overrides may also follow the options (argparse's positional list ends at
+    the first option: `bench train algo=x --seconds 5 seed=1` leaves `seed=1` over)."""
     args, extra = parser.parse_known_args(argv)
-    # argparse ends a positional list at the first option: `bench train algo=x --seconds 5 seed=1`
-    # leaves `seed=1` over. Overrides after options belong to the command's override list.
     if (
         extra
         and isinstance(getattr(args, "overrides", None), list)
@@ -109,6 +103,17 @@ def main(argv: list[str] | None = None) -> int:
         args.overrides.extend(extra)
     elif extra:
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    # TorchRL logs INFO lines (e.g. "Initialized LazyTensorStorage") to stdout unless told otherwise;
+    # stdout is for results (`bench` prints JSON meant for a pipe), so library chatter goes to stderr.
+    # Read once, when torchrl is first imported: set before the sub-commands import anything.
+    os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")
+    sys.stdout = _PipeSafe(sys.stdout)  # `ampbench run ... | head` must not kill the training
+    parser = build_parser()
+    args = parse_command_line(parser, argv)
     # Hydra's launchers see a rewritten argv: keep the user's command for provenance.
     os.environ.setdefault(
         "AMPBENCH_COMMAND", " ".join(["ampbench", *(sys.argv[1:] if argv is None else argv)])

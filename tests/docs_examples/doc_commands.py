@@ -331,9 +331,9 @@ def compose_command(kind: str, argv: list[str], cwd: Path) -> None:
         elif sub == "sweep":
             compose_sweep_command(kind, rest)
         else:
-            from ampbench.cli import build_parser
+            from ampbench.cli import build_parser, parse_command_line
 
-            build_parser().parse_args(argv)  # other commands: the arguments must be valid
+            parse_command_line(build_parser(), argv)  # other commands: valid arguments, as main reads them
     finally:
         os.chdir(old)
 

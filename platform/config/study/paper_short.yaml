@@ -34,4 +34,5 @@ seeds: [0, 1, 2, 3, 4]
 reports:
   - {name: flat, stages: [flat]}
   - {name: wave, stages: [wave]}
-runs_per_gpu: 5                 # 5 runs per card (SAC's peak 12.7 GiB each on an H200: ~64 GiB for 5)
+runs_per_gpu: 5                 # 5 per card fit an H200; an H100 holds 4 AMP+SAC runs (16.4 GiB each
+                                # with torch's cache and the CUDA context): study.runs_per_gpu=4 there
