@@ -1,6 +1,6 @@
 """The contract between the platform's training driver and a learner (SAC, PPO, ...).
 
-The platform builds a learner from config (``platform/builders.py``) and drives it:
+The platform builds a learner from config (``platform/composition/builders.py``) and drives it:
 
     while learner.step * num_envs < total_env_steps:
         learner.iterate()                 # collect + update, no host-device sync

@@ -1,4 +1,4 @@
-"""Typed config schemas of the learners (registered in Hydra's ConfigStore by ampbench.schema).
+"""Typed config schemas of the learners (registered in Hydra's ConfigStore by ampbench.composition.schema).
 
 The paper's values are the defaults of ``algo=sac_amp`` and ``algo=ppo_amp`` (yaml files in
 ``platform/config/algo``). Shapes (observation, action, feature sizes) never appear here: they

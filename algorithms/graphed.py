@@ -8,7 +8,7 @@ from typing import Callable
 import torch
 from tensordict import TensorDictBase
 
-from ampbench.cuda_graph import capture
+from ampbench.core.cuda_graph import capture
 
 UpdateFn = Callable[[TensorDictBase], dict]
 

@@ -53,7 +53,7 @@ from ampbench.algorithms.ppo_rollout import (
     rollout_keys,
 )
 from ampbench.algorithms.replay import Replay
-from ampbench.plugins import register_learner
+from ampbench.core.plugins import register_learner
 
 _MIN_LR, _MAX_LR = 1e-5, 1e-2  # rsl_rl's bounds of the adaptive learning rate
 _PPO_METRICS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl", "lr")

@@ -35,7 +35,7 @@ from ampbench.algorithms.networks import (
 )
 from ampbench.algorithms.nstep import NStepWindow, nstep_return
 from ampbench.algorithms.replay import WEIGHT_KEY, Replay
-from ampbench.plugins import register_learner
+from ampbench.core.plugins import register_learner
 
 _LOSS_METRICS = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ampbench.analysis.runs import Group, Run
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 X_AXES = ("step", "env_steps", "wall_time", "episodes")
 X_LABELS = {

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ampbench.envs.go2 import robot
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 LEFT_JOINTS = tuple(i for i, n in enumerate(robot.JOINT_NAMES) if n[1] == "L")  # FL_*, RL_*
 FL_JOINTS = (0, 1, 2)

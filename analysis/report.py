@@ -18,7 +18,7 @@ from ampbench.analysis.runs import ABSENT, Group, Run, group_runs, load_runs, se
 from ampbench.analysis.stats_controls import controls_markdown
 from ampbench.analysis.stats_summary import fmt_ci, mann_whitney_p, summary_markdown
 from ampbench.analysis.stats import final_score, iqm_ci, probability_of_improvement, time_to_threshold
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 DEFAULT_METRICS = ("task_reward", "disc_reward", "terrain_level_mean")  # the last: wave runs only
 RAW_METRICS = ("terrain_level_mean",)  # plotted in their own units (curriculum level), not normalised

@@ -21,7 +21,7 @@ from ampbench.analysis.runs import Group, seed_list
 from ampbench.analysis.snapshots import pick_frames, render_snapshots
 from ampbench.analysis.sources import load_clips, load_eval, reference_segment, rollout_segments
 from ampbench.envs.go2 import robot
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 
 def _clip_names(group: Group) -> list[str]:

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 ABSENT = "<absent>"
 

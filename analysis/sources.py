@@ -15,7 +15,7 @@ from ampbench.analysis.gait import (
     stance_from_force,
     stance_from_height,
 )
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 EVAL_KEYS = (
     "dt",

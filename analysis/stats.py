@@ -8,7 +8,7 @@ import numpy as np
 from scipy import stats
 
 from ampbench.analysis.runs import Run
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 
 def iqm(scores: np.ndarray, axis: int | None = None) -> np.ndarray:

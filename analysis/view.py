@@ -14,7 +14,7 @@ from ampbench.analysis.gait import stance_from_force, touchdowns
 from ampbench.analysis.snapshots import mjcf_path
 from ampbench.analysis.sources import load_clips, load_eval, nearest_clip, reference_segment
 from ampbench.envs.go2 import robot
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 GHOST_OFFSET = np.array([0.0, 0.6, 0.0])  # the ghost walks beside the robot (m, world y)
 ROBOT_RGBA = (150, 150, 160, 255)

@@ -20,7 +20,7 @@ from ampbench.envs.terms import (
     update_air_time,
 )
 from ampbench.envs.backends.base import make_backend
-from ampbench.cuda_graph import TorchGraph
+from ampbench.core.cuda_graph import TorchGraph
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.errors import NonFiniteActionError
 from ampbench.envs.go2.model import (

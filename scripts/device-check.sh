@@ -9,6 +9,6 @@ source scripts/device-env.sh
 timeout "${TEST_S:-200}" python3 -m pytest -q -rs -p no:cacheprovider -k cuda \
   tests/envs tests/algorithms tests/platform > "$OUT/pytest_cuda.log" 2>&1
 echo "pytest rc=$?"; tail -n 5 "$OUT/pytest_cuda.log"
-ab 120 bench_env env --num-envs 4096 --terrain flat --steps 50
-ab 90 bench_sac train algo=sac_amp --seconds 10
-ab 90 bench_ppo train algo=ppo_amp --seconds 10
+ab 120 bench_env bench env --num-envs 4096 --terrain flat --steps 50
+ab 90 bench_sac bench train algo=sac_amp --seconds 10
+ab 90 bench_ppo bench train algo=ppo_amp --seconds 10

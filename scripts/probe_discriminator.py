@@ -18,8 +18,8 @@ import copy
 import torch
 
 from ampbench.algorithms.amp import AMPComponent
-from ampbench.builders import build_run
-from ampbench.compose import compose_run
+from ampbench.composition.builders import build_run
+from ampbench.composition.compose import compose_run
 from ampbench.envs.go2 import robot
 
 

@@ -6,15 +6,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 from ampbench.sweeps.config import SweepConfig
 
 
 def config_dir() -> Path:
     """The Hydra config tree of ampbench (platform/config)."""
-    import ampbench.errors
+    import ampbench.core.errors
 
-    return Path(ampbench.errors.__file__).resolve().parent / "config"
+    return Path(ampbench.core.errors.__file__).resolve().parent / "config"
 
 
 @dataclass
@@ -62,7 +62,7 @@ def available_sweeps() -> list[str]:
 def _register_schema() -> None:
     """Put ``sweep/sweep_schema`` in Hydra's ConfigStore: the sweep's yaml options start from it.
 
-    Registered here rather than by ``ampbench.schema``: the sweep group is composed by this
+    Registered here rather than by ``ampbench.composition.schema``: the sweep group is composed by this
     module alone, and a run's schema does not depend on the sweeps that run it.
     """
     from hydra.core.config_store import ConfigStore

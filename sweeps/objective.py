@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ampbench.errors import RunPruned, UserError
+from ampbench.core.errors import RunPruned, UserError
 
 REDUCTIONS = ("last_fraction", "auc", "last")
 

@@ -12,7 +12,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 from ampbench.sweeps.compose import compose_sweep, split_tokens
 from ampbench.sweeps.config import SweepConfig
 from ampbench.sweeps.objective import check_objective

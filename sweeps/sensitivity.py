@@ -11,7 +11,7 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 EVALUATORS = ("ped_anova", "fanova")
 

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable, Optional
 
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 _KINDS = ("float", "int", "categorical")
 _KEYS = {"type", "low", "high", "log", "step", "choices", "times"}

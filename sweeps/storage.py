@@ -9,7 +9,7 @@ from typing import Optional
 
 import optuna
 
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 JOURNAL_PREFIX = "journal:"
 
@@ -33,7 +33,7 @@ def is_journal(url: str) -> bool:
 
 def _one_line(exc: BaseException) -> str:
     """The first line of an exception's text, for a one-line UserError (passwords redacted)."""
-    from ampbench.provenance import redact
+    from ampbench.core.provenance import redact
 
     text = str(exc).strip().splitlines()
     return redact(f"{type(exc).__name__}: {text[0] if text else ''}")
@@ -84,7 +84,7 @@ def open_storage(
     try:
         return optuna.storages.RDBStorage(engine_url(url), **kwargs)
     except Exception as exc:  # noqa: BLE001 - driver missing, host down, bad URL: all one-line errors
-        from ampbench.provenance import redact
+        from ampbench.core.provenance import redact
 
         raise UserError(f"storage {redact(url)} is unreachable: {_one_line(exc)}") from None
 

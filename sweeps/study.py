@@ -8,7 +8,7 @@ import math
 import optuna
 from optuna.trial import TrialState
 
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 from ampbench.sweeps.config import SweepConfig
 from ampbench.sweeps.space import Param
 

@@ -13,7 +13,7 @@ from typing import Any, Callable, Optional
 import optuna
 from omegaconf import OmegaConf
 
-from ampbench.errors import RunPruned, UserError
+from ampbench.core.errors import RunPruned, UserError
 from ampbench.sweeps.config import SweepConfig
 from ampbench.sweeps.objective import PruningCallback, normalise, read_metrics, reduce_metric
 from ampbench.sweeps.space import Param, to_overrides
@@ -23,7 +23,7 @@ from ampbench.sweeps.storage import update_meta
 @dataclass(frozen=True)
 class SweepPlatform:
     """What a sweep takes from the platform above it, handed down by the command that starts it
-    (``ampbench.cmd_sweep.sweep_platform``): sweeps import only ampbench's core, so composing and
+    (``ampbench.commands.cmd_sweep.sweep_platform``): sweeps import only ampbench's core, so composing and
     training a run, and the GPUs of the machine, come in as calls (tests pass stand-ins)."""
 
     compose: Callable[[list[str]], Any]  # run overrides -> the composed run config

@@ -1,6 +1,6 @@
 """A sweep worker: runs trials of an existing study until its budget is spent.
 
-Started by ``ampbench sweep`` as ``python -m ampbench.cmd_sweep <sweep folder> --index i`` (the
+Started by ``ampbench sweep`` as ``python -m ampbench.commands.cmd_sweep <sweep folder> --index i`` (the
 command layer, which hands :func:`main` the platform's calls); it reads the sweep's
 ``sweep.yaml`` (written by the command after it created the study).
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 import optuna
 import yaml
 
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 from ampbench.sweeps.config import SweepConfig
 from ampbench.sweeps.space import Param, parse_space
 from ampbench.sweeps.storage import StaleTrialHandler, open_storage, supports_heartbeat
@@ -32,7 +32,7 @@ log = logging.getLogger("ampbench.sweeps")
 
 def write_spec(folder: Path, cfg: SweepConfig, storage_url: str, trial_overrides: list[str]) -> Path:
     """Write what a worker needs (the resolved sweep config, storage URL, trial overrides)."""
-    from ampbench.provenance import redact
+    from ampbench.core.provenance import redact
 
     path = Path(folder) / SPEC_FILE
     sweep = dataclasses.asdict(cfg)
@@ -58,7 +58,7 @@ PASSWORD_ENV = "AMPBENCH_STORAGE_PASSWORD"  # or only the password, for workers 
 
 def storage_with_secret(url: str) -> str:
     """The redacted URL of sweep.yaml with its password back, from the environment."""
-    from ampbench.provenance import REDACTED, redact
+    from ampbench.core.provenance import REDACTED, redact
 
     full = os.environ.get(STORAGE_ENV, "")
     if full and redact(full) == url:
@@ -178,10 +178,10 @@ def print_trial(trial, state: str, value: float | None, why: str = "") -> None:
 
 def trial_is_dead(trial, stale_s: float = 600.0) -> bool:
     """A RUNNING trial whose worker is gone: its pid dead on this host, or (another host) every
-    run folder's lock stale by its heartbeat (``ampbench.runlock``)."""
+    run folder's lock stale by its heartbeat (``ampbench.core.runlock``)."""
     import socket
 
-    from ampbench.runlock import owner, pid_alive
+    from ampbench.core.runlock import owner, pid_alive
 
     host, _, pid = str(trial.user_attrs.get("worker", "")).rpartition(":")
     if host == socket.gethostname() and pid.isdigit():
@@ -218,7 +218,7 @@ def quiet_optuna() -> None:
 
 def main(argv, platform: SweepPlatform) -> int:
     """Entry point of a worker process (``argv``: ``<sweep folder> [--index i]``)."""
-    parser = argparse.ArgumentParser(prog="python -m ampbench.cmd_sweep")
+    parser = argparse.ArgumentParser(prog="python -m ampbench.commands.cmd_sweep")
     parser.add_argument("folder", type=Path)
     parser.add_argument("--index", type=int, default=0)
     args = parser.parse_args(argv)

@@ -48,7 +48,7 @@ def run_cli(*args: str, cwd: Path, timeout: float = 600, check: bool = True) -> 
     """Run ``ampbench <args>`` as a user would (a fresh process), returning its output."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.run(
-        [sys.executable, "-m", "ampbench.cli", *args],
+        [sys.executable, "-m", "ampbench.commands.cli", *args],
         cwd=cwd,
         env=env,
         capture_output=True,
@@ -71,7 +71,7 @@ def sigkill_after_first_checkpoint(args: list[str], cwd: Path, run: Path) -> Non
 
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ampbench.cli", "run", *args],
+        [sys.executable, "-m", "ampbench.commands.cli", "run", *args],
         cwd=cwd,
         env=env,
         stdout=subprocess.DEVNULL,

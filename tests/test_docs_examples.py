@@ -8,10 +8,10 @@ import math
 import pytest
 import torch
 
-from ampbench import builders
-from ampbench.compose import compose_run
-from ampbench.runstore import RunStore
-from ampbench.train import train_run
+from ampbench.composition import builders
+from ampbench.composition.compose import compose_run
+from ampbench.core.runstore import RunStore
+from ampbench.composition.train import train_run
 from tests.conftest import REPO
 
 EXAMPLES = REPO / "docs" / "examples"
@@ -46,7 +46,7 @@ pytestmark = pytest.mark.usefixtures("one_thread")  # conftest: tiny nets, one t
 @pytest.fixture
 def td3_wired():
     """TD3 reachable from ampbench's builders as train_td3.py makes it: importing the module
-    registers its schema and its learner (ampbench.plugins.register_learner)."""
+    registers its schema and its learner (ampbench.core.plugins.register_learner)."""
     return _script().load_module()
 
 
@@ -80,7 +80,7 @@ def test_td3_config_is_typed_by_its_schema():
 
 
 def _mean_return(env, policy, episodes: int = 4) -> float:
-    from ampbench.evaluate import mean_episode_return
+    from ampbench.composition.evaluate import mean_episode_return
 
     return mean_episode_return(env, policy, episodes, 200)
 
@@ -263,7 +263,7 @@ def test_new_sweep_space_runs_as_a_sweep_config(tmp_path, monkeypatch):
     import optuna
 
     from ampbench.sweeps import compose as sweep_compose
-    from ampbench.cmd_sweep import sweep_platform
+    from ampbench.commands.cmd_sweep import sweep_platform
     from ampbench.sweeps.runner import run_sweep
 
     config = tmp_path / "config"

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import ast
 import re
-from fnmatch import fnmatch
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -19,52 +18,20 @@ FOLDERS = {
     "analysis": "ampbench.analysis",
 }
 
-# The layer of every module of platform/ (``ampbench.<name>``; ``cmd_*``: each sub-command).
-PLATFORM_LAYERS = {
-    "command": (
-        "cli",
-        "cmd_*",
-        "hydra_job",
-        "study",
-        "study_exec",
-        "study_job",
-        "study_submit",
-        "config_reference",
-    ),
-    "root": (
-        "train",
-        "builders",
-        "evaluate",
-        "warmstart",
-        "launchers",
-        "compose",
-        "validate",
-        "schema",
-        "study_schema",
-    ),
-    "core": (
-        "errors",
-        "plugins",
-        "provenance",
-        "runstore",
-        "runlock",
-        "runlog",
-        "progress",
-        "stop",
-        "cuda_graph",
-    ),
-}
-# Which layers a layer's modules may import (besides the standard library and third-party packages).
-# The other folders are layers of their own: ``ampbench.<folder>.*``.
+# platform/'s layers are its sub-folders (``ampbench.<layer>.<module>``); the other folders are
+# layers of their own (``ampbench.<folder>.*``). Which layers a layer's modules may import
+# (besides the standard library and third-party packages):
+PLATFORM_LAYERS = ("commands", "composition", "core")
 MAY_IMPORT = {
-    "command": ("command", "root", "core", "algorithms", "envs", "sweeps", "analysis"),
-    "root": ("root", "core", "algorithms", "envs"),
+    "commands": ("commands", "composition", "core", "algorithms", "envs", "sweeps", "analysis"),
+    "composition": ("composition", "core", "algorithms", "envs"),
     "algorithms": ("algorithms", "core"),
     "envs": ("envs", "core"),
     "sweeps": ("sweeps", "core"),
     "analysis": ("analysis", "envs", "core"),
     "core": ("core",),
 }
+LAYERS = (*PLATFORM_LAYERS, *(f for f in FOLDERS if f != "platform"))
 
 
 def module_files(folders=tuple(FOLDERS)) -> dict[str, Path]:
@@ -80,16 +47,11 @@ def module_files(folders=tuple(FOLDERS)) -> dict[str, Path]:
 
 
 def layer_of(module: str) -> str | None:
-    """The layer of a dotted module name; None for one the table does not place."""
+    """The layer of a dotted module name; None for one outside every layer (``ampbench.x``)."""
     parts = module.split(".")
     if len(parts) < 2 or parts[0] != "ampbench":
         return None
-    if parts[1] in {f for f in FOLDERS if f != "platform"}:
-        return parts[1]
-    for layer, names in PLATFORM_LAYERS.items():
-        if any(fnmatch(parts[1], pattern) for pattern in names):
-            return layer
-    return None
+    return parts[1] if parts[1] in LAYERS else None
 
 
 def imported(path: Path, module: str, known: set[str]) -> set[str]:
@@ -132,15 +94,10 @@ def violations(files: dict[str, Path]) -> list[str]:
     return bad
 
 
-def test_every_platform_module_has_a_layer():
-    platform = {m.split(".", 1)[1] for m in module_files(("platform",))}
-    unplaced = sorted(m for m in platform if layer_of(f"ampbench.{m}") is None)
-    assert not unplaced, f"decide the layer of these platform modules (PLATFORM_LAYERS): {unplaced}"
-    listed = {n for names in PLATFORM_LAYERS.values() for n in names if "*" not in n}
-    assert not listed - platform, (
-        f"PLATFORM_LAYERS names modules that do not exist: {sorted(listed - platform)}"
-    )
-    assert set(MAY_IMPORT) == set(PLATFORM_LAYERS) | {f for f in FOLDERS if f != "platform"}
+def test_every_platform_module_is_in_a_layer_folder():
+    loose = sorted(m for m in module_files(("platform",)) if layer_of(m) is None)
+    assert not loose, f"platform modules outside commands/, composition/ and core/: {loose}"
+    assert set(MAY_IMPORT) == set(LAYERS)
 
 
 def test_imports_only_go_down():
@@ -152,11 +109,11 @@ def test_an_import_inside_a_function_that_goes_up_is_found(tmp_path):
     # the checker itself: analysis may not import the composition root, even lazily
     src = tmp_path / "view.py"
     src.write_text(
-        "from ampbench.errors import UserError\n\n\ndef record():\n"
-        "    from ampbench.evaluate import evaluate_run\n    from . import gait\n"
+        "from ampbench.core.errors import UserError\n\n\ndef record():\n"
+        "    from ampbench.composition.evaluate import evaluate_run\n    from . import gait\n"
     )
     assert violations({"ampbench.analysis.view": src}) == [
-        "ampbench.analysis.view (analysis) imports ampbench.evaluate (root)"
+        "ampbench.analysis.view (analysis) imports ampbench.composition.evaluate (composition)"
     ]
     src.write_text("def f():\n    import importlib\n    importlib.import_module('ampbench.algorithms.sac')\n")
     assert violations({"ampbench.envs.fake": src}) == [
@@ -180,6 +137,4 @@ def docs_table() -> dict[str, tuple[set[str], tuple[str, ...]]]:
 
 
 def test_the_docs_layer_table_is_this_table():
-    expected = {layer: (set(names), MAY_IMPORT[layer]) for layer, names in PLATFORM_LAYERS.items()}
-    expected |= {f: ({f"ampbench.{f}.*"}, MAY_IMPORT[f]) for f in FOLDERS if f != "platform"}
-    assert docs_table() == expected
+    assert docs_table() == {layer: ({f"ampbench.{layer}.*"}, MAY_IMPORT[layer]) for layer in LAYERS}

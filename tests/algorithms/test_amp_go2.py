@@ -51,8 +51,8 @@ OVERRIDES = [
 
 def style_scores(overrides: list[str], budget_s: float, freeze_policy: bool = False) -> list[float]:
     """Per-iteration style scores of the rollouts: ``ITERATIONS`` of them, or what ``budget_s`` allows."""
-    from ampbench.builders import build_run
-    from ampbench.compose import compose_run
+    from ampbench.composition.builders import build_run
+    from ampbench.composition.compose import compose_run
 
     learner = build_run(compose_run(overrides)).learner
     if freeze_policy:  # the control: only the critic and the discriminator learn

@@ -10,7 +10,7 @@ import torch
 from tensordict import TensorDict
 
 from ampbench.algorithms.graphed import GraphedUpdate, detached
-from ampbench.cuda_graph import _describe
+from ampbench.core.cuda_graph import _describe
 
 cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 

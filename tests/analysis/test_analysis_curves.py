@@ -8,7 +8,7 @@ import pytest
 from tests.analysis._analysis_fixtures import config, metric_rows, write_run
 from ampbench.analysis.curves import curves, write_csv
 from ampbench.analysis.runs import group_runs, load_runs
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 
 
 @pytest.fixture

@@ -13,8 +13,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 from tests.analysis._analysis_fixtures import config, metric_rows, synthetic_rollout, write_run  # noqa: E402
 from tests.analysis._cdp import Browser, chromium_binary, open_page, page_errors  # noqa: E402
 from ampbench.analysis.report import build_report  # noqa: E402
-from ampbench.cli import main as cli_main  # noqa: E402
-from ampbench.errors import UserError  # noqa: E402
+from ampbench.commands.cli import main as cli_main  # noqa: E402
+from ampbench.core.errors import UserError  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tests.analysis._analysis_fixtures import config, metric_rows, synthetic_rollout, write_run
-from ampbench.cli import main as cli_main
+from ampbench.commands.cli import main as cli_main
 from ampbench.envs.go2 import robot
 
 pytest.importorskip("rerun")
@@ -96,9 +96,9 @@ def test_view_records_eval_first_when_missing(tmp_path, monkeypatch):
         np.savez(run_dir / "eval.npz", **go2_rollout(cycles=4))
         return run_dir / "eval.npz"
 
-    import ampbench.evaluate
+    import ampbench.composition.evaluate
 
-    monkeypatch.setattr(ampbench.evaluate, "evaluate_run", fake_evaluate)
+    monkeypatch.setattr(ampbench.composition.evaluate, "evaluate_run", fake_evaluate)
     out = tmp_path / "custom.rrd"
     assert cli_main(["view", str(run), "--out", str(out)]) == 0
     assert calls == [run] and out.is_file()

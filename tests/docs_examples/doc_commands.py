@@ -9,7 +9,7 @@ Fenced code blocks (no language, or bash/sh/shell/console) are read line by line
   seeds and a sweep its first two trials, on at most two workers;
 - gpu / slurm / postgres (or a command with ``scale=full``, ``backend=mjwarp``, ``launcher=slurm``
   without the local executor, a ``postgresql://`` storage): composed, never run -
-  ``ampbench.cmd_run.plan`` for `run` (plus the Hydra launcher plugin's config for SLURM),
+  ``ampbench.commands.cmd_run.plan`` for `run` (plus the Hydra launcher plugin's config for SLURM),
   the sweep config, search space and trial configs for `sweep`;
 - `ampbench dashboard` is never served: its arguments are parsed and its target resolved;
 - `# text` blocks are not commands (not checked).
@@ -331,7 +331,7 @@ def compose_command(kind: str, argv: list[str], cwd: Path) -> None:
         elif sub == "sweep":
             compose_sweep_command(kind, rest)
         else:
-            from ampbench.cli import build_parser, parse_command_line
+            from ampbench.commands.cli import build_parser, parse_command_line
 
             parse_command_line(build_parser(), argv)  # other commands: valid arguments, as main reads them
     finally:
@@ -339,8 +339,8 @@ def compose_command(kind: str, argv: list[str], cwd: Path) -> None:
 
 
 def compose_run_command(kind: str, rest: list[str]) -> None:
-    from ampbench.cmd_run import plan
-    from ampbench.launchers import hydra_launcher_overrides
+    from ampbench.commands.cmd_run import plan
+    from ampbench.composition.launchers import hydra_launcher_overrides
 
     if kind == "gpu" and not any(a.startswith("scale=") for a in rest):
         rest = rest + ["scale=full"]  # what a machine with CUDA picks
@@ -349,7 +349,7 @@ def compose_run_command(kind: str, rest: list[str]) -> None:
     warm = [a for a in rest if a.startswith("init_from=") and not Path(a.split("=", 1)[1]).exists()]
     p = plan([a for a in rest if a not in warm])
     if warm:
-        from ampbench.compose import compose_run
+        from ampbench.composition.compose import compose_run
 
         cfg = compose_run(p.jobs[0] + warm)
         assert cfg.init_from == warm[0].split("=", 1)[1]
@@ -367,8 +367,8 @@ def compose_hydra_launcher(job: list[str], hydra_overrides: list[str]) -> None:
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from ampbench import schema
-    from ampbench.compose import CONFIG_DIR
+    from ampbench.composition import schema
+    from ampbench.composition.compose import CONFIG_DIR
 
     schema.register()
     GlobalHydra.instance().clear()
@@ -385,7 +385,7 @@ def compose_hydra_launcher(job: list[str], hydra_overrides: list[str]) -> None:
 
 
 def compose_sweep_command(kind: str, rest: list[str]) -> None:
-    from ampbench.compose import compose_run
+    from ampbench.composition.compose import compose_run
     from ampbench.sweeps.compose import compose_sweep, split_tokens
     from ampbench.sweeps.space import parse_space
     from ampbench.sweeps.trial import validate_space
@@ -402,8 +402,8 @@ def compose_sweep_command(kind: str, rest: list[str]) -> None:
 
 
 def check_dashboard(args: list[str], cwd: Path) -> None:
-    from ampbench.cli import build_parser
-    from ampbench.cmd_dashboard import storage_url
+    from ampbench.commands.cli import build_parser
+    from ampbench.commands.cmd_dashboard import storage_url
 
     ns = build_parser().parse_args(["dashboard", *args])
     target = ns.target if "://" in ns.target or ns.target.startswith("journal:") else str(cwd / ns.target)

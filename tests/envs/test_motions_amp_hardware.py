@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from ampbench.cli import main
+from ampbench.commands.cli import main
 from ampbench.envs.go2 import robot
 from ampbench.envs.motions.amp_hardware import read_amp_hardware
 from ampbench.envs.motions.clip import MotionClip
@@ -212,8 +212,8 @@ def test_bad_file_is_one_line_error_and_writes_nothing(tmp_path, capsys, case):
 
 
 def test_motion_weight_is_the_sampling_weight(tmp_path):
-    from ampbench.builders import build_motion_library
-    from ampbench.compose import compose_run
+    from ampbench.composition.builders import build_motion_library
+    from ampbench.composition.compose import compose_run
 
     walk, trot = load_clip("walk"), load_clip("trot")
     a = write_file(tmp_path / "a.json", frames_of(walk), weight=3)

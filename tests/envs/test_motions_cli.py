@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ampbench.cli import main
+from ampbench.commands.cli import main
 from ampbench.envs.motions.clip import MotionClip
 from ampbench.envs.motions.gait import generate, trot_config
 from ampbench.envs.motions.library import CLIP_DIR

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from ampbench.builders import build_motion_library, typed
-from ampbench.compose import CONFIG_DIR, compose_run
+from ampbench.composition.builders import build_motion_library, typed
+from ampbench.composition.compose import CONFIG_DIR, compose_run
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2_env import build_scene

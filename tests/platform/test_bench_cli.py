@@ -159,7 +159,7 @@ def test_bench_replay_bad_input(cli, tmp_path):
 
 NOISY_BENCH = """
 import argparse, os
-import ampbench.cmd_bench as B
+import ampbench.commands.cmd_bench as B
 
 def noisy(args):
     print("Warp 1.19.0 initialized:")  # Python-level, as warp's banner

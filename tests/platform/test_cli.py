@@ -7,7 +7,7 @@ import pytest
 import torch
 import yaml
 
-from ampbench.runstore import read_metrics
+from ampbench.core.runstore import read_metrics
 from tests.conftest import sigkill_after_first_checkpoint
 
 

@@ -3,7 +3,7 @@ experiment names for report / eval / view / init_from, ls columns."""
 
 import pytest
 
-from ampbench.cli import main
+from ampbench.commands.cli import main
 from tests.conftest import GO2_TINY_SAC_AMP, PENDULUM_SAC
 
 TINY = [o for o in PENDULUM_SAC if not o.startswith(("total_env_steps=", "log."))] + [
@@ -98,8 +98,8 @@ def test_eval_takes_an_experiment_name_and_evaluates_every_seed(go2_exp, monkeyp
 
 
 def test_a_run_name_as_ls_shows_it_resolves_under_runs_dir(go2_exp, tmp_path, monkeypatch):
-    from ampbench.runstore import resolve_folder
-    from ampbench.warmstart import resolve_init_from
+    from ampbench.core.runstore import resolve_folder
+    from ampbench.composition.warmstart import resolve_init_from
 
     monkeypatch.chdir(go2_exp)
     assert resolve_folder("g") == go2_exp.joinpath("runs/g").relative_to(go2_exp)

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from ampbench.compose import compose_run, expand_ranges, override_files, split_sweeps
-from ampbench.errors import UserError
+from ampbench.composition.compose import compose_run, expand_ranges, override_files, split_sweeps
+from ampbench.core.errors import UserError
 
 
 def test_seed_range_is_inclusive():

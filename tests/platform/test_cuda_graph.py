@@ -1,8 +1,8 @@
-"""The capture helper's warm-up (platform/cuda_graph.py), on the CPU: capture itself needs CUDA."""
+"""The capture helper's warm-up (platform/core/cuda_graph.py), on the CPU: capture itself needs CUDA."""
 
 import torch
 
-from ampbench.cuda_graph import warm_up
+from ampbench.core.cuda_graph import warm_up
 
 
 def test_warm_up_leaves_buffers_and_the_random_stream_as_they_were():

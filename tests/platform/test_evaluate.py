@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from ampbench.errors import UserError
-from ampbench.evaluate import evaluate_run, terrain_cell
+from ampbench.core.errors import UserError
+from ampbench.composition.evaluate import evaluate_run, terrain_cell
 from tests.conftest import GO2_TINY_SAC_AMP
 
 # A tiny but real AMP+SAC wave run on the CPU (seconds), and a short eval schedule (0.6 s).

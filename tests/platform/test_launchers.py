@@ -3,7 +3,7 @@
 import pytest
 from omegaconf import OmegaConf
 
-from ampbench.launchers import device_for_worker, hydra_launcher_overrides, job_device
+from ampbench.composition.launchers import device_for_worker, hydra_launcher_overrides, job_device
 
 EIGHT = [f"cuda:{i}" for i in range(8)]
 
@@ -29,7 +29,7 @@ def test_job_device_spreads_only_parallel_auto_jobs():
 def test_visible_devices_follow_cuda_visible_devices(monkeypatch):
     import torch
 
-    import ampbench.launchers as L
+    import ampbench.composition.launchers as L
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
     monkeypatch.setattr(torch.cuda, "device_count", lambda: 3)  # what CUDA_VISIBLE_DEVICES=2,5,7 gives

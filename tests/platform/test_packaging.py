@@ -18,11 +18,11 @@ def test_stdlib_platform_importable_from_project_root():
 def test_ampbench_imports_from_its_folders():
     import ampbench.algorithms
     import ampbench.analysis
-    import ampbench.cli
+    import ampbench.commands.cli
     import ampbench.envs
     import ampbench.sweeps
 
-    assert ampbench.cli.__file__.endswith("platform/cli.py")
+    assert ampbench.commands.cli.__file__.endswith("platform/commands/cli.py")
     assert ampbench.algorithms.__file__.endswith("algorithms/__init__.py")
 
 

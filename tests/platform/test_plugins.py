@@ -1,4 +1,4 @@
-"""The learner registry (ampbench.plugins): built-in learners and plugins' learners in one place."""
+"""The learner registry (ampbench.core.plugins): built-in learners and plugins' learners in one place."""
 
 from __future__ import annotations
 
@@ -10,10 +10,12 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from ampbench import builders, plugins
+from ampbench.composition import builders
+
+from ampbench.core import plugins
 from ampbench.algorithms.config import AMPConfig, PPOConfig, ReplayConfig, SACConfig
-from ampbench.compose import compose_run
-from ampbench.errors import UserError
+from ampbench.composition.compose import compose_run
+from ampbench.core.errors import UserError
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # conftest: tiny nets, one thread
 
@@ -101,7 +103,7 @@ def test_builtin_algos_build_through_the_registry(algo, kind):
 def test_a_plugin_file_registers_its_learner(tmp_path, monkeypatch, restore_registry):
     plugin = tmp_path / "toy_plugin.py"
     plugin.write_text(
-        "from ampbench.plugins import register_learner\n"
+        "from ampbench.core.plugins import register_learner\n"
         "class ToySchema: pass\n"
         "register_learner(ToySchema, lambda env, algo, amp, seed: ('toy', seed))\n"
     )

@@ -5,7 +5,7 @@ import re
 import pytest
 from omegaconf import OmegaConf
 
-from ampbench.compose import compose_run
+from ampbench.composition.compose import compose_run
 from tests.conftest import REPO
 
 LEARNERS = ("sac_amp", "ppo_amp", "sac", "ppo")
@@ -62,7 +62,7 @@ def test_no_preset_is_the_default_preset_and_the_command_line_wins():
 
 
 def test_unknown_preset_is_a_one_line_error():
-    from ampbench.errors import UserError
+    from ampbench.core.errors import UserError
 
     with pytest.raises(UserError, match="preset"):
         compose_run(["preset=nosuch"])

@@ -8,8 +8,8 @@ import re
 import torch
 from omegaconf import OmegaConf
 
-from ampbench.builders import build_env
-from ampbench.compose import compose_run
+from ampbench.composition.builders import build_env
+from ampbench.composition.compose import compose_run
 from tests.conftest import REPO
 from tests.platform.test_preset import _flat, _yaml_text
 

@@ -1,4 +1,4 @@
-"""The run folder's writer lock (ampbench.runlock) and the run store's failure-safe writes."""
+"""The run folder's writer lock (ampbench.core.runlock) and the run store's failure-safe writes."""
 
 import errno
 import json
@@ -11,9 +11,9 @@ import time
 import pytest
 import torch
 
-from ampbench.errors import UserError
-from ampbench.runlock import LOCK_FILE, LockLost, RunLock, RunLocked, ensure_free, owner
-from ampbench.runstore import atomic_write_bytes, first_mismatch, remove_temp_files, RunStore
+from ampbench.core.errors import UserError
+from ampbench.core.runlock import LOCK_FILE, LockLost, RunLock, RunLocked, ensure_free, owner
+from ampbench.core.runstore import atomic_write_bytes, first_mismatch, remove_temp_files, RunStore
 
 
 def _dead_pid() -> int:

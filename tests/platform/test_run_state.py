@@ -10,7 +10,7 @@ import time
 
 import torch
 
-from ampbench.runstore import RunStore, read_metrics
+from ampbench.core.runstore import RunStore, read_metrics
 from tests.conftest import PENDULUM_SAC
 
 TINY = [a for a in PENDULUM_SAC if a != "--quiet"]
@@ -40,9 +40,9 @@ def _harness(tmp_path, body: str) -> subprocess.CompletedProcess:
         textwrap.dedent(f"""
         import json, os, random, signal, sys, threading
         from pathlib import Path
-        from ampbench.compose import compose_run
-        from ampbench.errors import RunInterrupted
-        import ampbench.train as train
+        from ampbench.composition.compose import compose_run
+        from ampbench.core.errors import RunInterrupted
+        import ampbench.composition.train as train
         TINY = {TINY!r}
     """)
         + textwrap.dedent(body)
@@ -153,7 +153,7 @@ def test_lock_refuses_a_second_writer_then_sigterm_and_resume_lose_no_row(tmp_pa
     args += ["log.interval=10", "log.checkpoint_interval=50", "experiment=lk", "--quiet"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ampbench.cli", "run", *args, "total_env_steps=1000000"],
+        [sys.executable, "-m", "ampbench.commands.cli", "run", *args, "total_env_steps=1000000"],
         cwd=tmp_path,
         env=env,
         stdout=subprocess.DEVNULL,

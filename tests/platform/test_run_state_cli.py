@@ -1,6 +1,6 @@
 """Bad input to `ampbench run` / `resume` / `unlock`: exit 2, one line naming the value, nothing written.
 
-In-process (``ampbench.cli.main``): these fail while composing, before anything trains.
+In-process (``ampbench.commands.cli.main``): these fail while composing, before anything trains.
 """
 
 import json
@@ -8,7 +8,7 @@ import json
 import pytest
 import torch
 
-from ampbench.cli import main
+from ampbench.commands.cli import main
 from tests.conftest import PENDULUM_SAC
 
 GO2 = ["backend=mujoco", "total_env_steps=8"]
@@ -84,7 +84,7 @@ def test_bad_go2_input_is_refused_before_the_folder(tmp_path, monkeypatch, capsy
 
 
 def test_a_path_with_dots_or_equals_is_a_path_not_a_range(tmp_path, monkeypatch):
-    from ampbench.compose import expand_ranges
+    from ampbench.composition.compose import expand_ranges
 
     assert expand_ranges(["seed=0..2"]) == ["seed=0,1,2"]
     assert expand_ranges(["experiment=a..b/c"]) == ["experiment=a..b/c"]

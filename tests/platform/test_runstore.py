@@ -6,8 +6,8 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from ampbench.errors import UserError
-from ampbench.runstore import MetricsWriter, RunStore, atomic_write_text, read_metrics
+from ampbench.core.errors import UserError
+from ampbench.core.runstore import MetricsWriter, RunStore, atomic_write_text, read_metrics
 
 
 def test_metrics_rows_append_and_widen(tmp_path):

@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ampbench.errors import UserError
-from ampbench.runstore import read_metrics
-from ampbench.study import build_plan
+from ampbench.core.errors import UserError
+from ampbench.core.runstore import read_metrics
+from ampbench.commands.study import build_plan
 
 STUDY = Path("runs/studies/smoke")
 
@@ -140,7 +140,7 @@ def test_sigkill_of_the_study_and_of_a_run_then_rerun_completes_each_run_once(cl
     ]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     study = subprocess.Popen(
-        [sys.executable, "-m", "ampbench.cli", *args],
+        [sys.executable, "-m", "ampbench.commands.cli", *args],
         cwd=tmp_path,
         env=env,
         stdout=subprocess.DEVNULL,
@@ -179,8 +179,8 @@ def test_sigkill_of_the_study_and_of_a_run_then_rerun_completes_each_run_once(cl
 
 
 def test_run_owner_sees_live_processes_only(tmp_path):
-    from ampbench.runlock import proc_start
-    from ampbench.study_exec import PENDING, RUNNING, _write_job, run_owner, run_state
+    from ampbench.core.runlock import proc_start
+    from ampbench.commands.study_exec import PENDING, RUNNING, _write_job, run_owner, run_state
 
     plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}"])
     run = plan.runs[0]
@@ -207,7 +207,7 @@ GiB = 2**30
 
 
 def test_packing_check_against_the_free_memory_of_each_card():
-    from ampbench.study_exec import check_memory
+    from ampbench.commands.study_exec import check_memory
 
     free = {0: 40 * GiB, 1: 25 * GiB}.__getitem__
     check_memory(2, [0, 1], lambda: (12 * GiB, "a probe"), free, "study.runs_per_gpu")  # 24 GiB fits both
@@ -232,7 +232,7 @@ def _finished(plan, run, peak):
 
 
 def test_a_finished_run_s_peak_is_used_else_one_probe_per_arm(tmp_path):
-    from ampbench.study_exec import study_peak
+    from ampbench.commands.study_exec import study_peak
 
     probed = []
 
@@ -261,7 +261,7 @@ def test_a_finished_run_s_peak_is_used_else_one_probe_per_arm(tmp_path):
 
 
 def test_a_run_s_footprint_is_torch_s_reserve_plus_the_cuda_context():
-    from ampbench.study_exec import footprint
+    from ampbench.commands.study_exec import footprint
 
     # the H100 run of 2026-12-22: 13.7 GiB of tensors at peak, 15.43 GiB reserved, 16.39 GiB in use
     new = {"peak_gpu_memory_bytes": int(13.7 * GiB), "peak_gpu_reserved_bytes": int(15.43 * GiB)}
@@ -273,7 +273,7 @@ def test_a_run_s_footprint_is_torch_s_reserve_plus_the_cuda_context():
 
 
 def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
-    from ampbench.study_exec import visible_device
+    from ampbench.commands.study_exec import visible_device
 
     monkeypatch.delenv("CUDA_VISIBLE_DEVICES", raising=False)
     assert visible_device(1) == "1"
@@ -284,7 +284,7 @@ def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
 def test_cpu_slots_skip_the_memory_check(tmp_path, monkeypatch):
     import torch
 
-    import ampbench.study_exec as X
+    import ampbench.commands.study_exec as X
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     monkeypatch.setattr(X, "probe_peak", lambda *a: pytest.fail("no probe on the CPU"))
@@ -295,7 +295,7 @@ def test_cpu_slots_skip_the_memory_check(tmp_path, monkeypatch):
 def test_cuda_slots_k_per_card_after_the_check(tmp_path, monkeypatch):
     import torch
 
-    import ampbench.study_exec as X
+    import ampbench.commands.study_exec as X
 
     plan = build_plan(
         ["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=2", "study.gpus=[1,3]"]

@@ -5,7 +5,7 @@ import json
 
 import torch
 
-from ampbench.runstore import read_metrics
+from ampbench.core.runstore import read_metrics
 from tests.conftest import sigkill_after_first_checkpoint
 
 

@@ -9,9 +9,9 @@ import json
 
 import pytest
 
-from ampbench.launchers import compose_job
-from ampbench.runstore import read_metrics
-from ampbench.study import build_plan, validate
+from ampbench.composition.launchers import compose_job
+from ampbench.core.runstore import read_metrics
+from ampbench.commands.study import build_plan, validate
 
 LEARNERS = {"sac_amp": "sac_amp_frozen", "ppo_amp": "ppo_amp_frozen"}
 BUDGET = {"sac_amp": 48_000, "ppo_amp": 96_000}  # transitions per run, learner and control alike
@@ -78,7 +78,7 @@ def test_cpu_flat_run_config_is_the_cpu_scale_go2_on_flat_ground(learner):
 
 def _changes(overrides: list[str], iterations: int = 6) -> tuple[float, float]:
     """Largest change of any actor weight and of any discriminator weight over a few iterations."""
-    from ampbench.builders import build_run
+    from ampbench.composition.builders import build_run
 
     learner = build_run(compose_job(overrides)).learner
     actor = learner.actor_net if hasattr(learner, "actor_net") else learner.actor  # PPO's / SAC's acting net

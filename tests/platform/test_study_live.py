@@ -7,9 +7,9 @@ import sys
 
 from rich.console import Console
 
-from ampbench.cmd_study import LiveStatus
-from ampbench.study import build_plan, write_plan
-from ampbench import study_exec
+from ampbench.commands.cmd_study import LiveStatus
+from ampbench.commands.study import build_plan, write_plan
+from ampbench.commands import study_exec
 
 
 def test_live_table_shows_every_run_and_is_redrawn_from_the_folder(tmp_path):

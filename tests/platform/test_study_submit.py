@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ampbench.errors import UserError
-from ampbench.study import build_plan
+from ampbench.core.errors import UserError
+from ampbench.commands.study import build_plan
 
 STUDY = Path("runs/studies/smoke")
 LOCAL = ["launcher=slurm", "launcher.local_executor=true", "launcher.timeout_min=30"]
@@ -27,8 +27,8 @@ def test_the_launcher_is_execution_not_plan(tmp_path):
 
 
 def test_a_live_submission_owns_its_run_until_its_exit_code_is_recorded(tmp_path):
-    from ampbench.study_exec import _write_job, run_owner
-    from ampbench.study_submit import SUBMIT_FILE
+    from ampbench.commands.study_exec import _write_job, run_owner
+    from ampbench.commands.study_submit import SUBMIT_FILE
 
     d = tmp_path / "run"
     d.mkdir()

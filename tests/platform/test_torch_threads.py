@@ -2,9 +2,9 @@
 
 import pytest
 
-from ampbench.builders import torch_threads
-from ampbench.compose import compose_run
-from ampbench.errors import UserError
+from ampbench.composition.builders import torch_threads
+from ampbench.composition.compose import compose_run
+from ampbench.core.errors import UserError
 
 
 def test_auto_is_one_thread_or_omp_num_threads(monkeypatch):

@@ -45,7 +45,7 @@ def test_dashboard_answers_api_studies(tmp_path, as_url):
     port = _free_port()
     target = url if as_url else str(tmp_path)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ampbench.cli", "dashboard", target, "--port", str(port)],
+        [sys.executable, "-m", "ampbench.commands.cli", "dashboard", target, "--port", str(port)],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -62,7 +62,7 @@ def test_dashboard_answers_api_studies(tmp_path, as_url):
 
 def test_dashboard_bad_target_exits_2(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "ampbench.cli", "dashboard", str(tmp_path / "nope")],
+        [sys.executable, "-m", "ampbench.commands.cli", "dashboard", str(tmp_path / "nope")],
         capture_output=True,
         text=True,
         timeout=120,

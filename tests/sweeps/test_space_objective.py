@@ -8,7 +8,7 @@ import optuna
 import pandas as pd
 import pytest
 
-from ampbench.errors import RunPruned, UserError
+from ampbench.core.errors import RunPruned, UserError
 from ampbench.sweeps.objective import PruningCallback, check_objective, normalise, reduce_metric
 from ampbench.sweeps.space import parse_param, parse_space, to_overrides
 

@@ -10,7 +10,7 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
-from ampbench.errors import UserError
+from ampbench.core.errors import UserError
 from ampbench.sweeps.config import SweepConfig
 from ampbench.sweeps.sensitivity import check_importance, write_sensitivity
 from ampbench.sweeps.space import parse_space
@@ -154,7 +154,7 @@ def test_sensitivity_with_too_few_trials_says_so(tmp_path):
 
 
 def test_storage_password_stays_out_of_sweep_yaml_and_meta(tmp_path, monkeypatch):
-    from ampbench.provenance import command
+    from ampbench.core.provenance import command
     from ampbench.sweeps.config import SweepConfig
     from ampbench.sweeps.worker import PASSWORD_ENV, STORAGE_ENV, read_spec, storage_with_secret, write_spec
 

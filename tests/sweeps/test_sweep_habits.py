@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from optuna.trial import TrialState
 
-from ampbench.cmd_sweep import sweep_platform
+from ampbench.commands.cmd_sweep import sweep_platform
 
 pytestmark = pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
 
@@ -64,7 +64,7 @@ def test_a_trial_past_its_time_limit_is_pruned_and_says_why(tmp_path, capsys):
 
 
 def test_a_non_positive_time_limit_is_refused_before_the_folder(tmp_path):
-    from ampbench.errors import UserError
+    from ampbench.core.errors import UserError
 
     with pytest.raises(UserError, match=r"sweep.trial_timeout_s=0: must be > 0"):
         _prepare(tmp_path / "s", "sweep.trial_timeout_s=0")

@@ -7,8 +7,8 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from ampbench.cmd_sweep import sweep_platform
-from ampbench.errors import UserError
+from ampbench.commands.cmd_sweep import sweep_platform
+from ampbench.core.errors import UserError
 from ampbench.sweeps.runner import launch_workers, worker_env
 from ampbench.sweeps.space import parse_space
 from ampbench.sweeps.trial import SweepPlatform, validate_space
@@ -25,7 +25,7 @@ def test_each_worker_sees_only_its_own_gpu(monkeypatch):
 
 
 def test_worker_processes_run_the_platforms_worker_command(tmp_path):
-    assert sweep_platform().worker_command[1:] == ("-m", "ampbench.cmd_sweep")
+    assert sweep_platform().worker_command[1:] == ("-m", "ampbench.commands.cmd_sweep")
     with pytest.raises(ValueError, match="no worker command"):
         launch_workers(tmp_path, 2, SweepPlatform(compose=OmegaConf.create, train=print))
 

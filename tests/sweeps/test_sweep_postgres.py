@@ -144,7 +144,7 @@ def test_four_workers_on_postgres_survive_a_sigkill_and_keep_the_password_out(po
     cmd = [
         sys.executable,
         "-m",
-        "ampbench.cli",
+        "ampbench.commands.cli",
         "sweep",
         "sweep=pendulum_smoke",
         f"sweep.folder={folder}",

@@ -15,8 +15,8 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
-from ampbench.cmd_sweep import sweep_platform
-from ampbench.runstore import read_metrics as read_run_metrics
+from ampbench.commands.cmd_sweep import sweep_platform
+from ampbench.core.runstore import read_metrics as read_run_metrics
 from tests.conftest import SWEEP_TRIAL
 
 pytestmark = [pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning"), pytest.mark.slow]
@@ -31,7 +31,7 @@ def sweep_cli(folder: Path, *extra: str, cwd: Path, wait: bool = True, steps: in
     cmd = [
         sys.executable,
         "-m",
-        "ampbench.cli",
+        "ampbench.commands.cli",
         "sweep",
         "sweep=pendulum_smoke",
         f"sweep.folder={folder}",

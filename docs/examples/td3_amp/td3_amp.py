@@ -32,7 +32,7 @@ from ampbench.algorithms.base import (
 )
 from ampbench.algorithms.config import AMPConfig, MLPConfig
 from ampbench.algorithms.networks import build_mlp, load_widened
-from ampbench.plugins import register_learner
+from ampbench.core.plugins import register_learner
 
 
 @dataclass

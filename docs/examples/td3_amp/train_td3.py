@@ -40,8 +40,8 @@ def overrides_for(args: list[str]) -> list[str]:
 
 
 def main(args: list[str]) -> int:
-    from ampbench.compose import compose_run
-    from ampbench.train import train_run
+    from ampbench.composition.compose import compose_run
+    from ampbench.composition.train import train_run
 
     load_module()
     cfg = compose_run(overrides_for(args))

@@ -1,0 +1,422 @@
+"""Executing a study's plan: one process per run, in dependency order, never a run twice.
+
+Each run is trained (or resumed) and evaluated by ``python -m ampbench.commands.study_job <study> <id>``
+in its own process, so that a SIGKILL of the study leaves every run resumable; the study
+only decides what starts when. Before starting a run it asks who owns the run folder
+(``run_owner``): a live process of an earlier, killed study command is waited for, not doubled.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from fnmatch import fnmatch
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+from ampbench.core.errors import UserError
+from ampbench.core.runlock import DEFAULT_STALE_S, owner, pid_alive, proc_start
+from ampbench.core.runstore import RunStore, atomic_write_text
+from ampbench.commands.study import RunSpec, StudyPlan
+
+JOB_FILE = "study_job.json"  # who runs a study's run: host, pid, start, exit code
+DONE, FAILED, BLOCKED, PENDING, RUNNING = "done", "failed", "blocked", "pending", "running"
+INTERRUPTED, NOT_SELECTED = "interrupted", "not selected"
+
+
+def _alive(pid: int, start: str) -> bool:
+    """The run lock's liveness test, and a zombie (exited, not yet reaped by its new parent) is gone."""
+    if not pid_alive(pid):
+        return False
+    try:
+        if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+            return False
+    except (OSError, IndexError):
+        pass
+    now = proc_start(pid)
+    return not (start and now and now != start)
+
+
+def run_owner(run_dir: Path) -> Optional[str]:
+    """Who is running this run now (a description), or None: the one place that decides.
+
+    The study's own job file names the process it started; the run's writer lock
+    (ampbench.core.runlock, where present) names the trainer, also one started by hand.
+    """
+    from ampbench.commands.study_submit import submission_owner
+
+    job = read_job(run_dir)
+    queued = submission_owner(run_dir, job)  # launcher=slurm: a job queued or running anywhere
+    if queued is not None:
+        return queued
+    if job and job.get("exit_code") is None and job.get("host") == socket.gethostname():
+        if _alive(int(job.get("pid", 0)), job.get("proc_start", "")):
+            return f"pid {job['pid']}"
+    # another host's process (a shared folder) shows only through the lock's heartbeat
+    lock = owner(run_dir)
+    if lock is not None and lock.stale_reason(DEFAULT_STALE_S) is None:
+        return lock.describe()
+    return None
+
+
+def read_job(run_dir: Path) -> dict:
+    try:
+        return json.loads((Path(run_dir) / JOB_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _write_job(run_dir: Path, **fields) -> None:
+    atomic_write_text(Path(run_dir) / JOB_FILE, json.dumps({**read_job(run_dir), **fields}))
+
+
+def run_state(plan: StudyPlan, run: RunSpec) -> str:
+    """pending (to start or resume), running (someone owns it), done, failed."""
+    d = plan.run_dir(run)
+    if run_owner(d) is not None:
+        return RUNNING
+    status = RunStore(d).meta().get("status") if d.exists() else None
+    if status == "completed":
+        return DONE if (not run.rollout or (d / "eval.npz").is_file()) else PENDING
+    if status in ("failed", "diverged", "pruned"):
+        return FAILED
+    code = read_job(d).get("exit_code")
+    if code is not None and code > 0 and status != "interrupted":
+        return FAILED  # the job ended badly without a status (e.g. its config failed to build)
+    return PENDING  # new, interrupted, or killed by a signal (status still `running`): resume
+
+
+def retry(plan: StudyPlan, run: RunSpec) -> None:
+    """Move a failed run aside (kept under <study>/.failed/) so that it starts over."""
+    d = plan.run_dir(run)
+    dest = plan.folder / ".failed" / f"{run.id.replace('/', '__')}-{time.strftime('%Y%m%d-%H%M%S')}"
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    shutil.move(str(d), str(dest))
+
+
+@dataclass
+class Slot:
+    gpu: Optional[int] = None  # CUDA_VISIBLE_DEVICES of the process, None on CPU
+    proc: Optional[subprocess.Popen] = None
+    run: Any = None  # the study's RunSpec, or `ampbench run`'s job index
+
+
+def slots_for(max_parallel: int, runs_per_gpu: int, gpus: Optional[list[int]]) -> list[Slot]:
+    """max_parallel slots on CPU; runs_per_gpu per card of ``gpus`` (None: all visible) on CUDA.
+
+    The one slot layout of a study and of a packed `ampbench run` multirun (run.runs_per_gpu)."""
+    import torch
+
+    if not torch.cuda.is_available():
+        return [Slot() for _ in range(max_parallel)]
+    gpus = gpus if gpus is not None else list(range(torch.cuda.device_count()))
+    return [Slot(gpu=g) for g in gpus for _ in range(runs_per_gpu)]
+
+
+def start_process(slot: Slot, argv: list[str], log_path: Optional[Path]) -> subprocess.Popen:
+    """A run's own process in its slot, pinned to the slot's card (CUDA_VISIBLE_DEVICES); its
+    output to ``log_path`` (None: this process's), in a session of its own (a Ctrl-C of the
+    terminal reaches the parent only, which stops its runs gracefully)."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    if slot.gpu is not None:
+        env["CUDA_VISIBLE_DEVICES"] = visible_device(slot.gpu)
+    if log_path is None:
+        return subprocess.Popen(argv, env=env, start_new_session=True)
+    with open(log_path, "ab") as out:
+        return subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+
+
+def visible_device(gpu: int) -> str:
+    """CUDA_VISIBLE_DEVICES of a child pinned to card ``gpu`` as this process numbers it: under a
+    CUDA_VISIBLE_DEVICES of its own (a device call, a SLURM allocation), the gpu-th entry of it."""
+    seen = [d.strip() for d in os.environ.get("CUDA_VISIBLE_DEVICES", "").split(",") if d.strip()]
+    return seen[gpu] if gpu < len(seen) else str(gpu)
+
+
+def make_slots(plan: StudyPlan, only: Optional[list[str]] = None) -> list[Slot]:
+    """The study's slots (slots_for), after the packing memory check on CUDA."""
+    cfg = plan.cfg
+    slots = slots_for(cfg.max_parallel, cfg.runs_per_gpu, cfg.gpus)
+    gpus = sorted({s.gpu for s in slots if s.gpu is not None})
+    if gpus:
+        runs = [r for r in plan.runs if not only or any(fnmatch(r.id, p) for p in only)]
+        check_memory(
+            cfg.runs_per_gpu,
+            gpus,
+            lambda: study_peak(plan, runs, lambda ov: probe_peak(ov, gpus[0])),
+            gpu_free_bytes,
+            "study.runs_per_gpu",
+        )
+    return slots
+
+
+# -- packing: k runs on a card only where k times one run's peak GPU memory fits ------------------
+PROBE_SECONDS = 20.0  # the probe's training time: past SAC's warm-up and PPO's first iterations on a GPU
+
+
+def gpu_free_bytes(gpu: int) -> int:
+    import torch
+
+    return int(torch.cuda.mem_get_info(gpu)[0])
+
+
+def check_memory(
+    k: int,
+    gpus: list[int],
+    peak: Callable[[], Optional[tuple[int, str]]],
+    free: Callable[[int], int],
+    knob: str,
+) -> None:
+    """A clear error when k runs of ``peak()`` bytes each exceed a card's ``free(gpu)`` bytes.
+
+    ``peak()`` is asked only when there is a card: (bytes, where the number comes from: a
+    finished run, or a probe), or None (nothing to go by: no check).
+    """
+    if not gpus:
+        return
+    found = peak()
+    if found is None:
+        return
+    one, source = found
+    need = k * one
+    for g in gpus:
+        have = free(g)
+        if need > have:
+            raise UserError(
+                f"{knob}={k} runs of {one / 2**30:.1f} GiB each ({source}) need {need / 2**30:.1f} GiB, "
+                f"GPU {g} has {have / 2**30:.1f} GiB free: lower {knob}"
+            )
+
+
+# A process's CUDA context and libraries (cuBLAS, MuJoCo Warp's modules) beside torch's allocator:
+# 0.96 GiB in the H100 OOM report of 2026-12-22 (16.39 GiB in use, 15.43 reserved by torch)
+CUDA_CONTEXT_BYTES = 1 << 30
+
+
+def footprint(meta: dict) -> Optional[int]:
+    """The card memory one run of this meta.json needs: torch's peak reserve (else its peak of live
+    tensors, all older runs recorded) plus the CUDA context. Tensors alone undercount: five AMP+SAC
+    runs of 13.7 GiB peak tensors each passed the check on an H100 and ran out of memory at 16.4 GiB
+    each."""
+    peak = meta.get("peak_gpu_reserved_bytes") or meta.get("peak_gpu_memory_bytes")
+    return int(peak) + CUDA_CONTEXT_BYTES if peak else None
+
+
+def recorded_peak(run_dirs) -> Optional[int]:
+    """The largest footprint the finished runs among these folders recorded in meta.json."""
+    peaks = [footprint(RunStore(d).meta()) for d in run_dirs if (Path(d) / "meta.json").is_file()]
+    peaks = [p for p in peaks if p]
+    return max(peaks) if peaks else None
+
+
+def study_peak(plan: StudyPlan, runs: list[RunSpec], probe=None) -> Optional[tuple[int, str]]:
+    """The study's largest recorded peak; before any, with packing, a probe of each arm to start."""
+    found = recorded_peak([plan.run_dir(r) for r in plan.runs])
+    if found is not None:
+        return found, "the study's largest recorded peak, with the CUDA context"
+    if plan.cfg.runs_per_gpu <= 1:  # one run per card: nothing to pack, no probe's minutes spent
+        return None
+    probe = probe or probe_peak
+    firsts = {r.arm: r for r in reversed(runs)}  # one run per arm (the arms' sizes differ, seeds do not)
+    peaks = {arm: probe(r.overrides) for arm, r in sorted(firsts.items())}
+    if not peaks:
+        return None
+    arm = max(peaks, key=peaks.get)
+    return peaks[arm], f"a {PROBE_SECONDS:.0f}-s probe of arm {arm}"
+
+
+def probe_peak(overrides: list[str], gpu: int = 0) -> int:
+    """Train the run's config for PROBE_SECONDS in a throw-away folder on ``gpu``; its peak memory."""
+    import tempfile
+
+    dropped = (
+        "runs_dir",
+        "experiment",
+        "run_name",
+        "init_from",
+        "resume",
+        "budget.seconds",
+        "eval.interval",
+        "log.progress",
+    )
+    keep = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") not in dropped]
+    with tempfile.TemporaryDirectory(prefix="ampbench-probe-") as tmp:
+        ov = [
+            *keep,
+            f"runs_dir={tmp}",
+            "experiment=probe",
+            f"budget.seconds={PROBE_SECONDS}",
+            "eval.interval=0",
+            "log.progress=false",
+        ]
+        proc = subprocess.run(
+            [sys.executable, "-m", "ampbench.commands.cmd_run", "probe", *ov],
+            capture_output=True,
+            text=True,
+            env={**os.environ, "CUDA_VISIBLE_DEVICES": visible_device(gpu)},
+        )
+        peak = footprint(RunStore(Path(tmp) / "probe" / "probe").meta())
+        if proc.returncode != 0 or not peak:
+            last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+            raise UserError(
+                f"the GPU memory probe (a {PROBE_SECONDS:.0f}-s run of the config) failed: {last}"
+            )
+        return int(peak)
+
+
+@dataclass
+class Scheduler:
+    plan: StudyPlan
+    log: Callable[[str], None] = print
+    slots: list[Slot] = field(default_factory=list)
+    stopped: set[str] = field(default_factory=set)  # ended badly in this invocation: not restarted
+    only: Optional[list[str]] = None  # shell patterns of the run ids to execute
+    on_poll: Optional[Callable[[], None]] = None  # called once per poll (the live status table)
+    executor: Any = None  # launcher=slurm: submitit's executor
+    cluster: str = ""  # its kind: slurm or local
+
+    def _setup(self) -> None:
+        """Slots of this machine (make_slots), or, with launcher=slurm, submissions: one slot per run
+        (the cluster queues them), study.max_parallel on submitit's local executor (this machine)."""
+        lc = None
+        if self.plan.launcher and self.plan.runs:
+            from ampbench.commands.study_submit import launcher_config, make_executor
+
+            lc = launcher_config(self.plan.runs[0].overrides, self.plan.launcher)
+        if lc is None or lc.name != "slurm":
+            self.slots = self.slots or make_slots(self.plan, self.only)
+            return
+        self.executor, self.cluster = make_executor(lc, self.plan.folder, self.plan.cfg.name)
+        n = self.plan.cfg.max_parallel if lc.local_executor else len(self.plan.runs)
+        self.slots = self.slots or [Slot() for _ in range(n)]
+
+    def _start(self, pairs: list[tuple[Slot, RunSpec]]) -> None:
+        """Start these runs: a process per slot, or one batch of submitit jobs (a SLURM job array)."""
+        if self.executor is None:
+            for slot, run in pairs:
+                self._spawn(slot, run)
+            return
+        from ampbench.commands.study_submit import submit
+
+        jobs = submit(self.executor, self.cluster, self.plan.folder, [r.id for _, r in pairs])
+        for (slot, run), job in zip(pairs, jobs):
+            slot.proc, slot.run = job, run
+            self.log(f"start {run.id} ({job.pid})")
+
+    def _spawn(self, slot: Slot, run: RunSpec) -> None:
+        d = self.plan.run_dir(run)
+        d.mkdir(parents=True, exist_ok=True)
+        slot.proc = start_process(
+            slot,
+            [sys.executable, "-m", "ampbench.commands.study_job", str(self.plan.folder), run.id],
+            d / "study_job.log",
+        )
+        slot.run = run
+        _write_job(
+            d,
+            host=socket.gethostname(),
+            pid=slot.proc.pid,
+            proc_start=proc_start(slot.proc.pid),
+            started=time.time(),
+            exit_code=None,
+            gpu=slot.gpu,
+        )
+        where = f" on GPU {slot.gpu}" if slot.gpu is not None else ""
+        self.log(f"start {run.id}{where} (pid {slot.proc.pid})")
+
+    def _reap(self) -> None:
+        for slot in self.slots:
+            if slot.proc is not None and slot.proc.poll() is not None:
+                code = slot.proc.returncode
+                self._record_exit(slot, code)
+                if code != 0:
+                    self.stopped.add(slot.run.id)
+                self.log(
+                    f"{'done' if code == 0 else 'stopped'} {slot.run.id} (exit {code}, "
+                    f"{RunStore(self.plan.run_dir(slot.run)).meta().get('status', 'no status')})"
+                )
+                slot.proc = slot.run = None
+
+    def _record_exit(self, slot: Slot, code: int) -> None:
+        d = self.plan.run_dir(slot.run)
+        if self.executor is None:
+            _write_job(d, exit_code=code, ended=time.time())
+            return
+        # a submitted job's process records its own exit code; one that died before it could not
+        job_id, rec = str(slot.proc.job.job_id), read_job(d)
+        if rec.get("job_id") != job_id or rec.get("exit_code") is None:
+            _write_job(d, job_id=job_id, exit_code=code, ended=time.time())
+
+    def run(self) -> dict[str, str]:
+        """Run every run of the plan that is not done; returns each run's final state.
+
+        Ctrl-C (or SIGTERM, turned into KeyboardInterrupt by the command) stops the study's runs
+        gracefully: each checkpoints and ends `interrupted`, resumed by the next study command.
+        """
+        self._setup()
+        try:
+            return self._loop()
+        except KeyboardInterrupt:
+            live = [s for s in self.slots if s.proc is not None]
+            if self.cluster == "slurm":  # jobs on the cluster go on; the next invocation waits for them
+                self.log(f"{len(live)} SLURM job(s) go on; run the command again to follow them")
+                raise
+            self.log(f"stopping {len(live)} run(s): each checkpoints and ends interrupted")
+            for s in live:
+                s.proc.send_signal(signal.SIGTERM)
+            for s in live:
+                try:
+                    s.proc.wait(timeout=300)
+                except subprocess.TimeoutExpired:
+                    s.proc.kill()
+            self._reap()
+            raise
+
+    def _loop(self) -> dict[str, str]:
+        runs = [r for r in self.plan.runs if not self.only or any(fnmatch(r.id, p) for p in self.only)]
+        by_id = self.plan.by_id()
+        waiting_noted: set[str] = set()
+        while True:
+            self._reap()
+            mine = {s.run.id for s in self.slots if s.run is not None}
+            states = {r.id: (RUNNING if r.id in mine else run_state(self.plan, r)) for r in runs}
+            deps = {r.depends_on for r in runs if r.depends_on and r.depends_on not in states}
+            for d in deps:  # outside --only: never started by this invocation
+                states[d] = run_state(self.plan, by_id[d])
+                states[d] = NOT_SELECTED if states[d] == PENDING else states[d]
+            for i in self.stopped:  # killed or interrupted: a rerun resumes it, this one does not
+                if states[i] == PENDING:
+                    states[i] = INTERRUPTED
+            for r in runs:  # a stage-2 run whose stage-1 run failed can never start
+                dep = r.depends_on
+                if (
+                    states[r.id] == PENDING
+                    and dep
+                    and states.get(dep) in (FAILED, BLOCKED, INTERRUPTED, NOT_SELECTED)
+                ):
+                    states[r.id] = BLOCKED
+            others = [i for i, s in states.items() if s == RUNNING and i not in mine]
+            for i in others:
+                if i not in waiting_noted:
+                    self.log(f"wait {i}: run by {run_owner(self.plan.run_dir(by_id[i]))}")
+                    waiting_noted.add(i)
+            if not mine and not others and all(s != PENDING for s in states.values()):
+                return {r.id: states[r.id] for r in runs}
+            free = [s for s in self.slots if s.proc is None][: max(0, len(self.slots) - len(others))]
+            ready = [
+                r
+                for r in runs
+                if states[r.id] == PENDING and (r.depends_on is None or states[r.depends_on] == DONE)
+            ]
+            if free and ready:
+                self._start(list(zip(free, ready)))
+            if self.on_poll is not None:
+                self.on_poll()
+            time.sleep(self.plan.cfg.poll_s)
