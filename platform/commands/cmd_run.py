@@ -165,11 +165,11 @@ def main(args: argparse.Namespace) -> int:
 
 
 def packing_slots(p: Plan) -> list:
-    """run.max_parallel (CPU) / run.runs_per_gpu (CUDA) above 1: the study's slots (study_exec.slots_for),
+    """run.max_parallel (CPU) / run.runs_per_gpu (CUDA) above 1: the study's slots (study_slots.slots_for),
     after its memory check; [] = Hydra's launcher as usual."""
     import torch
 
-    from ampbench.commands.study_exec import check_memory, gpu_free_bytes, slots_for
+    from ampbench.commands.study_slots import check_memory, gpu_free_bytes, slots_for
 
     rc, cuda = p.configs[0].run, torch.cuda.is_available()
     for key in ("max_parallel", "runs_per_gpu"):
@@ -197,7 +197,7 @@ def packing_slots(p: Plan) -> list:
 def _run_peak(p: Plan):
     """The largest peak of this multirun's finished runs (resume=true), else a probe of each
     distinct config (the jobs' overrides without the seed)."""
-    from ampbench.commands.study_exec import PROBE_SECONDS, probe_peak, recorded_peak
+    from ampbench.commands.study_slots import PROBE_SECONDS, probe_peak, recorded_peak
 
     found = recorded_peak(p.run_dirs)
     if found is not None:
@@ -212,7 +212,7 @@ def run_packed(p: Plan, slots: list) -> None:
     checkpoints and ends interrupted)."""
     import sys
 
-    from ampbench.commands.study_exec import start_process
+    from ampbench.commands.study_slots import start_process
 
     queue = list(range(len(p.jobs)))
     try:

@@ -207,7 +207,7 @@ GiB = 2**30
 
 
 def test_packing_check_against_the_free_memory_of_each_card():
-    from ampbench.commands.study_exec import check_memory
+    from ampbench.commands.study_slots import check_memory
 
     free = {0: 40 * GiB, 1: 25 * GiB}.__getitem__
     check_memory(2, [0, 1], lambda: (12 * GiB, "a probe"), free, "study.runs_per_gpu")  # 24 GiB fits both
@@ -232,7 +232,7 @@ def _finished(plan, run, peak):
 
 
 def test_a_finished_run_s_peak_is_used_else_one_probe_per_arm(tmp_path):
-    from ampbench.commands.study_exec import study_peak
+    from ampbench.commands.study_slots import study_peak
 
     probed = []
 
@@ -261,7 +261,7 @@ def test_a_finished_run_s_peak_is_used_else_one_probe_per_arm(tmp_path):
 
 
 def test_a_run_s_footprint_is_torch_s_reserve_plus_the_cuda_context():
-    from ampbench.commands.study_exec import footprint
+    from ampbench.commands.study_slots import footprint
 
     # the H100 run of 2026-12-22: 13.7 GiB of tensors at peak, 15.43 GiB reserved, 16.39 GiB in use
     new = {"peak_gpu_memory_bytes": int(13.7 * GiB), "peak_gpu_reserved_bytes": int(15.43 * GiB)}
@@ -273,7 +273,7 @@ def test_a_run_s_footprint_is_torch_s_reserve_plus_the_cuda_context():
 
 
 def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
-    from ampbench.commands.study_exec import visible_device
+    from ampbench.commands.study_slots import visible_device
 
     monkeypatch.delenv("CUDA_VISIBLE_DEVICES", raising=False)
     assert visible_device(1) == "1"
@@ -284,7 +284,7 @@ def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
 def test_cpu_slots_skip_the_memory_check(tmp_path, monkeypatch):
     import torch
 
-    import ampbench.commands.study_exec as X
+    import ampbench.commands.study_slots as X
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     monkeypatch.setattr(X, "probe_peak", lambda *a: pytest.fail("no probe on the CPU"))
@@ -295,7 +295,7 @@ def test_cpu_slots_skip_the_memory_check(tmp_path, monkeypatch):
 def test_cuda_slots_k_per_card_after_the_check(tmp_path, monkeypatch):
     import torch
 
-    import ampbench.commands.study_exec as X
+    import ampbench.commands.study_slots as X
 
     plan = build_plan(
         ["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=2", "study.gpus=[1,3]"]
