@@ -14,7 +14,7 @@ def config_dir() -> Path:
     """The Hydra config tree of ampbench (platform/config)."""
     import ampbench.core.errors
 
-    return Path(ampbench.core.errors.__file__).resolve().parent / "config"
+    return Path(ampbench.core.errors.__file__).resolve().parents[1] / "config"  # platform/core/ -> platform/
 
 
 @dataclass
