@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional
 
 from ampbench.core.runlock import DEFAULT_STALE_S, owner, pid_alive, proc_start
-from ampbench.core.runstore import RunStore, atomic_write_text
+from ampbench.core.runstore import RunStore, atomic_write_text, read_json_or_empty
 from ampbench.commands.study import RunSpec, StudyPlan
 from ampbench.commands.study_slots import Slot, make_slots, start_process
 
@@ -66,10 +66,7 @@ def run_owner(run_dir: Path) -> Optional[str]:
 
 
 def read_job(run_dir: Path) -> dict:
-    try:
-        return json.loads((Path(run_dir) / JOB_FILE).read_text())
-    except (OSError, ValueError):
-        return {}
+    return read_json_or_empty(Path(run_dir) / JOB_FILE)
 
 
 def _write_job(run_dir: Path, **fields) -> None:

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Optional
 
 from ampbench.core.errors import UserError
+from ampbench.core.runstore import read_json_or_empty
 
 SUBMIT_FILE = "study_submit.json"  # the submission of a run: cluster, job id, submitit folder, time
 # SLURM states of a job that still holds, or will hold, the run (squeue/sacct names)
@@ -171,10 +172,7 @@ def submit(executor, cluster: str, folder: Path, run_ids: list[str]) -> list[Sub
 
 
 def read_submission(run_dir: Path) -> dict:
-    try:
-        return json.loads((Path(run_dir) / SUBMIT_FILE).read_text())
-    except (OSError, ValueError):
-        return {}
+    return read_json_or_empty(Path(run_dir) / SUBMIT_FILE)
 
 
 def submission_owner(run_dir: Path, job: dict) -> Optional[str]:

@@ -72,6 +72,15 @@ def remove_temp_files(folder: Path) -> list[Path]:
     return removed
 
 
+def read_json_or_empty(path: Path) -> dict:
+    """A small JSON bookkeeping file (a study job's or submission's record), {} when absent or
+    unreadable (a write cut short by a kill is rewritten by the next invocation)."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode())
 
