@@ -236,7 +236,7 @@ def _curve_sections(
             )
         runs = [r for g in groups for r in g.runs]
         title = (
-            f"{TITLES.get(metric, metric)}: mean ± std {seeds_per_group(groups)}; "
+            f"{TITLES.get(metric, metric)}: mean ± std over {seeds_per_group(groups)}; "
             f"terrain {terrain_label(runs)}"
         )
         path = figures.plot_curves(cs, fig_dir / f"curve_{slugify(metric)}_{cfg.x}.png", title)

@@ -67,11 +67,11 @@ def seed_list(seeds) -> str:
 
 
 def seeds_per_group(groups: list[Group]) -> str:
-    """'over 5 seeds (0, ..., 4) per group', or each group's seeds where they differ (a missing run)."""
+    """'5 seeds (0, ..., 4) per group', or each group's seeds where they differ (a missing run)."""
     sets = [frozenset(str(r.seed) for r in g.runs) for g in groups]
     if len(set(sets)) <= 1:
-        return f"over {seed_list(sets[0] if sets else [])} per group"
-    return "over each group's seeds: " + "; ".join(f"{g.label} {seed_list(s)}" for g, s in zip(groups, sets))
+        return f"{seed_list(sets[0] if sets else [])} per group"
+    return "each group's seeds: " + "; ".join(f"{g.label} {seed_list(s)}" for g, s in zip(groups, sets))
 
 
 def flatten(tree: Any, prefix: str = "") -> dict[str, Any]:

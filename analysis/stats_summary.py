@@ -125,7 +125,7 @@ def summary_markdown(groups: list[Group], cfg: AnalysisConfig, stage: str) -> st
         "",
         f"Final value = mean of each run's last {cfg.final_last_n} logged rows; IQM over seeds with a "
         f"{cfg.confidence:.0%} stratified-bootstrap CI ({cfg.n_resamples} resamples). "
-        f"Seeds: {seeds_per_group(groups).removeprefix('over ')}.",
+        f"Seeds: {seeds_per_group(groups)}.",
         "",
         "| group | runs | " + " | ".join(metrics) + " |",
         "|---|---|" + "---|" * len(metrics),
