@@ -1,4 +1,4 @@
-"""The `ampbench` command: sub-commands from the modules ``ampbench.cmd_<name>``."""
+"""The `ampbench` command: sub-commands from the modules ``ampbench.commands.cmd_<name>``."""
 
 from __future__ import annotations
 
