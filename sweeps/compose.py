@@ -12,9 +12,9 @@ from ampbench.sweeps.config import SweepConfig
 
 def config_dir() -> Path:
     """The Hydra config tree of ampbench (platform/config)."""
-    import ampbench.core.errors
+    from ampbench.core.paths import CONFIG_DIR
 
-    return Path(ampbench.core.errors.__file__).resolve().parents[1] / "config"  # platform/core/ -> platform/
+    return CONFIG_DIR
 
 
 @dataclass

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import re
-from pathlib import Path
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
@@ -15,8 +14,8 @@ from omegaconf.errors import OmegaConfBaseException
 
 from ampbench.composition import schema
 from ampbench.core.errors import UserError
+from ampbench.core.paths import CONFIG_DIR
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 # A range is ``key=A..B`` with two bare words; anything else holding ``..`` (``../x``,
 # ``runs/a..b/c``) is a path and left alone.
 _RANGE = re.compile(r"^(?P<key>[\w.]+)=(?P<a>[+-]?\w+)\.\.(?P<b>[+-]?\w+)$")
