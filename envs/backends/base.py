@@ -70,6 +70,10 @@ class PhysicsBackend(abc.ABC):
         """Tensors (besides qpos/qvel) that resets write in place: per-world model fields, warm-start."""
         return []
 
+    def peak_memory_bytes(self) -> int | None:
+        """GPU memory the simulator allocated beside torch's allocator at its peak (None: none or unknown)."""
+        return None
+
 
 def pd_base(model: mujoco.MjModel, dtype: torch.dtype, device) -> tuple[torch.Tensor, torch.Tensor]:
     """Nominal (gainprm[:, 0], biasprm[:, 1:3]) of the position servos, as tensors made once.

@@ -137,3 +137,12 @@ class MjwarpBackend(PhysicsBackend):
 
     def param_tensors(self) -> list[torch.Tensor]:
         return [self._mass, self._gain, self._bias, self._friction, self._warm]
+
+    def peak_memory_bytes(self) -> int | None:
+        # Warp's arrays (model, data, contact and constraint buffers) come from its own CUDA memory
+        # pool, which torch's peak counters never see: 4 AMP+SAC runs on wave terrain ran out of an
+        # H100 whose packing check had counted only torch's reserve (2026-12-22).
+        wp = self._wp
+        if not self._wp_device.startswith("cuda") or not wp.is_mempool_enabled(self._wp_device):
+            return None
+        return int(wp.get_mempool_used_mem_high(self._wp_device))

@@ -119,11 +119,13 @@ CUDA_CONTEXT_BYTES = 1 << 30
 
 def footprint(meta: dict) -> Optional[int]:
     """The card memory one run of this meta.json needs: torch's peak reserve (else its peak of live
-    tensors, all older runs recorded) plus the CUDA context. Tensors alone undercount: five AMP+SAC
-    runs of 13.7 GiB peak tensors each passed the check on an H100 and ran out of memory at 16.4 GiB
-    each."""
+    tensors, all older runs recorded), MuJoCo Warp's own peak, plus the CUDA context. Tensors alone
+    undercount: five AMP+SAC runs of 13.7 GiB peak tensors each passed the check on an H100 and ran
+    out of memory at 16.4 GiB each."""
     peak = meta.get("peak_gpu_reserved_bytes") or meta.get("peak_gpu_memory_bytes")
-    return int(peak) + CUDA_CONTEXT_BYTES if peak else None
+    if not peak:
+        return None
+    return int(peak) + int(meta.get("peak_physics_gpu_bytes") or 0) + CUDA_CONTEXT_BYTES
 
 
 def recorded_peak(run_dirs) -> Optional[int]:
@@ -134,19 +136,21 @@ def recorded_peak(run_dirs) -> Optional[int]:
 
 
 def study_peak(plan: StudyPlan, runs: list[RunSpec], probe=None) -> Optional[tuple[int, str]]:
-    """The study's largest recorded peak; before any, with packing, a probe of each arm to start."""
-    found = recorded_peak([plan.run_dir(r) for r in plan.runs])
-    if found is not None:
-        return found, "the study's largest recorded peak, with the CUDA context"
-    if plan.cfg.runs_per_gpu <= 1:  # one run per card: nothing to pack, no probe's minutes spent
-        return None
-    probe = probe or probe_peak
-    firsts = {r.arm: r for r in reversed(runs)}  # one run per arm (the arms' sizes differ, seeds do not)
-    peaks = {arm: probe(r.overrides) for arm, r in sorted(firsts.items())}
-    if not peaks:
-        return None
-    arm = max(peaks, key=peaks.get)
-    return peaks[arm], f"a {PROBE_SECONDS:.0f}-s probe of arm {arm}"
+    """The largest footprint among ``runs``' (stage, arm) groups: a group's largest recorded peak, else,
+    with packing, a probe of the group's first run (arms differ in size, and so do stages: a wave
+    run's contacts take MuJoCo Warp more memory than a flat one's; seeds do not differ)."""
+    groups = {(r.stage, r.arm): r for r in reversed(runs)}
+    found: dict[tuple[str, str], tuple[int, str]] = {}
+    for (stage, arm), first in sorted(groups.items()):
+        peak = recorded_peak([plan.run_dir(r) for r in plan.runs if (r.stage, r.arm) == (stage, arm)])
+        if peak is not None:
+            found[stage, arm] = (peak, f"the largest recorded peak of {stage}/{arm}, with the CUDA context")
+        elif plan.cfg.runs_per_gpu > 1:  # one run per card: nothing to pack, no probe's minutes spent
+            found[stage, arm] = (
+                (probe or probe_peak)(first.overrides),
+                f"a {PROBE_SECONDS:.0f}-s probe of {stage}/{arm}",
+            )
+    return max(found.values(), key=lambda f: f[0]) if found else None
 
 
 def probe_peak(overrides: list[str], gpu: int = 0) -> int:

@@ -246,6 +246,10 @@ class _Trainer:
             fields["peak_gpu_memory_bytes"] = int(torch.cuda.max_memory_allocated(self.objs.device))
             # what the process held from the card: tensors plus the allocator's cache and graph pools
             fields["peak_gpu_reserved_bytes"] = int(torch.cuda.max_memory_reserved(self.objs.device))
+            physics = getattr(self.objs.env, "physics", None)  # the Go2 env's backend (gym envs: none)
+            sim = physics.peak_memory_bytes() if physics is not None else None
+            if sim is not None:
+                fields["peak_physics_gpu_bytes"] = sim
         self.store.update_meta(**fields)
 
     def _loop(self) -> dict[str, float]:

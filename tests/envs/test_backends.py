@@ -205,6 +205,18 @@ def test_check_env_specs_mjwarp_cuda():
 
 @pytest.mark.gpu
 @cuda
+def test_mjwarp_cuda_reports_its_own_memory_pool_peak():
+    """The packing check adds it to torch's peak (commands/study_slots.footprint): more worlds, more."""
+    peaks = []
+    for n in (64, 1024):
+        env = Go2Env(EnvConfig(), TerrainConfig(name="wave"), BackendConfig(name="mjwarp"), n, device="cuda")
+        peaks.append(env.physics.peak_memory_bytes())
+        del env
+    assert peaks[0] is not None and 0 < peaks[0] < peaks[1]
+
+
+@pytest.mark.gpu
+@cuda
 def test_parity_mujoco_vs_mjwarp_cuda_flat():
     p0, q0 = _open_loop("mujoco", "flat")
     cfg = EnvConfig(

@@ -231,33 +231,37 @@ def _finished(plan, run, peak):
     (d / "meta.json").write_text(json.dumps({"status": "completed", "peak_gpu_memory_bytes": peak}))
 
 
-def test_a_finished_run_s_peak_is_used_else_one_probe_per_arm(tmp_path):
+def test_each_stage_and_arm_goes_by_its_own_recorded_peak_else_a_probe(tmp_path):
     from ampbench.commands.study_slots import study_peak
 
     probed = []
 
     def probe(overrides):
-        probed.append(next(o for o in overrides if o.startswith("algo=")))
-        return {"algo=sac_amp": 9 * GiB, "algo=ppo_amp": 3 * GiB}[probed[-1]]
+        algo = next(o for o in overrides if o.startswith("algo="))
+        probed.append((algo, next(o for o in overrides if o.startswith("terrain="))))
+        return {"algo=sac_amp": 9 * GiB, "algo=ppo_amp": 3 * GiB}[algo]
 
     plan = build_plan(["study=smoke", f"study.runs_dir={tmp_path}", "study.runs_per_gpu=3"])
+    groups = sorted({(r.stage, r.arm) for r in plan.runs})
     peak, source = study_peak(plan, plan.runs, probe)
-    assert (peak, sorted(probed)) == (
-        9 * GiB,
-        ["algo=ppo_amp", "algo=sac_amp"],
-    ) and "probe of arm sac_amp" in source
+    assert (peak, len(probed)) == (9 * GiB, len(groups)) and "probe of" in source and "sac_amp" in source
     probed.clear()
-    assert (
-        study_peak(plan, [r for r in plan.runs if r.arm == "ppo_amp"], probe)[0] == 3 * GiB
-    )  # --only one arm
-    _finished(plan, plan.runs[0], 10 * GiB)
-    assert study_peak(plan, plan.runs, probe) == (
-        11 * GiB,
-        "the study's largest recorded peak, with the CUDA context",
-    )  # 10 GiB of tensors + 1 GiB context
-    assert probed == ["algo=ppo_amp"]  # no probe once a run recorded its peak
+    ppo = [r for r in plan.runs if r.arm == "ppo_amp"]
+    assert study_peak(plan, ppo, probe)[0] == 3 * GiB  # --only one arm: its own size, not SAC's
+    # a finished run of one (stage, arm) stands for that group only: the other groups are still probed
+    first = plan.runs[0]
+    _finished(plan, first, 10 * GiB)
+    probed.clear()
+    peak, source = study_peak(
+        plan, [r for r in plan.runs if (r.stage, r.arm) == (first.stage, first.arm)], probe
+    )
+    assert (peak, probed) == (11 * GiB, [])  # 10 GiB of tensors + 1 GiB context, no probe
+    assert source == f"the largest recorded peak of {first.stage}/{first.arm}, with the CUDA context"
+    study_peak(plan, plan.runs, probe)
+    assert len(probed) == len(groups) - 1
     one = build_plan(["study=smoke", f"study.runs_dir={tmp_path / 'b'}", "study.runs_per_gpu=1"])
-    assert study_peak(one, one.runs, probe) is None and probed == ["algo=ppo_amp"]  # no packing: no probe
+    probed.clear()
+    assert study_peak(one, one.runs, probe) is None and probed == []  # no packing: no probe
 
 
 def test_a_run_s_footprint_is_torch_s_reserve_plus_the_cuda_context():
@@ -270,6 +274,8 @@ def test_a_run_s_footprint_is_torch_s_reserve_plus_the_cuda_context():
     assert footprint({"status": "completed"}) is None  # a CPU run records none
     # five such runs do not fit the H100's 78.7 GiB free, four do (they ran)
     assert 5 * footprint(new) > 78.7 * GiB > 4 * footprint(new)
+    # MuJoCo Warp's own pool counts too (torch's counters never see it)
+    assert footprint({**new, "peak_physics_gpu_bytes": 4 * GiB}) == footprint(new) + 4 * GiB
 
 
 def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
