@@ -34,5 +34,6 @@ seeds: [0, 1, 2, 3, 4]
 reports:
   - {name: flat, stages: [flat]}
   - {name: wave, stages: [wave]}
-runs_per_gpu: 5                 # 5 per card fit an H200; an H100 holds 4 AMP+SAC runs (16.4 GiB each
-                                # with torch's cache and the CUDA context): study.runs_per_gpu=4 there
+runs_per_gpu: 5                 # 5 per card fit an H200; an H100 holds 4 flat AMP+SAC runs (16.4 GiB
+                                # each with torch's cache and the CUDA context), 3 wave ones (20.6 GiB:
+                                # MuJoCo Warp's heightfield contacts): study.runs_per_gpu=4 / 3 there
