@@ -54,6 +54,10 @@ class MujocoBackend(PhysicsBackend):
         self._models: list[mujoco.MjModel] | None = None
         self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
         self._pool = rollout.Rollout(nthread=self.nthread)
+        # Two chunks per thread, not rollout's default of ten (one world per chunk below 20 worlds):
+        # each chunk costs ~30 us of set-up, a tenth of the physics at 16 worlds; the Go2's worlds
+        # cost about the same, so two per thread keep the threads as evenly loaded (bench env).
+        self._chunk = max(1, -(-num_envs // (2 * self.nthread)))
         qs, vs = _state_slices(model)
         st = torch.from_numpy(self._state)
         self.qpos, self.qvel = st[:, qs], st[:, vs]
@@ -87,7 +91,7 @@ class MujocoBackend(PhysicsBackend):
             state=self._out_state,
             sensordata=self._out_sensor,
             skip_checks=True,
-            chunk_size=max(1, self.num_envs // (self.nthread * 10)),
+            chunk_size=self._chunk,
         )
         # MuJoCo C resets a diverging world (mj_checkPos/Vel/Acc) to qpos0 and time 0: spot it by its clock.
         t0 = self._state[:, 0].copy()
