@@ -63,8 +63,9 @@ def test_author_code_on_author_terrain_policy_sees_233_inputs():
 
 
 def test_author_code_keeps_the_scale_groups_sizes():
-    cfg = compose_run(["preset=author_code", "scale=cpu"])
-    assert cfg.env.num_envs == 16 and cfg.algo.batch_size == 512 and cfg.algo.collect_steps == 24
+    cfg, scale = compose_run(["preset=author_code", "scale=cpu"]), compose_run(["scale=cpu"])
+    assert cfg.env.num_envs == scale.env.num_envs == 32 and cfg.algo.batch_size == 512
+    assert cfg.algo.collect_steps == 24
 
 
 def test_tiny_cpu_run_trains(cli, tmp_path):

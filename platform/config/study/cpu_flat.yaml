@@ -35,7 +35,8 @@ arms:
   # minutes per run on a quiet core. AMP+PPO costs less per transition (one update phase per
   # 24 x 16 rollout): 96 000 transitions = 250 iterations.
   - name: sac_amp
-    overrides: [algo=sac_amp, total_env_steps=48000]
+    # 16 worlds, as the pilot ran (scale=cpu's AMP+SAC default has 32 since issue 30)
+    overrides: [algo=sac_amp, env.num_envs=16, total_env_steps=48000]
   - name: ppo_amp
     overrides: [algo=ppo_amp, total_env_steps=96000]
   # frozen-policy controls (docs/studies.md, "Control runs"): the actor stays as initialised, the
@@ -47,7 +48,7 @@ arms:
   # PPO's KL-adaptive rate is off, or a KL of 0 would push the critic's and discriminator's rate
   # to its ceiling of 1e-2 (they learn at 1e-3).
   - name: sac_amp_frozen
-    overrides: [algo=sac_amp, total_env_steps=48000, algo.freeze_actor=true]
+    overrides: [algo=sac_amp, env.num_envs=16, total_env_steps=48000, algo.freeze_actor=true]
     control_of: sac_amp
   - name: ppo_amp_frozen
     overrides: [algo=ppo_amp, total_env_steps=96000, algo.freeze_actor=true, algo.adaptive_lr=false]

@@ -43,7 +43,7 @@ params:
       style_weight: {type: float, low: 0.2, high: 0.8}
   replay: {type: categorical, choices: [uniform, prioritized, recent]}   # the replay group
 
-# At scale=cpu (the default without CUDA: 16 worlds, batch 512) the GPU batch sizes above would
+# At scale=cpu (the default without CUDA: 32 worlds, batch 512) the GPU batch sizes above would
 # make each update cost minutes; trials there draw these instead (specs replace params' own).
 cpu_params:
   algo:
