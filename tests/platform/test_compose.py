@@ -76,7 +76,7 @@ def test_config_errors_name_the_bad_value(bad, needle):
 # ${oc.select:algo.replay_capacity,1000000}): (worlds, replay capacity)
 OLD_SIZES = {
     ("sac_amp", "full"): (4096, 10_000_000),
-    ("sac_amp", "cpu"): (16, 100_000),
+    ("sac_amp", "cpu"): (32, 100_000),  # 16 worlds until issue 30 (same 3 000 updates)
     ("ppo_amp", "full"): (4096, 1_000_000),
     ("ppo_amp", "cpu"): (16, 1_000_000),
     ("sac", "full"): (4, 100_000),

@@ -1,0 +1,38 @@
+"""The heightfield contact check of docs/results.md (wave stage): random actions on flat and wave.
+
+    python scripts/wave_contact_check.py      # CPU, MuJoCo C, ~1 minute
+
+Prints, per terrain, the mean `feet_contact_forces` term per step and the mean of each step's
+largest foot force; on a sound terrain the wave's level 0 (amplitude 0) reads like flat ground.
+"""
+
+import torch
+
+from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
+from ampbench.envs.go2 import robot
+from ampbench.envs.go2.model import SENSOR_FOOT
+from ampbench.envs.go2_env import Go2Env
+from ampbench.envs.motions.library import MotionLibrary
+
+
+def main(n: int = 64, steps: int = 150) -> None:
+    lib = MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], torch.device("cpu"), robot.CONTROL_DT)
+    terrains = {
+        "flat": TerrainConfig(),
+        "wave": TerrainConfig(name="wave", in_observation=True, curriculum=True),
+    }
+    for name, terrain in terrains.items():
+        env = Go2Env(EnvConfig(), terrain, BackendConfig(name="mujoco"), n, motion_lib=lib, seed=0)
+        td, gen, term, peak = env.reset(), torch.Generator().manual_seed(0), 0.0, 0.0
+        for _ in range(steps):
+            td["action"] = torch.rand(n, robot.NUM_JOINTS, generator=gen) * 2 - 1
+            full, td = env.step_and_maybe_reset(td)
+            term += full["next", "reward_terms"]["feet_contact_forces"].mean().item() / steps
+            peak += env.physics.sensordata[:, SENSOR_FOOT].max().item() / steps
+        print(
+            f"{name}: feet_contact_forces term {term:.2f} per step, largest foot force {peak:.0f} N per step"
+        )
+
+
+if __name__ == "__main__":
+    main()
