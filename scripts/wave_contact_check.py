@@ -1,4 +1,5 @@
-"""The heightfield contact check of docs/results.md (wave stage): random actions on flat and wave.
+"""The heightfield contact check of docs/results.md (wave stage): `bench env`'s random actions on flat
+and wave.
 
     python scripts/wave_contact_check.py      # CPU, MuJoCo C, ~1 minute
 
@@ -8,6 +9,7 @@ largest foot force; on a sound terrain the wave's level 0 (amplitude 0) reads li
 
 import torch
 
+from ampbench.envs.bench import action_sequence
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2.model import SENSOR_FOOT
@@ -23,9 +25,9 @@ def main(n: int = 64, steps: int = 150) -> None:
     }
     for name, terrain in terrains.items():
         env = Go2Env(EnvConfig(), terrain, BackendConfig(name="mujoco"), n, motion_lib=lib, seed=0)
-        td, gen, term, peak = env.reset(), torch.Generator().manual_seed(0), 0.0, 0.0
-        for _ in range(steps):
-            td["action"] = torch.rand(n, robot.NUM_JOINTS, generator=gen) * 2 - 1
+        td, term, peak = env.reset(), 0.0, 0.0
+        for action in action_sequence("random", steps, n, env.device, seed=0):  # bench env's sequence
+            td["action"] = action
             full, td = env.step_and_maybe_reset(td)
             term += full["next", "reward_terms"]["feet_contact_forces"].mean().item() / steps
             peak += env.physics.sensordata[:, SENSOR_FOOT].max().item() / steps
