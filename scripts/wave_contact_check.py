@@ -5,6 +5,8 @@ and wave.
 
 Prints, per terrain, the mean `feet_contact_forces` term per step and the mean of each step's
 largest foot force; on a sound terrain the wave's level 0 (amplitude 0) reads like flat ground.
+`wave (hfield)` is the feet on MuJoCo's heightfield prisms (terrain.foot_contact=hfield), `wave` the
+default foot planes on the terrain's surface (envs/foot_planes.py).
 """
 
 import torch
@@ -21,7 +23,8 @@ def main(n: int = 64, steps: int = 150) -> None:
     lib = MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], torch.device("cpu"), robot.CONTROL_DT)
     terrains = {
         "flat": TerrainConfig(),
-        "wave": TerrainConfig(name="wave", in_observation=True, curriculum=True),
+        "wave (hfield)": TerrainConfig(name="wave", curriculum=True, foot_contact="hfield"),
+        "wave": TerrainConfig(name="wave", curriculum=True),
     }
     for name, terrain in terrains.items():
         env = Go2Env(EnvConfig(), terrain, BackendConfig(name="mujoco"), n, motion_lib=lib, seed=0)

@@ -18,6 +18,8 @@ class PhysicsBackend(abc.ABC):
     ``qpos`` [N, nq], ``qvel`` [N, nv], ``ctrl`` [N, nu] and ``sensordata`` [N, nsensordata] are
     views: writing ``qpos``/``qvel`` rows resets worlds, writing ``ctrl`` sets the servo targets, and
     ``step()`` advances every world by ``nsub`` physics steps of the model's timestep.
+    ``mocap_pos`` [N, nmocap, 3] and ``mocap_quat`` [N, nmocap, 4] (wxyz) place the mocap bodies
+    (the foot planes, envs/foot_planes.py) for the next ``step()``.
     """
 
     name: str
@@ -25,6 +27,8 @@ class PhysicsBackend(abc.ABC):
     qvel: torch.Tensor
     ctrl: torch.Tensor
     sensordata: torch.Tensor
+    mocap_pos: torch.Tensor
+    mocap_quat: torch.Tensor
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int):
         if num_envs <= 0:

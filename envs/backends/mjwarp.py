@@ -63,6 +63,7 @@ class MjwarpBackend(PhysicsBackend):
         # Zero-copy views: torch tensors aliasing warp arrays.
         self.qpos, self.qvel = wp.to_torch(self.d.qpos), wp.to_torch(self.d.qvel)
         self.ctrl, self.sensordata = wp.to_torch(self.d.ctrl), wp.to_torch(self.d.sensordata)
+        self.mocap_pos, self.mocap_quat = wp.to_torch(self.d.mocap_pos), wp.to_torch(self.d.mocap_quat)
         self._warm = wp.to_torch(self.d.qacc_warmstart)
         self._mass = wp.to_torch(self.m.body_mass)
         self._friction = wp.to_torch(self.m.geom_friction)

@@ -14,6 +14,11 @@ from ampbench.envs.backends.base import PhysicsBackend, pd_base, pd_params
 from ampbench.envs.go2.model import ground_geom_ids
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+# What each sub-step's control row sets: the servo targets, then the mocap poses (foot planes), in
+# mj_setState's order. Mocap poses are not part of the full-physics state, so they ride with ctrl.
+_CONTROL = (
+    mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS | mujoco.mjtState.mjSTATE_MOCAP_QUAT
+)
 
 
 def _state_slices(model: mujoco.MjModel) -> tuple[slice, slice]:
@@ -47,8 +52,10 @@ class MujocoBackend(PhysicsBackend):
         self._state = np.tile(init, (num_envs, 1))
         self._out_state = np.empty((num_envs, nsub, nstate))
         self._out_sensor = np.empty((num_envs, nsub, model.nsensordata))
-        self._ctrl = np.tile(data.ctrl, (num_envs, 1))
-        self._ctrl_seq = np.empty((num_envs, nsub, model.nu))
+        control = np.empty(mujoco.mj_stateSize(model, _CONTROL))
+        mujoco.mj_getState(model, data, control, _CONTROL)
+        self._ctrl = np.tile(control, (num_envs, 1))
+        self._ctrl_seq = np.empty((num_envs, nsub, control.size))
         self._shared = [model] * num_envs
         self._sensor = np.zeros((num_envs, model.nsensordata))
         self._models: list[mujoco.MjModel] | None = None
@@ -61,7 +68,11 @@ class MujocoBackend(PhysicsBackend):
         qs, vs = _state_slices(model)
         st = torch.from_numpy(self._state)
         self.qpos, self.qvel = st[:, qs], st[:, vs]
-        self.ctrl = torch.from_numpy(self._ctrl)
+        nu, nm = model.nu, model.nmocap
+        row = torch.from_numpy(self._ctrl)
+        self.ctrl = row[:, :nu]
+        self.mocap_pos = row[:, nu : nu + 3 * nm].unflatten(1, (nm, 3))
+        self.mocap_quat = row[:, nu + 3 * nm :].unflatten(1, (nm, 4))
         self.sensordata = torch.from_numpy(self._sensor)
         self._ground = ground_geom_ids(model)
         self._diverged = torch.zeros(num_envs, dtype=torch.bool)
@@ -88,6 +99,7 @@ class MujocoBackend(PhysicsBackend):
             self._state,
             self._ctrl_seq,
             nstep=self.nsub,
+            control_spec=int(_CONTROL),
             state=self._out_state,
             sensordata=self._out_sensor,
             skip_checks=True,
@@ -106,7 +118,7 @@ class MujocoBackend(PhysicsBackend):
         model = self._models[i] if self._models is not None else self.model
         data = mujoco.MjData(model)
         mujoco.mj_setState(model, data, self._state[i], _STATE)
-        data.ctrl[:] = self._ctrl[i]
+        mujoco.mj_setState(model, data, self._ctrl[i], _CONTROL)
         return model, data
 
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:

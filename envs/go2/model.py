@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from ampbench.envs import rotations
+from ampbench.envs.foot_planes import PLANE_NAMES, add_foot_planes
 from ampbench.envs.go2 import robot
 
 GO2_XML = Path(__file__).with_name("go2.xml")
@@ -36,8 +37,12 @@ def build_spec(
     hfield: "np.ndarray | None" = None,
     hfield_extent: tuple = (1.0, 1.0, 0.1),
     hfield_center: tuple = (0.0, 0.0),
+    foot_planes: bool = False,
 ) -> mujoco.MjSpec:
-    """Robot plus a ground plane, plus an optional heightfield (nrow x ncol heights in metres >= 0)."""
+    """Robot plus a ground plane, plus an optional heightfield (nrow x ncol heights in metres >= 0).
+
+    ``foot_planes``: the feet touch one mocap plane each instead of the ground (envs/foot_planes.py).
+    """
     spec = mujoco.MjSpec.from_file(str(GO2_XML))
     # Ground has priority over robot geoms so that its (randomised) friction governs every contact.
     spec.worldbody.add_geom(
@@ -73,6 +78,8 @@ def build_spec(
             condim=3,
             friction=[GROUND_FRICTION, 0.005, 0.0001],
         )
+    if foot_planes:
+        add_foot_planes(spec, [GROUND_FRICTION, 0.005, 0.0001])
     return spec
 
 
@@ -96,8 +103,8 @@ def compile_model(spec: mujoco.MjSpec, solver: SolverOptions = SolverOptions()) 
 
 
 def ground_geom_ids(model: mujoco.MjModel) -> list[int]:
-    """Ids of the ground geoms (plane and, on wave terrain, the heightfield)."""
-    names = ("ground", "terrain")
+    """Ids of the ground geoms (plane; on wave terrain the heightfield and any foot planes)."""
+    names = ("ground", "terrain", *PLANE_NAMES)
     return [i for i in range(model.ngeom) if model.geom(i).name in names]
 
 
