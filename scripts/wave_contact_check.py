@@ -2,12 +2,15 @@
 and wave.
 
     python scripts/wave_contact_check.py      # CPU, MuJoCo C, ~1 minute
+    python scripts/wave_contact_check.py --backend mjwarp --num-envs 4096   # on a GPU
 
 Prints, per terrain, the mean `feet_contact_forces` term per step and the mean of each step's
 largest foot force; on a sound terrain the wave's level 0 (amplitude 0) reads like flat ground.
 `wave (hfield)` is the feet on MuJoCo's heightfield prisms (terrain.foot_contact=hfield), `wave` the
 default foot planes on the terrain's surface (envs/foot_planes.py).
 """
+
+import argparse
 
 import torch
 
@@ -19,15 +22,18 @@ from ampbench.envs.go2_env import Go2Env
 from ampbench.envs.motions.library import MotionLibrary
 
 
-def main(n: int = 64, steps: int = 150) -> None:
-    lib = MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], torch.device("cpu"), robot.CONTROL_DT)
+def main(backend: str = "mujoco", n: int = 64, steps: int = 150) -> None:
+    device = torch.device("cuda" if backend == "mjwarp" else "cpu")
+    lib = MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], device, robot.CONTROL_DT)
     terrains = {
         "flat": TerrainConfig(),
         "wave (hfield)": TerrainConfig(name="wave", curriculum=True, foot_contact="hfield"),
         "wave": TerrainConfig(name="wave", curriculum=True),
     }
     for name, terrain in terrains.items():
-        env = Go2Env(EnvConfig(), terrain, BackendConfig(name="mujoco"), n, motion_lib=lib, seed=0)
+        env = Go2Env(
+            EnvConfig(), terrain, BackendConfig(name=backend), n, motion_lib=lib, device=device, seed=0
+        )
         td, term, peak = env.reset(), 0.0, 0.0
         for action in action_sequence("random", steps, n, env.device, seed=0):  # bench env's sequence
             td["action"] = action
@@ -40,4 +46,9 @@ def main(n: int = 64, steps: int = 150) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--backend", default="mujoco", choices=["mujoco", "mjwarp"])
+    parser.add_argument("--num-envs", type=int, default=64)
+    parser.add_argument("--steps", type=int, default=150)
+    args = parser.parse_args()
+    main(args.backend, args.num_envs, args.steps)

@@ -217,12 +217,21 @@ def test_mjwarp_cuda_reports_its_own_memory_pool_peak():
 
 @pytest.mark.gpu
 @cuda
-def test_parity_mujoco_vs_mjwarp_cuda_flat():
-    p0, q0 = _open_loop("mujoco", "flat")
+# wave: the foot planes' mocap poses on the card; its tolerance is the CPU wave parity test's
+@pytest.mark.parametrize("terrain, tol", [("flat", 2e-3), ("wave", 0.02)])
+def test_parity_mujoco_vs_mjwarp_cuda(terrain, tol):
+    p0, q0 = _open_loop("mujoco", terrain)
     cfg = EnvConfig(
         randomization=RandomizationConfig(enabled=False), reset_noise=0.0, action_scale=[0.25] * 3
     )
-    env = Go2Env(cfg, TerrainConfig(), BackendConfig(name="mjwarp"), 2, device="cuda", seed=3)
+    env = Go2Env(
+        cfg,
+        TerrainConfig(name=terrain, tile_size=4.0),
+        BackendConfig(name="mjwarp"),
+        2,
+        device="cuda",
+        seed=3,
+    )
     td = env.reset()
     for i in range(int(round(1.0 / env.control_dt))):
         ph = 2 * math.pi * 2.0 * i * env.control_dt
@@ -231,7 +240,7 @@ def test_parity_mujoco_vs_mjwarp_cuda_flat():
         td["action"] = a
         _, td = env.step_and_maybe_reset(td)
     s = env.inspect()
-    assert (p0 - s["base_pos"].cpu()).abs().max() < 2e-3
+    assert (p0 - s["base_pos"].cpu()).abs().max() < tol
     assert (q0 - s["joint_pos"].cpu()).abs().max() < 0.01
 
 
