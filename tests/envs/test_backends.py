@@ -93,7 +93,7 @@ def test_backend_selection(monkeypatch):
         MujocoBackend(M.compile_model(M.build_spec()), 0, 6)
 
 
-def _open_loop(backend, terrain, seconds=1.0):
+def _open_loop(backend, terrain, seconds=1.0, device="cpu"):
     """Base positions, joint angles after the same smooth open-loop actions from the same standing state."""
     # a gentle gait (0.2 rad thigh swing): parity is measured where contacts stay regular
     cfg = EnvConfig(
@@ -101,20 +101,23 @@ def _open_loop(backend, terrain, seconds=1.0):
     )
     env = Go2Env(
         cfg,
-        TerrainConfig(name=terrain, tile_size=4.0),
-        BackendConfig(name=backend, device="cpu", threads=1),
+        TerrainConfig(name=terrain, tile_size=4.0, spawn_jitter=0.0),
+        BackendConfig(name=backend, device="cpu" if device == "cpu" else "auto", threads=1),
         2,
+        device=device,
         seed=3,
     )
+    if terrain == "wave":  # the same strip whatever the device's random stream draws
+        env.set_terrain_cell(3, 0)
     td = env.reset()
     for i in range(int(round(seconds / env.control_dt))):
         ph = 2 * math.pi * 2.0 * i * env.control_dt
-        a = torch.zeros(2, 12)
+        a = torch.zeros(2, 12, device=device)
         a[:, 1::3], a[:, 2::3] = 0.8 * math.sin(ph), -0.5 * math.sin(ph)
         td["action"] = a
         _, td = env.step_and_maybe_reset(td)
     s = env.inspect()
-    return s["base_pos"], s["joint_pos"]
+    return s["base_pos"].cpu(), s["joint_pos"].cpu()
 
 
 def test_parity_mujoco_vs_mjwarp_cpu_flat():
@@ -127,14 +130,12 @@ def test_parity_mujoco_vs_mjwarp_cpu_flat():
 
 @pytest.mark.slow
 def test_parity_mujoco_vs_mjwarp_cpu_wave():
+    """On one wave strip (level 3): the foot planes' mocap poses reach both backends alike."""
     pytest.importorskip("mujoco_warp")
     p0, q0 = _open_loop("mujoco", "wave")
     p1, q1 = _open_loop("mjwarp", "wave")
-    print(
-        f"wave parity: base {float((p0 - p1).abs().max()):.4f} m, "
-        f"joints {float((q0 - q1).abs().max()):.4f} rad"
-    )
-    assert (p0 - p1).abs().max() < 0.02
+    assert (p0 - p1).abs().max() < 2e-3
+    assert (q0 - q1).abs().max() < 0.01
 
 
 def test_check_env_specs_mjwarp_cpu():
@@ -217,31 +218,13 @@ def test_mjwarp_cuda_reports_its_own_memory_pool_peak():
 
 @pytest.mark.gpu
 @cuda
-# wave: the foot planes' mocap poses on the card; its tolerance is the CPU wave parity test's
-@pytest.mark.parametrize("terrain, tol", [("flat", 2e-3), ("wave", 0.02)])
+# wave: the foot planes' mocap poses on the card (float32 there, float64 in MuJoCo C)
+@pytest.mark.parametrize("terrain, tol", [("flat", 2e-3), ("wave", 2e-3)])
 def test_parity_mujoco_vs_mjwarp_cuda(terrain, tol):
     p0, q0 = _open_loop("mujoco", terrain)
-    cfg = EnvConfig(
-        randomization=RandomizationConfig(enabled=False), reset_noise=0.0, action_scale=[0.25] * 3
-    )
-    env = Go2Env(
-        cfg,
-        TerrainConfig(name=terrain, tile_size=4.0),
-        BackendConfig(name="mjwarp"),
-        2,
-        device="cuda",
-        seed=3,
-    )
-    td = env.reset()
-    for i in range(int(round(1.0 / env.control_dt))):
-        ph = 2 * math.pi * 2.0 * i * env.control_dt
-        a = torch.zeros(2, 12, device="cuda")
-        a[:, 1::3], a[:, 2::3] = 0.8 * math.sin(ph), -0.5 * math.sin(ph)
-        td["action"] = a
-        _, td = env.step_and_maybe_reset(td)
-    s = env.inspect()
-    assert (p0 - s["base_pos"].cpu()).abs().max() < tol
-    assert (q0 - s["joint_pos"].cpu()).abs().max() < 0.01
+    p1, q1 = _open_loop("mjwarp", terrain, device="cuda")
+    assert (p0 - p1).abs().max() < tol
+    assert (q0 - q1).abs().max() < 0.01
 
 
 @pytest.mark.gpu
