@@ -129,8 +129,10 @@ class TerrainConfig:
     columns: int = 4  # wave: tiles per level, wavelengths log-spaced over `wavelength`
     resolution: float = 0.05  # wave: heightfield sample spacing (m)
     spawn_jitter: float = 1.0  # wave: spawn up to this far (m) from the strip's spawn point in x and y
-    # hfield: the feet meet MuJoCo's heightfield prisms, whose side walls push landing feet sideways
-    foot_contact: str = "surface"  # surface (a tangent plane under each foot) | hfield: envs/foot_planes.py
+    # hfield: the robot meets MuJoCo's heightfield prisms, whose side walls push landing feet sideways
+    contact: str = (
+        "surface"  # surface (a tangent plane under each robot geom) | hfield: envs/surface_planes.py
+    )
 
 
 @dataclass

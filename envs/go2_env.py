@@ -42,7 +42,7 @@ from ampbench.envs.go2_setup import (
 )
 from ampbench.envs.go2_observe import StateReadout
 from ampbench.envs.go2_reset import ResetDraws
-from ampbench.envs.foot_planes import FootPlanes
+from ampbench.envs.surface_planes import SurfacePlanes
 from ampbench.envs.terrain import level_distribution
 
 
@@ -79,8 +79,8 @@ class Go2Env(StateReadout, ResetDraws, EnvBase):
                 cfg, max_episode_steps=options.episode_steps(cfg, self.control_dt)
             )
         self.kin, self.legs = TorchKinematics(self.model, device), LegKinematics(self.model, device)
-        self.foot_planes = (
-            FootPlanes(self.model, self.terrain, self.legs, device) if self.model.nmocap else None
+        self.surface_planes = (
+            SurfacePlanes(self.model, self.terrain, self.legs, device) if self.model.nmocap else None
         )
         self.body_names = self.kin.body_names
         f32 = dict(dtype=torch.float32, device=device)
@@ -263,8 +263,8 @@ class Go2Env(StateReadout, ResetDraws, EnvBase):
     def _step(self, tensordict: TensorDict) -> TensorDict:
         self._action.copy_(self._check_action(tensordict["action"]))
         self.physics.ctrl.copy_(self.default_pose + self.action_scale * self._action)
-        if self.foot_planes is not None:  # under the feet of the state this step starts from (resets too)
-            self.foot_planes.place(self.physics.qpos, self.physics.mocap_pos, self.physics.mocap_quat)
+        if self.surface_planes is not None:  # under the geoms of the state this step starts from (resets too)
+            self.surface_planes.place(self.physics.qpos, self.physics.mocap_pos, self.physics.mocap_quat)
         self.physics.step()
         out = self._post_step() if self._step_graph is None else self._step_graph()
         self._raise_if_not_finite()

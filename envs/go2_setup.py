@@ -79,13 +79,13 @@ def build_scene(terrain: TerrainConfig, backend: BackendConfig, device: torch.de
     )
     if terrain.name == "flat":
         return go2_model.compile_model(go2_model.build_spec(), solver), None
-    planes = terrain.foot_contact == "surface"
+    planes = terrain.contact == "surface"
     if terrain.name == "author":  # the paper author's tile grid (envs/terrain_author.py)
         from ampbench.envs.terrain_author import AuthorTerrain
 
         grid = AuthorTerrain(terrain, device)
-        spec = go2_model.build_spec(*grid.heightfield(), foot_planes=planes)
+        spec = go2_model.build_spec(*grid.heightfield(), surface_planes=planes)
         return go2_model.compile_model(spec, solver), grid
     wave = WaveTerrain(terrain, device)
     heights, size = wave.heightfield()
-    return go2_model.compile_model(go2_model.build_spec(heights, size, foot_planes=planes), solver), wave
+    return go2_model.compile_model(go2_model.build_spec(heights, size, surface_planes=planes), solver), wave

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from ampbench.envs.config import TerrainConfig
-from ampbench.envs.foot_planes import FOOT_CONTACTS
+from ampbench.envs.surface_planes import CONTACTS
 
 TERRAINS = ("flat", "wave", "author")  # author: envs/terrain_author.py
 TAPER = 0.5  # m: width of the border band where a strip's waves fade to the plane height
@@ -38,10 +38,8 @@ def validate(cfg: TerrainConfig) -> None:
     """Raise ValueError on an unknown terrain name or inconsistent wave settings."""
     if cfg.name not in TERRAINS:
         raise ValueError(f"unknown terrain {cfg.name!r} (expected one of {list(TERRAINS)})")
-    if cfg.foot_contact not in FOOT_CONTACTS:
-        raise ValueError(
-            f"unknown terrain.foot_contact {cfg.foot_contact!r} (expected one of {list(FOOT_CONTACTS)})"
-        )
+    if cfg.contact not in CONTACTS:
+        raise ValueError(f"unknown terrain.contact {cfg.contact!r} (expected one of {list(CONTACTS)})")
     if cfg.name == "wave":
         if cfg.levels < 1:
             raise ValueError(f"terrain.levels must be >= 1, got {cfg.levels}")

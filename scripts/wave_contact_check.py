@@ -6,8 +6,8 @@ and wave.
 
 Prints, per terrain, the mean `feet_contact_forces` term per step and the mean of each step's
 largest foot force; on a sound terrain the wave's level 0 (amplitude 0) reads like flat ground.
-`wave (hfield)` is the feet on MuJoCo's heightfield prisms (terrain.foot_contact=hfield), `wave` the
-default foot planes on the terrain's surface (envs/foot_planes.py).
+`wave (hfield)` is the robot on MuJoCo's heightfield prisms (terrain.contact=hfield), `wave` the
+default tangent planes on the terrain's surface (envs/surface_planes.py).
 """
 
 import argparse
@@ -27,7 +27,7 @@ def main(backend: str = "mujoco", n: int = 64, steps: int = 150) -> None:
     lib = MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], device, robot.CONTROL_DT)
     terrains = {
         "flat": TerrainConfig(),
-        "wave (hfield)": TerrainConfig(name="wave", curriculum=True, foot_contact="hfield"),
+        "wave (hfield)": TerrainConfig(name="wave", curriculum=True, contact="hfield"),
         "wave": TerrainConfig(name="wave", curriculum=True),
     }
     for name, terrain in terrains.items():

@@ -19,7 +19,7 @@ class PhysicsBackend(abc.ABC):
     views: writing ``qpos``/``qvel`` rows resets worlds, writing ``ctrl`` sets the servo targets, and
     ``step()`` advances every world by ``nsub`` physics steps of the model's timestep.
     ``mocap_pos`` [N, nmocap, 3] and ``mocap_quat`` [N, nmocap, 4] (wxyz) place the mocap bodies
-    (the foot planes, envs/foot_planes.py) for the next ``step()``.
+    (the surface planes, envs/surface_planes.py) for the next ``step()``.
     """
 
     name: str

@@ -14,7 +14,7 @@ from ampbench.envs.backends.base import PhysicsBackend, pd_base, pd_params
 from ampbench.envs.go2.model import ground_geom_ids
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
-# What each sub-step's control row sets: the servo targets, then the mocap poses (foot planes), in
+# What each sub-step's control row sets: the servo targets, then the mocap poses (surface planes), in
 # mj_setState's order. Mocap poses are not part of the full-physics state, so they ride with ctrl.
 _CONTROL = (
     mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS | mujoco.mjtState.mjSTATE_MOCAP_QUAT

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 from ampbench.envs import rotations
-from ampbench.envs.foot_planes import PLANE_NAMES, add_foot_planes
+from ampbench.envs.surface_planes import PLANE_NAMES, add_surface_planes
 from ampbench.envs.go2 import robot
 
 GO2_XML = Path(__file__).with_name("go2.xml")
@@ -37,11 +37,12 @@ def build_spec(
     hfield: "np.ndarray | None" = None,
     hfield_extent: tuple = (1.0, 1.0, 0.1),
     hfield_center: tuple = (0.0, 0.0),
-    foot_planes: bool = False,
+    surface_planes: bool = False,
 ) -> mujoco.MjSpec:
     """Robot plus a ground plane, plus an optional heightfield (nrow x ncol heights in metres >= 0).
 
-    ``foot_planes``: the feet touch one mocap plane each instead of the ground (envs/foot_planes.py).
+    ``surface_planes``: each robot collision geom touches a mocap plane of its own instead of the
+    ground (envs/surface_planes.py).
     """
     spec = mujoco.MjSpec.from_file(str(GO2_XML))
     # Ground has priority over robot geoms so that its (randomised) friction governs every contact.
@@ -78,8 +79,8 @@ def build_spec(
             condim=3,
             friction=[GROUND_FRICTION, 0.005, 0.0001],
         )
-    if foot_planes:
-        add_foot_planes(spec, [GROUND_FRICTION, 0.005, 0.0001])
+    if surface_planes:
+        add_surface_planes(spec, [GROUND_FRICTION, 0.005, 0.0001])
     return spec
 
 
@@ -103,7 +104,7 @@ def compile_model(spec: mujoco.MjSpec, solver: SolverOptions = SolverOptions()) 
 
 
 def ground_geom_ids(model: mujoco.MjModel) -> list[int]:
-    """Ids of the ground geoms (plane; on wave terrain the heightfield and any foot planes)."""
+    """Ids of the ground geoms (plane; on wave terrain the heightfield and any surface planes)."""
     names = ("ground", "terrain", *PLANE_NAMES)
     return [i for i in range(model.ngeom) if model.geom(i).name in names]
 
@@ -179,9 +180,32 @@ class LegKinematics:
         feet = np.stack([model.geom(n).pos for n in robot.FOOT_NAMES])
         self.foot = torch.as_tensor(feet, dtype=torch.float32, device=device)
 
+        def centres(suffix):
+            return torch.as_tensor(
+                np.stack([model.geom(f"{leg}_{suffix}").pos for leg in robot.LEGS]),
+                dtype=torch.float32,
+                device=device,
+            )
+
+        self.thigh_geom, self.calf_geom = centres("thigh_geom"), centres("calf_geom")
+
     def feet(self, joint_pos: torch.Tensor) -> torch.Tensor:
         """[N, 4, 3] foot centres relative to the base, base frame, for joint_pos [N, 12]."""
         q = joint_pos.reshape(-1, 4, 3)
         p = self.calf + _rot(1, q[..., 2], self.foot.expand(q.shape[0], 4, 3))
         p = self.thigh + _rot(1, q[..., 1], p)
         return self.hip + _rot(0, q[..., 0], p)
+
+    def points(self, joint_pos: torch.Tensor) -> torch.Tensor:
+        """[N, 4, 3, 3] centres of each leg's thigh geom, calf geom and foot, base frame."""
+        q = joint_pos.reshape(-1, 4, 3)
+        n = q.shape[0]
+
+        def angle(j: int, k: int) -> torch.Tensor:  # joint j's angle for k points of each leg
+            return q[..., j, None].expand(n, 4, k)
+
+        in_calf = torch.stack((self.calf_geom, self.foot), 1).expand(n, 4, 2, 3)
+        p = self.calf[:, None] + _rot(1, angle(2, 2), in_calf)  # calf geom and foot, thigh frame
+        p = torch.cat((self.thigh_geom[:, None].expand(n, 4, 1, 3), p), 2)
+        p = self.thigh[:, None] + _rot(1, angle(1, 3), p)
+        return self.hip[:, None] + _rot(0, angle(0, 3), p)

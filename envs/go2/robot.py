@@ -14,6 +14,11 @@ JOINT_TYPES = ("hip", "thigh", "calf")
 JOINT_NAMES = tuple(f"{leg}_{j}" for leg in LEGS for j in JOINT_TYPES)
 NUM_JOINTS = len(JOINT_NAMES)  # 12
 FOOT_NAMES = tuple(f"{leg}_foot" for leg in LEGS)
+# Every geom that collides with the ground: the trunk, then per leg its thigh, calf and foot.
+COLLISION_GEOMS = (
+    "trunk",
+    *(f"{leg}_{part}" for leg in LEGS for part in ("thigh_geom", "calf_geom", "foot")),
+)
 
 # Leg side sign: +1 for left legs, -1 for right legs; front/rear sign +1 / -1.
 LEG_SIDE = np.array([1.0, -1.0, 1.0, -1.0])

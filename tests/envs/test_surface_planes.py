@@ -1,14 +1,16 @@
-"""Foot planes (terrain.foot_contact=surface): tangent planes against hand-computed surfaces, and the
-feet on a flat wave level moving exactly as on flat ground."""
+"""Surface planes (terrain.contact=surface): tangent planes against hand-computed surfaces, the
+geoms' centres against MuJoCo's, and a flat wave level moving exactly as flat ground."""
 
 import math
 
+import mujoco
 import pytest
 import torch
 
 from ampbench.envs import rotations
 from ampbench.envs.config import BackendConfig, EnvConfig, RandomizationConfig, TerrainConfig
-from ampbench.envs.foot_planes import FD_STEP, plane_poses, stencil
+from ampbench.envs.surface_planes import FD_STEP, SurfacePlanes, plane_poses, stencil
+from ampbench.envs.go2 import robot
 from ampbench.envs.go2.model import SENSOR_FOOT
 from ampbench.envs.go2_env import Go2Env
 from ampbench.envs.terrain import WaveTerrain, validate
@@ -48,9 +50,25 @@ def test_wave_plane_normal_matches_the_sines_derivative():
     assert sx.abs().max() > 0.05  # the points do test a slope
 
 
-def test_unknown_foot_contact_is_refused():
-    with pytest.raises(ValueError, match="unknown terrain.foot_contact 'mesh'"):
-        validate(TerrainConfig(name="wave", foot_contact="mesh"))
+def test_unknown_contact_is_refused():
+    with pytest.raises(ValueError, match="unknown terrain.contact 'mesh'"):
+        validate(TerrainConfig(name="wave", contact="mesh"))
+
+
+def test_plane_centres_are_mujocos_geom_positions():
+    """The planes go under each collision geom's centre: the torch kinematics against mj_kinematics."""
+    env = Go2Env(EnvConfig(), TerrainConfig(name="wave"), BackendConfig(name="mujoco", threads=1), 3, seed=1)
+    env.reset()
+    env.physics.qpos[:, 7:] += torch.linspace(-0.4, 0.4, 12, dtype=torch.float64)  # bend every joint
+    env.physics.qpos[:, 3:7] = torch.tensor([0.96, 0.1, -0.2, 0.15], dtype=torch.float64)  # tilt the base
+    planes = env.surface_planes
+    assert isinstance(planes, SurfacePlanes)
+    centres = planes.centres(env.physics.qpos)
+    for w in range(3):
+        model, data = env.physics.world_data(w)
+        mujoco.mj_kinematics(model, data)
+        ids = [model.geom(g).id for g in robot.COLLISION_GEOMS]
+        torch.testing.assert_close(centres[w], torch.as_tensor(data.geom_xpos[ids], dtype=torch.float32))
 
 
 def _gait(terrain: TerrainConfig, start, steps: int = 50) -> tuple[Go2Env, list[torch.Tensor], torch.Tensor]:
@@ -82,21 +100,17 @@ def _gait(terrain: TerrainConfig, start, steps: int = 50) -> tuple[Go2Env, list[
 
 
 def test_feet_on_a_flat_wave_level_move_as_on_flat_ground():
-    """Level 0 of the wave terrain is flat: with foot planes the robot must not tell it from a plane.
+    """Level 0 of the wave terrain is flat: on its surface planes the robot must not tell it from a plane.
 
-    With the feet on MuJoCo's heightfield prisms this fails (the prisms' side walls push landing
-    feet sideways: scripts/wave_contact_check.py reads a contact-force term 20x flat ground's).
+    On MuJoCo's heightfield prisms this fails at once (the prisms' side walls push landing feet
+    sideways: scripts/wave_contact_check.py reads a contact-force term 20x flat ground's).
     """
     _, flat, start = _gait(TerrainConfig(), None)
     env, wave, _ = _gait(TerrainConfig(name="wave", curriculum=True), start)  # curriculum: level 0
     assert int(env.levels[0]) == 0
-    # Up to the first contact of a thigh, calf or the base (the gait sits the robot down after ~0.7 s):
-    # those geoms still meet the heightfield on wave terrain, and the plane on flat ground.
-    legs_touch = [bool(s[0, 23:].any()) for s in flat]
-    window = legs_touch.index(True) if any(legs_touch) else len(flat)
-    assert window >= 30
-    for i, (f, w) in enumerate(zip(flat[:window], wave[:window])):
+    for i, (f, w) in enumerate(zip(flat, wave)):
         assert (f - w).abs().max() < 1e-6, f"step {i}: flat and wave level 0 part by {(f - w).abs().max()}"
-    forces = torch.stack([s[0, 19:23] for s in flat[:window]])
+    forces = torch.stack([s[0, 19:23] for s in flat])
     assert ((forces[:-1] == 0) & (forces[1:] > 0)).any() and (forces[1:] == 0).any()  # feet land and lift
-    assert (flat[window - 1][0, :2]).norm() > 0.005  # and the base moves
+    assert any(bool(s[0, 23:].any()) for s in flat)  # thighs or calves touch too: the gait sits it down
+    assert flat[-1][0, :2].norm() > 0.005  # and the base moves
