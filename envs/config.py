@@ -130,9 +130,7 @@ class TerrainConfig:
     resolution: float = 0.05  # wave: heightfield sample spacing (m)
     spawn_jitter: float = 1.0  # wave: spawn up to this far (m) from the strip's spawn point in x and y
     # hfield: the robot meets MuJoCo's heightfield prisms, whose side walls push landing feet sideways
-    contact: str = (
-        "surface"  # surface (a tangent plane under each robot geom) | hfield: envs/surface_planes.py
-    )
+    contact: str = "surface"  # surface (a tangent plane per robot geom) | hfield: envs/surface_planes.py
 
 
 @dataclass

@@ -10,8 +10,8 @@ normal force, hold it: on a perfectly flat heightfield (the wave terrain's level
 read a `feet_contact_forces` term of -49 per step against -2.4 on a plane
 (scripts/wave_contact_check.py, docs/results.md). Finer cells make it worse, stiffer contacts only
 smaller; neither backend filters internal prism walls. MuJoCo Warp adds its own failure: a thigh
-box meeting the prisms can get a contact 1 m deep, and the world explodes (about 1 in 500 worlds
-per 100 steps of random actions, where MuJoCo C has none).
+box meeting the prisms can get a contact 1 m deep, and the world explodes (100 steps of random
+actions: 19 of 256 worlds on its CPU device, 947 resets in 4096 worlds on an H100; MuJoCo C none).
 
 What is done instead. Each of the robot's collision geoms (``robot.COLLISION_GEOMS``) collides only
 with a plane of its own (a mocap body; contype/conaffinity bits pair geom i with plane i), and no
