@@ -63,14 +63,13 @@ def stencil(device, step: float = FD_STEP) -> torch.Tensor:
     return torch.tensor([[0, 0], [step, 0], [-step, 0], [0, step], [0, -step]], device=device)
 
 
-def plane_poses(
-    xy: torch.Tensor, height_at, offsets: torch.Tensor, d: float = FD_STEP
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Tangent planes of ``height_at`` at xy [..., 2] (``offsets``: :func:`stencil` of step ``d``):
-    positions [..., 3] and wxyz quaternions [..., 4]."""
+def plane_poses(xy: torch.Tensor, height_at, offsets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Tangent planes of ``height_at`` at xy [..., 2] (``offsets``: a :func:`stencil`): positions
+    [..., 3] and wxyz quaternions [..., 4]."""
     shape = xy.shape[:-1]
     h = height_at((xy.reshape(-1, 1, 2) + offsets).reshape(-1, 2)).reshape(-1, 5)
-    slope_x, slope_y = (h[:, 1] - h[:, 2]) / (2 * d), (h[:, 3] - h[:, 4]) / (2 * d)
+    span = offsets[1, 0] - offsets[2, 0]  # 2 x the step, read from the stencil on its device: no sync
+    slope_x, slope_y = (h[:, 1] - h[:, 2]) / span, (h[:, 3] - h[:, 4]) / span
     # The rotation taking +z to the normal n = (-sx, -sy, 1) / |.|: q = (1 + n_z, -n_y, n_x, 0) / |.|.
     norm = torch.sqrt(1 + slope_x**2 + slope_y**2)
     nx, ny, nz = -slope_x / norm, -slope_y / norm, 1 / norm
