@@ -95,9 +95,19 @@ class ResetDraws:
 
     def _clip_states(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
         """(qpos [k, nq], qvel [k, nv]) of ``k`` reference states drawn from the motion library."""
+        if self._clip_states_fn is not None:  # backend.compile: the draws eager, the states compiled
+            return self._clip_states_fn(*self.motion_lib.reset_uniforms(k))
+        return self._qpos_qvel(self.motion_lib.sample_reset_states(k))
+
+    def _clip_states_at(self, u_clip: torch.Tensor, u_phase: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`_clip_states` from the motion library's reset uniforms (what backend.compile compiles)."""
+        return self._qpos_qvel(self.motion_lib.reset_states_at(u_clip, u_phase))
+
+    def _qpos_qvel(self, s) -> tuple[torch.Tensor, torch.Tensor]:
+        """MuJoCo's (qpos [k, nq], qvel [k, nv]) of motion states ``s`` (world-frame base velocity)."""
+        k = s.joint_pos.shape[0]
         qpos = torch.zeros(k, self.model.nq, device=self.device)
         qvel = torch.zeros(k, self.model.nv, device=self.device)
-        s = self.motion_lib.sample_reset_states(k)
         quat = rotations.quat_normalize(s.root_quat.to(self.device, torch.float32))
         qpos[:, 2], qpos[:, 3:7] = s.root_pos[:, 2].to(self.device), quat
         qpos[:, 7:], qvel[:, 6:] = s.joint_pos.to(self.device), s.joint_vel.to(self.device)
@@ -147,21 +157,28 @@ class ResetDraws:
 
         Fixed shapes and no host syncs, so that on CUDA the whole reset replays as one graph.
         """
-        m = self._reset_mask
-
-        def where(new, old):
-            return torch.where(m.view(-1, *[1] * (old.dim() - 1)), new.to(old.dtype), old)
-
         if self.terrain is not None:
-            self._update_curriculum(where)
+            self._update_curriculum(self._where_reset)
         draws = self._reset_draws()
         qpos, qvel = self._sample_states(draws)
-        dev = self.physics.device
-        self.physics.qpos.copy_(where(qpos.to(dev), self.physics.qpos))
-        self.physics.qvel.copy_(where(qvel.to(dev), self.physics.qvel))
-        self.physics.reset_warmstart_masked(m.to(dev))
-        self._randomize(where, draws)
-        cmd = torch.where(self._cmd_fixed, self._cmd_value, draws["command"])
+        self.physics.reset_warmstart_masked(self._reset_mask.to(self.physics.device))
+        self._randomize(self._where_reset, draws)
+        return self._reset_writes_fn(qpos, qvel, draws["command"])
+
+    def _where_reset(self, new: torch.Tensor, old: torch.Tensor) -> torch.Tensor:
+        """``new`` in the worlds flagged in ``_reset_mask``, ``old`` elsewhere (``old``'s dtype)."""
+        m = self._reset_mask.view(-1, *[1] * (old.dim() - 1))
+        return torch.where(m.to(old.device), new.to(old.device, old.dtype), old)
+
+    def _reset_writes(self, qpos: torch.Tensor, qvel: torch.Tensor, command: torch.Tensor) -> dict:
+        """The reset's tensor writes (start states, command, cleared buffers) and its readout.
+
+        No draws and no host reads: backend.compile compiles it whole (one graph per env size).
+        """
+        where, m = self._where_reset, self._reset_mask
+        self.physics.qpos.copy_(where(qpos, self.physics.qpos))
+        self.physics.qvel.copy_(where(qvel, self.physics.qvel))
+        cmd = torch.where(self._cmd_fixed, self._cmd_value, command)
         self.command.copy_(where(cmd, self.command))
         self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
         for buf in (
@@ -173,5 +190,5 @@ class ResetDraws:
             self.last_foot_contact,
         ):  # in place, one op each (capture-safe: fixed shapes, no sync)
             buf.masked_fill_(m.view(-1, *[1] * (buf.dim() - 1)), 0)
-        obs, amp = self._readout_fn()
+        obs, amp = self._readout()
         return {"observation": obs, "amp_obs": amp, **self._episode_stats()}

@@ -125,12 +125,14 @@ class MujocoBackend(PhysicsBackend):
         if self._models is None:
             self._models = [copy.copy(self.model) for _ in range(self.num_envs)]
         kp, bias = pd_params(self._pd_base, gain_factor.double().cpu())
-        for k, i in enumerate(ids.tolist()):
+        # whole arrays to the host once: indexing tensors world by world cost ~10 us a field (issue 30)
+        rows = zip(ids.tolist(), base_mass.tolist(), kp.numpy(), bias.numpy(), friction.tolist())
+        for i, mass, kp_i, bias_i, mu in rows:
             m = self._models[i]
-            m.body_mass[1] = float(base_mass[k])
-            m.actuator_gainprm[:, 0] = kp[k].numpy()
-            m.actuator_biasprm[:, 1:3] = bias[k].numpy()
-            m.geom_friction[self._ground, 0] = float(friction[k])
+            m.body_mass[1] = mass
+            m.actuator_gainprm[:, 0] = kp_i
+            m.actuator_biasprm[:, 1:3] = bias_i
+            m.geom_friction[self._ground, 0] = mu
 
     def close(self) -> None:
         """Stop the thread pool."""

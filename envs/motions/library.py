@@ -159,11 +159,18 @@ class MotionLibrary:
 
     def sample_clips(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """[n] clip indices drawn by weight, on the device (inverse CDF: capture-safe in CUDA graphs)."""
-        u = torch.rand(n, device=self.device, generator=generator)
+        return self._clips_at(torch.rand(n, device=self.device, generator=generator))
+
+    def _clips_at(self, u: torch.Tensor) -> torch.Tensor:
+        """Clip indices at uniforms ``u`` in [0, 1) by the weights' inverse CDF."""
         return torch.searchsorted(self._cdf, u, right=True).clamp_max(self.num_clips - 1)
 
-    def state_at(self, clip: torch.Tensor, time: torch.Tensor) -> MotionState:
-        """Interpolated states of clips at times (s); looping clips wrap, others clamp to their ends."""
+    def state_at(self, clip: torch.Tensor, time: torch.Tensor, first_cycle: bool = False) -> MotionState:
+        """Interpolated states of clips at times (s); looping clips wrap, others clamp to their ends.
+
+        ``first_cycle``: the caller's times lie in [0, duration), so no whole cycle is turned and the
+        host check for one is skipped (a function under torch.compile cannot read a tensor on the host).
+        """
         dur = self._duration[clip]
         loop = self._loop[clip]
         cycles = torch.where(loop, torch.floor(time / dur), torch.zeros_like(time))
@@ -179,7 +186,7 @@ class MotionLibrary:
         root_pos = torch.lerp(fr["root_pos"][a], fr["root_pos"][b], alpha)
         root_quat = slerp(fr["root_quat"][a], fr["root_quat"][b], alpha)
         # on the CPU a host check is free: times inside their first cycle (every reset state) need no turning
-        if self.device.type != "cpu" or bool(cycles.any()):
+        if not first_cycle and (self.device.type != "cpu" or bool(cycles.any())):
             root_pos, root_quat = self._apply_cycles(clip, cycles, root_pos, root_quat)
         return MotionState(root_pos=root_pos, root_quat=root_quat, clip=clip, phase=t / dur, **out)
 
@@ -217,6 +224,17 @@ class MotionLibrary:
         """Reference states for resets: random clip (by weight), random phase."""
         clip = self.sample_clips(n, generator)
         return self.state_at(clip, self.sample_times(clip, 0.0, generator))
+
+    def reset_uniforms(self, n: int, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The [n] uniforms :meth:`sample_reset_states` draws (clips, then phases), in its order."""
+        u = torch.rand(n, device=self.device, generator=generator)
+        return u, torch.rand(n, device=self.device, generator=generator)
+
+    def reset_states_at(self, u_clip: torch.Tensor, u_phase: torch.Tensor) -> MotionState:
+        """:meth:`sample_reset_states` from its uniforms; no draws and no host reads (torch.compile-able)."""
+        clip = self._clips_at(u_clip)
+        # a phase in [0, 1) of a whole clip is a time in [0, duration): the first cycle
+        return self.state_at(clip, u_phase * self._duration[clip], first_cycle=True)
 
     def features(self, state: MotionState) -> torch.Tensor:
         """AMP features [n, F] of states (base height = root z above flat ground)."""

@@ -7,28 +7,50 @@ import torch
 from torch._dynamo.utils import counters
 
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
+from ampbench.envs.go2 import robot
 from ampbench.envs.go2_env import Go2Env
+from ampbench.envs.motions.library import MotionLibrary
 
 WAVE = TerrainConfig(name="wave", in_observation=True, tile_size=4.0)
 
 
-def test_compiled_env_matches_eager_through_steps_and_resets():
+@pytest.fixture(scope="module")
+def walk_trot():
+    return MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], "cpu", robot.CONTROL_DT)
+
+
+@pytest.mark.parametrize("reset_from", ["motion", "noise"])
+def test_compiled_env_matches_eager_through_steps_and_resets(reset_from, walk_trot):
     """Same seed, same actions: observations, AMP features, rewards and done flags agree step by step.
 
-    The wave terrain runs all three compiled parts (plane placement, post-step task code, the
-    reset's readout); short episodes and random targets make worlds fall and reset on the way.
+    The wave terrain runs every compiled part (plane placement, post-step task code, the reset's
+    writes and readout, and from the motion library its start states); short episodes and random
+    targets make worlds fall and reset on the way, a few worlds at a time.
     """
+    lib = walk_trot if reset_from == "motion" else None
     envs = [
-        Go2Env(EnvConfig(max_episode_steps=8), WAVE, BackendConfig(name="mujoco", threads=1, compile=c), 4)
+        Go2Env(
+            EnvConfig(max_episode_steps=8),
+            WAVE,
+            BackendConfig(name="mujoco", threads=1, compile=c),
+            4,
+            motion_lib=lib,
+        )
         for c in (False, True)
     ]
+    torch._dynamo.reset()  # graphs cached by an earlier test would be reused and not counted
     graphs_before = counters["stats"]["unique_graphs"]
-    tds = [e.reset() for e in envs]
+    # the motion library draws reset states from torch's global generator: the same seed for each env
+    tds = []
+    for env in envs:
+        torch.manual_seed(0)
+        tds.append(env.reset())
     actions = torch.rand(20, 4, 12, generator=torch.Generator().manual_seed(3)) * 2 - 1
     resets = 0
-    for a in actions:
+    for i, a in enumerate(actions):
         outs = []
         for k, env in enumerate(envs):
+            torch.manual_seed(i)
             tds[k]["action"] = a.clone()
             full, tds[k] = env.step_and_maybe_reset(tds[k])
             outs.append(full["next"])
@@ -39,8 +61,9 @@ def test_compiled_env_matches_eager_through_steps_and_resets():
         torch.testing.assert_close(tds[1]["observation"], tds[0]["observation"], atol=1e-4, rtol=1e-4)
         resets += int(eager["done"].sum())
     assert resets >= 4  # the time limit alone ends every world's episode twice
-    # post-step, readout and placement each became a compiled graph (no silent eager fallback)
-    assert counters["stats"]["unique_graphs"] - graphs_before >= 3
+    # post-step, reset writes, placement (and start states) each became a compiled graph: no silent
+    # eager fallback
+    assert counters["stats"]["unique_graphs"] - graphs_before >= (4 if lib is not None else 3)
 
 
 def test_compile_is_refused_off_the_cpu():

@@ -186,3 +186,14 @@ def test_sampling_on_cuda():
     assert st.joint_pos.device.type == "cuda" and st.clip.device.type == "cuda"
     s, _ = ExpertBuffer(lib, 1000, seed=0)(32)
     assert s.device.type == "cuda"
+
+
+def test_reset_states_from_uniforms_are_the_sampled_reset_states(lib):
+    """reset_uniforms + reset_states_at (what backend.compile splits apart) give sample_reset_states' states,
+    bit for bit, from the same generator state."""
+    g = [torch.Generator().manual_seed(11) for _ in range(2)]
+    sampled = lib.sample_reset_states(64, g[0])
+    split = lib.reset_states_at(*lib.reset_uniforms(64, g[1]))
+    for name in ("root_pos", "root_quat", "joint_pos", "joint_vel", "base_lin_vel", "foot_pos", "clip", "phase"):
+        assert torch.equal(getattr(split, name), getattr(sampled, name)), name
+    assert torch.equal(g[0].get_state(), g[1].get_state())  # the same numbers drawn, no more
