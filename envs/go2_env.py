@@ -111,7 +111,11 @@ class Go2Env(StateReadout, ResetDraws, EnvBase):
         self._terrain_obs_scale = torch.tensor([1.0 / max(0.5 * terrain.max_height, 1e-6), 1.0], **f32)
         self._make_specs()
         self._step_graph = self._reset_graph = None
-        self._post_step_fn, self._reset_writes_fn, self._clip_states_fn = self._post_step, self._reset_writes, None
+        self._post_step_fn, self._reset_writes_fn, self._clip_states_fn = (
+            self._post_step,
+            self._reset_writes,
+            None,
+        )
         self._place_fn = self.surface_planes.place if self.surface_planes is not None else None
         if device.type == "cuda" and self.physics.device == device and backend.cuda_graph:
             self._make_graphs()

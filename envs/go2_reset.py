@@ -99,7 +99,9 @@ class ResetDraws:
             return self._clip_states_fn(*self.motion_lib.reset_uniforms(k))
         return self._qpos_qvel(self.motion_lib.sample_reset_states(k))
 
-    def _clip_states_at(self, u_clip: torch.Tensor, u_phase: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _clip_states_at(
+        self, u_clip: torch.Tensor, u_phase: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`_clip_states` from the motion library's reset uniforms (what backend.compile compiles)."""
         return self._qpos_qvel(self.motion_lib.reset_states_at(u_clip, u_phase))
 

@@ -225,7 +225,9 @@ class MotionLibrary:
         clip = self.sample_clips(n, generator)
         return self.state_at(clip, self.sample_times(clip, 0.0, generator))
 
-    def reset_uniforms(self, n: int, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def reset_uniforms(
+        self, n: int, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """The [n] uniforms :meth:`sample_reset_states` draws (clips, then phases), in its order."""
         u = torch.rand(n, device=self.device, generator=generator)
         return u, torch.rand(n, device=self.device, generator=generator)

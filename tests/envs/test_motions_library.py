@@ -194,6 +194,15 @@ def test_reset_states_from_uniforms_are_the_sampled_reset_states(lib):
     g = [torch.Generator().manual_seed(11) for _ in range(2)]
     sampled = lib.sample_reset_states(64, g[0])
     split = lib.reset_states_at(*lib.reset_uniforms(64, g[1]))
-    for name in ("root_pos", "root_quat", "joint_pos", "joint_vel", "base_lin_vel", "foot_pos", "clip", "phase"):
+    for name in (
+        "root_pos",
+        "root_quat",
+        "joint_pos",
+        "joint_vel",
+        "base_lin_vel",
+        "foot_pos",
+        "clip",
+        "phase",
+    ):
         assert torch.equal(getattr(split, name), getattr(sampled, name)), name
     assert torch.equal(g[0].get_state(), g[1].get_state())  # the same numbers drawn, no more
