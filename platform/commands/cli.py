@@ -7,7 +7,13 @@ import importlib
 import os
 import sys
 
-from ampbench.core.errors import RunFailed, UserError
+# Before torch is imported (its OpenMP runtime reads this once): threads that finish their share of
+# a parallel op sleep instead of spinning. Spinning, two threads beside other busy processes made an
+# update 20 x slower than one thread; sleeping, two threads stay faster than one even there
+# (docs/results.md, CPU), which lets a CPU run use two (composition.builders.torch_threads).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from ampbench.core.errors import RunFailed, UserError  # noqa: E402
 
 # Order shown in `ampbench --help`. A module that is not there (a feature not built) is skipped.
 SUBCOMMANDS = (

@@ -23,6 +23,13 @@ class Slot:
     gpu: Optional[int] = None  # CUDA_VISIBLE_DEVICES of the process, None on CPU
     proc: Optional[subprocess.Popen] = None
     run: Any = None  # the study's RunSpec, or `ampbench run`'s job index
+    cpu_threads: Optional[int] = None  # OMP_NUM_THREADS of a run packed beside others on the CPU
+
+
+def cpu_share(max_parallel: int) -> int:
+    """torch threads of each of ``max_parallel`` runs packed on this CPU: its share of the cores, at
+    most the two a lone run takes (composition.builders.torch_threads), at least one."""
+    return max(1, min(2, (os.cpu_count() or 1) // max_parallel))
 
 
 def slots_for(max_parallel: int, runs_per_gpu: int, gpus: Optional[list[int]]) -> list[Slot]:
@@ -32,7 +39,8 @@ def slots_for(max_parallel: int, runs_per_gpu: int, gpus: Optional[list[int]]) -
     import torch
 
     if not torch.cuda.is_available():
-        return [Slot() for _ in range(max_parallel)]
+        threads = cpu_share(max_parallel) if max_parallel > 1 else None
+        return [Slot(cpu_threads=threads) for _ in range(max_parallel)]
     gpus = gpus if gpus is not None else list(range(torch.cuda.device_count()))
     return [Slot(gpu=g) for g in gpus for _ in range(runs_per_gpu)]
 
@@ -44,6 +52,8 @@ def start_process(slot: Slot, argv: list[str], log_path: Optional[Path]) -> subp
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     if slot.gpu is not None:
         env["CUDA_VISIBLE_DEVICES"] = visible_device(slot.gpu)
+    if slot.cpu_threads is not None and "OMP_NUM_THREADS" not in os.environ:  # a user's own setting wins
+        env["OMP_NUM_THREADS"] = str(slot.cpu_threads)
     if log_path is None:
         return subprocess.Popen(argv, env=env, start_new_session=True)
     with open(log_path, "ab") as out:

@@ -162,18 +162,22 @@ class RunObjects:
 def torch_threads(cfg: DictConfig) -> int | None:
     """torch's intra-op threads for a CPU run (``run.torch_threads``); None leaves torch's own setting.
 
-    Auto (0) is one thread, or OMP_NUM_THREADS when set. On a quiet 2-core machine two threads made
-    the default job's update 1.6 x faster (29 against 48 ms), but beside other busy processes the
-    OpenMP threads wait on each other: 6.3 s against 0.32 s per update on the same machine under
-    load (docs/results.md, CPU). One thread also gives the same float results whatever the load,
-    and a study packing one run per core needs no setting. ``run.torch_threads=2`` opts in.
+    Auto (0): OMP_NUM_THREADS when set (a study packing several runs sets each one's share), else two
+    threads (one on a one-core machine) where OpenMP's waiting threads sleep (OMP_WAIT_POLICY=PASSIVE,
+    which the `ampbench` command sets before torch loads), else one. On this project's 2-core machine two
+    sleeping threads made the default job's update 1.1-1.4 x faster, and beside two busy processes
+    still faster than one thread; spinning ones made it 20 x slower there (docs/results.md, CPU). A
+    fixed count gives the same floats whatever the load; one and two threads differ in the last bits.
     """
     n = int(cfg.run.torch_threads)
     if n < 0:
         raise UserError(f"run.torch_threads must be >= 0 (0 = auto), got {n}")
     if n > 0:
         return n
-    return None if "OMP_NUM_THREADS" in os.environ else 1
+    if "OMP_NUM_THREADS" in os.environ:
+        return None
+    passive = os.environ.get("OMP_WAIT_POLICY", "").strip().upper() == "PASSIVE"
+    return min(2, os.cpu_count() or 1) if passive else 1
 
 
 def build_run(cfg: DictConfig) -> RunObjects:

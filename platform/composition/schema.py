@@ -54,8 +54,8 @@ class RunConfig:
     # study.runs_per_gpu); 1 and 1 = Hydra's launcher= as usual
     max_parallel: int = 1  # CPU: runs of one `ampbench run` at once
     runs_per_gpu: int = 1  # CUDA: runs at once per visible card, each pinned to it
-    # 0 = auto: one thread, or OMP_NUM_THREADS when set (builders.torch_threads says why)
-    torch_threads: int = 0  # torch intra-op threads of a CPU run (0 = auto: 1, or OMP_NUM_THREADS)
+    # 0 = auto: OMP_NUM_THREADS when set, else 2 under `ampbench` (builders.torch_threads says why)
+    torch_threads: int = 0  # torch intra-op threads of a CPU run (0 = auto: 2, or OMP_NUM_THREADS)
 
 
 @dataclass

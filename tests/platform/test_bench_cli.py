@@ -27,7 +27,7 @@ def test_bench_env_json_on_cpu(cli, tmp_path):
     result = json.loads(proc.stdout)
     assert result == json.loads((tmp_path / "b.json").read_text())
     assert result["device"] and result["backend"] == "mujoco"
-    assert result["compile"] is False and result["torch_threads"] == 1  # a CPU run's defaults
+    assert result["compile"] is False and result["torch_threads"] == 1  # bench env's defaults
     assert set(result["load_average_1min"]) == {"before", "after"}
     cases = {
         (r["terrain"], r["num_envs"], r["actions"] if "actions" in r else r.get("kind"))

@@ -1,5 +1,9 @@
 """run.torch_threads: torch's intra-op threads of a CPU run (builders.torch_threads)."""
 
+import os
+import subprocess
+import sys
+
 import pytest
 
 from ampbench.composition.builders import torch_threads
@@ -7,11 +11,36 @@ from ampbench.composition.compose import compose_run
 from ampbench.core.errors import UserError
 
 
-def test_auto_is_one_thread_or_omp_num_threads(monkeypatch):
+def test_auto_is_two_sleeping_threads_one_spinning_or_omp_num_threads(monkeypatch):
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
-    assert torch_threads(compose_run(["backend=mujoco"])) == 1
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    monkeypatch.setenv("OMP_WAIT_POLICY", "passive")
+    assert torch_threads(compose_run(["backend=mujoco"])) == 2
+    monkeypatch.setattr("os.cpu_count", lambda: 1)
+    assert torch_threads(compose_run(["backend=mujoco"])) == 1  # never more threads than cores
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    for spinning in ("ACTIVE", None):  # a user's own policy, or a torch loaded without the command
+        if spinning is None:
+            monkeypatch.delenv("OMP_WAIT_POLICY")
+        else:
+            monkeypatch.setenv("OMP_WAIT_POLICY", spinning)
+        assert torch_threads(compose_run(["backend=mujoco"])) == 1
     monkeypatch.setenv("OMP_NUM_THREADS", "2")
     assert torch_threads(compose_run(["backend=mujoco"])) is None  # torch follows the variable itself
+
+
+def test_the_command_sets_passive_waiting_before_torch_loads_and_keeps_a_users_policy():
+    """OpenMP reads OMP_WAIT_POLICY once, when torch loads: the `ampbench` module sets it first."""
+    code = (
+        "import os, sys; import ampbench.commands.cli; "
+        "print(os.environ.get('OMP_WAIT_POLICY'), 'torch' in sys.modules)"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["PASSIVE", "False"]
+    env["OMP_WAIT_POLICY"] = "ACTIVE"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split()[0] == "ACTIVE"
 
 
 def test_an_explicit_value_wins_over_omp_num_threads(monkeypatch):

@@ -15,9 +15,10 @@ overrides:
   # would buy steps but no pilot showed they still learn.
   - scale=cpu
   - backend=mujoco         # MuJoCo C: the CPU backend
-  # one MuJoCo thread and one torch thread per run (torch's is builders.py's default on the CPU
-  # without OMP_NUM_THREADS): with study.max_parallel=2 the two runs use one core each, which the
-  # pilot measured as more total env steps/s than one run on both cores (see max_parallel below)
+  # one MuJoCo thread and one torch thread per run (the study gives each of its two packed runs
+  # OMP_NUM_THREADS=1, its share of two cores: study_slots.cpu_share): with study.max_parallel=2 the
+  # two runs use one core each, which the pilot measured as more total env steps/s than one run on
+  # both cores (see max_parallel below)
   - backend.threads=1
   - motion=walk_trot       # the shipped walk and trot clips, equal weights
   # the paper's discriminator, without ampbench's instance noise (std 2 running stds on its loss's
