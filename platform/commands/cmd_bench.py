@@ -50,8 +50,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--torch-threads",
         type=int,
         default=1,
-        help="torch intra-op threads of the env's task code (default 1; a CPU `ampbench run` takes two for its "
-        "updates: run.torch_threads)",
+        help="torch intra-op threads of the env's task code (default 1; a CPU `ampbench run` takes two "
+        "for its updates: run.torch_threads)",
     )
     e.add_argument("--out", type=Path, default=None)
     t = sub.add_parser("train", help="learner throughput under `ampbench run` overrides")
