@@ -13,6 +13,7 @@ from collections import Counter
 from pathlib import Path
 
 from ampbench.core.errors import UserError
+from ampbench.core.threads import share_cores
 from ampbench.sweeps.compose import compose_sweep, split_tokens
 from ampbench.sweeps.config import SweepConfig
 from ampbench.sweeps.objective import check_objective
@@ -84,14 +85,16 @@ def prepare(tokens: list[str], platform: SweepPlatform):
     return cfg, folder, study
 
 
-def worker_env(index: int, platform: SweepPlatform) -> dict:
-    """Environment of worker ``index``: its own GPU (the launcher's round robin) when there are several."""
+def worker_env(index: int, platform: SweepPlatform, workers: int = 1) -> dict:
+    """Environment of worker ``index`` of ``workers``: its own GPU (the launcher's round robin) when
+    there are several, else its share of the CPU's cores for torch (core.threads)."""
     env = dict(os.environ)
     k = platform.worker_gpu(index)
-    if k is not None:
-        ids = [d.strip() for d in env.get("CUDA_VISIBLE_DEVICES", "").split(",") if d.strip()]
-        # The worker sees only its GPU (as cuda:0), so trials' device=auto lands on it.
-        env["CUDA_VISIBLE_DEVICES"] = ids[k] if k < len(ids) else str(k)
+    if k is None:
+        return share_cores(env, workers)
+    ids = [d.strip() for d in env.get("CUDA_VISIBLE_DEVICES", "").split(",") if d.strip()]
+    # The worker sees only its GPU (as cuda:0), so trials' device=auto lands on it.
+    env["CUDA_VISIBLE_DEVICES"] = ids[k] if k < len(ids) else str(k)
     return env
 
 
@@ -113,7 +116,7 @@ def launch_workers(folder: Path, n: int, platform: SweepPlatform, study=None) ->
                     cmd,
                     stdout=out,
                     stderr=subprocess.STDOUT,
-                    env=worker_env(i, platform),
+                    env=worker_env(i, platform, n),
                     start_new_session=True,
                 ),
                 out,

@@ -16,6 +16,7 @@ from typing import Any, Callable, Optional
 from ampbench.commands.study import RunSpec, StudyPlan
 from ampbench.core.errors import UserError
 from ampbench.core.runstore import RunStore
+from ampbench.core.threads import share_cores
 
 
 @dataclass
@@ -23,13 +24,7 @@ class Slot:
     gpu: Optional[int] = None  # CUDA_VISIBLE_DEVICES of the process, None on CPU
     proc: Optional[subprocess.Popen] = None
     run: Any = None  # the study's RunSpec, or `ampbench run`'s job index
-    cpu_threads: Optional[int] = None  # OMP_NUM_THREADS of a run packed beside others on the CPU
-
-
-def cpu_share(max_parallel: int) -> int:
-    """torch threads of each of ``max_parallel`` runs packed on this CPU: its share of the cores, at
-    most the two a lone run takes (composition.builders.torch_threads), at least one."""
-    return max(1, min(2, (os.cpu_count() or 1) // max_parallel))
+    cpu_runs: int = 1  # runs side by side on the CPU (their torch threads share the cores)
 
 
 def slots_for(max_parallel: int, runs_per_gpu: int, gpus: Optional[list[int]]) -> list[Slot]:
@@ -39,8 +34,7 @@ def slots_for(max_parallel: int, runs_per_gpu: int, gpus: Optional[list[int]]) -
     import torch
 
     if not torch.cuda.is_available():
-        threads = cpu_share(max_parallel) if max_parallel > 1 else None
-        return [Slot(cpu_threads=threads) for _ in range(max_parallel)]
+        return [Slot(cpu_runs=max_parallel) for _ in range(max_parallel)]
     gpus = gpus if gpus is not None else list(range(torch.cuda.device_count()))
     return [Slot(gpu=g) for g in gpus for _ in range(runs_per_gpu)]
 
@@ -52,8 +46,7 @@ def start_process(slot: Slot, argv: list[str], log_path: Optional[Path]) -> subp
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     if slot.gpu is not None:
         env["CUDA_VISIBLE_DEVICES"] = visible_device(slot.gpu)
-    if slot.cpu_threads is not None and "OMP_NUM_THREADS" not in os.environ:  # a user's own setting wins
-        env["OMP_NUM_THREADS"] = str(slot.cpu_threads)
+    share_cores(env, slot.cpu_runs)
     if log_path is None:
         return subprocess.Popen(argv, env=env, start_new_session=True)
     with open(log_path, "ab") as out:

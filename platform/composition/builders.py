@@ -15,6 +15,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ampbench.core.errors import UserError
+from ampbench.core.threads import lone_run_threads
 
 # register_learner also by the name plugins import it under here (ampbench.composition.builders)
 from ampbench.core.plugins import register_learner, registered_learner  # noqa: F401
@@ -162,22 +163,19 @@ class RunObjects:
 def torch_threads(cfg: DictConfig) -> int | None:
     """torch's intra-op threads for a CPU run (``run.torch_threads``); None leaves torch's own setting.
 
-    Auto (0): OMP_NUM_THREADS when set (a study packing several runs sets each one's share), else two
-    threads (one on a one-core machine) where OpenMP's waiting threads sleep (OMP_WAIT_POLICY=PASSIVE,
-    which the `ampbench` command sets before torch loads), else one. On this project's 2-core machine two
-    sleeping threads made the default job's update 1.1-1.4 x faster, and beside two busy processes
-    still faster than one thread; spinning ones made it 20 x slower there (docs/results.md, CPU). A
-    fixed count gives the same floats whatever the load; one and two threads differ in the last bits.
+    Auto (0): OMP_NUM_THREADS when set (runs side by side get their share: core.threads), else
+    core.threads.lone_run_threads(): two where OpenMP's waiting threads sleep, as under the `ampbench`
+    command, else one. On this project's 2-core machine two sleeping threads made the default job
+    1.1 x faster (its update 1.1-1.4 x), and beside two busy processes still no slower than one;
+    spinning ones made the update 20 x slower there. The default job's metrics are equal on one and
+    two threads (docs/results.md, CPU: training).
     """
     n = int(cfg.run.torch_threads)
     if n < 0:
         raise UserError(f"run.torch_threads must be >= 0 (0 = auto), got {n}")
     if n > 0:
         return n
-    if "OMP_NUM_THREADS" in os.environ:
-        return None
-    passive = os.environ.get("OMP_WAIT_POLICY", "").strip().upper() == "PASSIVE"
-    return min(2, os.cpu_count() or 1) if passive else 1
+    return None if "OMP_NUM_THREADS" in os.environ else lone_run_threads()
 
 
 def build_run(cfg: DictConfig) -> RunObjects:

@@ -287,9 +287,9 @@ def test_a_child_is_pinned_to_the_card_its_parent_sees(monkeypatch):
     assert (visible_device(0), visible_device(1)) == ("4", "6")
 
 
-def test_runs_packed_on_the_cpu_share_its_cores_and_a_lone_run_takes_two(tmp_path, monkeypatch):
-    """OMP_NUM_THREADS of each packed run's process: cores // runs, at most 2, at least 1; the user's own
-    OMP_NUM_THREADS is left as it is; a lone run gets none (builders.torch_threads picks two)."""
+def test_runs_packed_on_the_cpu_get_their_share_of_the_cores(tmp_path, monkeypatch):
+    """Each packed CPU run's process gets OMP_NUM_THREADS, its share (core.threads.cpu_share); a lone
+    run gets none (it takes two threads itself), and the user's own OMP_NUM_THREADS is kept."""
     import sys
 
     import torch
@@ -298,15 +298,15 @@ def test_runs_packed_on_the_cpu_share_its_cores_and_a_lone_run_takes_two(tmp_pat
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
-    for cores, runs, share in ((2, 2, 1), (8, 2, 2), (6, 3, 2), (2, 4, 1), (16, 1, None)):
-        monkeypatch.setattr("os.cpu_count", lambda: cores)
-        assert {s.cpu_threads for s in X.slots_for(runs, 1, None)} == {share}, (cores, runs)
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    assert [s.cpu_runs for s in X.slots_for(2, 1, None)] == [2, 2]
     show = [sys.executable, "-c", "import os; print(os.environ.get('OMP_NUM_THREADS'))"]
     out = tmp_path / "out.txt"
-    X.start_process(X.Slot(cpu_threads=1), show, out).wait()
+    for slot in X.slots_for(2, 1, None)[:1] + X.slots_for(1, 1, None):
+        X.start_process(slot, show, out).wait()
     monkeypatch.setenv("OMP_NUM_THREADS", "3")
-    X.start_process(X.Slot(cpu_threads=1), show, out).wait()
-    assert out.read_text().split() == ["1", "3"]
+    X.start_process(X.slots_for(2, 1, None)[0], show, out).wait()
+    assert out.read_text().split() == ["1", "None", "3"]
 
 
 def test_cpu_slots_skip_the_memory_check(tmp_path, monkeypatch):

@@ -9,6 +9,7 @@ import pytest
 from ampbench.composition.builders import torch_threads
 from ampbench.composition.compose import compose_run
 from ampbench.core.errors import UserError
+from ampbench.core.threads import cpu_share, share_cores
 
 
 def test_auto_is_two_sleeping_threads_one_spinning_or_omp_num_threads(monkeypatch):
@@ -51,3 +52,15 @@ def test_an_explicit_value_wins_over_omp_num_threads(monkeypatch):
 def test_negative_is_refused():
     with pytest.raises(UserError, match="run.torch_threads must be >= 0.*-1"):
         torch_threads(compose_run(["run.torch_threads=-1"]))
+
+
+def test_runs_side_by_side_share_the_cores_one_to_two_threads_each(monkeypatch):
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    for cores, runs, share in ((2, 2, 1), (8, 2, 2), (6, 3, 2), (2, 4, 1), (16, 1, 2), (1, 1, 1)):
+        monkeypatch.setattr("os.cpu_count", lambda: cores)
+        assert cpu_share(runs) == share, (cores, runs)
+    monkeypatch.setattr("os.cpu_count", lambda: 8)
+    assert share_cores({}, 4) == {"OMP_NUM_THREADS": "2"}
+    assert share_cores({}, 1) == {}  # a run alone picks its own threads
+    monkeypatch.setenv("OMP_NUM_THREADS", "5")
+    assert share_cores({}, 4) == {}  # the user's own setting, which the child inherits, wins

@@ -24,6 +24,15 @@ def test_each_worker_sees_only_its_own_gpu(monkeypatch):
     assert worker_env(0, platform)["CUDA_VISIBLE_DEVICES"] == "2,5,7"
 
 
+def test_cpu_workers_side_by_side_share_the_cores(monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    monkeypatch.setattr("os.cpu_count", lambda: 4)
+    platform = sweep_platform()
+    assert [worker_env(i, platform, 4)["OMP_NUM_THREADS"] for i in range(4)] == ["1"] * 4
+    assert "OMP_NUM_THREADS" not in worker_env(0, platform, 1)  # a lone worker's trials take two
+
+
 def test_worker_processes_run_the_platforms_worker_command(tmp_path):
     assert sweep_platform().worker_command[1:] == ("-m", "ampbench.commands.cmd_sweep")
     with pytest.raises(ValueError, match="no worker command"):
