@@ -106,6 +106,8 @@ def _bench_env(args: argparse.Namespace) -> dict:
 
 
 def _bench_train(args: argparse.Namespace) -> dict:
+    import torch
+
     from ampbench.algorithms.bench import bench_learner, profile_learner
     from ampbench.composition.builders import build_run
     from ampbench.commands.cmd_run import _with_scale
@@ -128,6 +130,9 @@ def _bench_train(args: argparse.Namespace) -> dict:
         "device": device_name(str(objs.device)),
         "overrides": list(args.overrides),
         **result,
+        # what the CPU figures depend on beside the machine (composition.builders.torch_threads)
+        "torch_threads": torch.get_num_threads(),
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
     }
 
 

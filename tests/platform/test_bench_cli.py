@@ -1,6 +1,7 @@
 """`ampbench bench` prints JSON a user can rely on (rates positive, device named)."""
 
 import json
+import os
 
 import pytest
 
@@ -55,6 +56,9 @@ def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
     assert result["overrides"][-1] == "seed=3"
     assert result["algo"] == "sac" and result["num_envs"] == 2 and result["device"].startswith("cpu")
     assert result["env_steps_per_s"] > 0 and result["updates_per_s"] > 0
+    # the command sets OpenMP's passive waits before torch loads (unless the user set a policy)
+    assert result["omp_wait_policy"] == os.environ.get("OMP_WAIT_POLICY", "PASSIVE")
+    assert result["torch_threads"] >= 1
     prof = result["profile"]
     assert prof["iterations"] == 3 and prof["clock"] == "cpu_ops"
     # the ops' self time fits in the wall time of the profiled iterations
