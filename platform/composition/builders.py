@@ -166,7 +166,7 @@ def torch_threads(cfg: DictConfig) -> int | None:
     Auto (0): OMP_NUM_THREADS when set (runs side by side get their share: core.threads), else
     core.threads.lone_run_threads(): two where OpenMP's waiting threads sleep, as under the `ampbench`
     command, else one. On this project's 2-core machine two sleeping threads made the default job
-    1.1 x faster (its update 1.1-1.4 x), and beside two busy processes still no slower than one;
+    1.1 x faster (its update 1.0-1.5 x), and beside two busy processes still no slower than one;
     spinning ones made the update 20 x slower there. The default job's metrics are equal on one and
     two threads (docs/results.md, CPU: training).
     """

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import os
 
-LONE_RUN_THREADS = 2  # more gained nothing measurable for the CPU default job's batch-512 updates
+# Two: what this project's 2-core machine could measure. More cores may well pay for more, unmeasured.
+LONE_RUN_THREADS = 2
 
 
 def passive_waits() -> bool:
