@@ -27,13 +27,13 @@ def _private_dirs(tmp_path_factory):
 def _threads():
     import torch
 
-    # pytest-xdist workers share the cores: each gets its share (at most 2 threads), and so do the
-    # `ampbench` processes a worker starts (through OMP_NUM_THREADS: a lone CPU run would take two)
+    from ampbench.core.threads import cpu_share, share_cores
+
+    # pytest-xdist workers share the cores like runs side by side: each gets its share (at most 2
+    # threads), and so do the `ampbench` processes it starts (a lone CPU run would take two)
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
-    share = max(1, min(2, (os.cpu_count() or 1) // workers))
-    torch.set_num_threads(share)
-    if workers > 1:
-        os.environ.setdefault("OMP_NUM_THREADS", str(share))
+    torch.set_num_threads(cpu_share(workers))
+    share_cores(os.environ, workers)
     yield
 
 
