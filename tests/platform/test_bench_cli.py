@@ -56,9 +56,12 @@ def test_bench_train_json_on_cpu(cli, tmp_path, pendulum_sac):
     assert result["overrides"][-1] == "seed=3"
     assert result["algo"] == "sac" and result["num_envs"] == 2 and result["device"].startswith("cpu")
     assert result["env_steps_per_s"] > 0 and result["updates_per_s"] > 0
-    # the command sets OpenMP's passive waits before torch loads (unless the user set a policy)
-    assert result["omp_wait_policy"] == os.environ.get("OMP_WAIT_POLICY", "PASSIVE")
-    assert result["torch_threads"] >= 1
+    # the command sets OpenMP's passive waits before torch loads (unless the user set a policy), and
+    # the run takes OMP_NUM_THREADS threads where that is set, else two where waits sleep, else one
+    policy = os.environ.get("OMP_WAIT_POLICY", "PASSIVE")
+    assert result["omp_wait_policy"] == policy
+    alone = min(2, os.cpu_count() or 1) if policy.upper() == "PASSIVE" else 1
+    assert result["torch_threads"] == int(os.environ.get("OMP_NUM_THREADS", alone))
     prof = result["profile"]
     assert prof["iterations"] == 3 and prof["clock"] == "cpu_ops"
     # the ops' self time fits in the wall time of the profiled iterations
