@@ -14,6 +14,7 @@ import yaml
 from ampbench.core.errors import UserError
 from ampbench.core.runstore import read_metrics
 from ampbench.commands.study import build_plan
+from ampbench.commands.study_exec import read_job
 
 STUDY = Path("runs/studies/smoke")
 
@@ -85,9 +86,11 @@ def test_smoke_study_end_to_end_rerun_changed_plan_and_retry(cli, tmp_path):
             src = _meta(tmp_path, r.depends_on)
             assert meta["init_from"] == str(STUDY / r.depends_on)
             assert meta["start_time"] >= src["end_time"]
-    # max_parallel=2: the two first runs of stage 1 ran at the same time
-    a, b = _meta(tmp_path, "flat/sac_amp/seed=0"), _meta(tmp_path, "flat/sac_amp/seed=1")
-    assert a["start_time"] < b["end_time"] and b["start_time"] < a["end_time"]
+    # max_parallel=2: the scheduler had the two first runs of stage 1 alive at once (each started
+    # before the other was reaped). Its own records, not the runs' clocks: two-second runs whose
+    # processes import torch on a loaded machine need not overlap in their meta.json times.
+    a, b = (read_job(tmp_path / STUDY / i) for i in ("flat/sac_amp/seed=0", "flat/sac_amp/seed=1"))
+    assert a["started"] < b["ended"] and b["started"] < a["ended"]
     for name in ("flat", "wave"):
         assert (tmp_path / STUDY / "reports" / name / "report.html").is_file()
     doc = yaml.safe_load((tmp_path / STUDY / "study.yaml").read_text())
