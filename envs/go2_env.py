@@ -6,9 +6,7 @@ import dataclasses
 
 import numpy as np
 import torch
-from tensordict import TensorDict
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import step_mdp
 
 from ampbench.envs import options
 from ampbench.envs.terms import (
@@ -22,7 +20,6 @@ from ampbench.envs.terms import (
 from ampbench.envs.backends.base import make_backend
 from ampbench.core.cuda_graph import TorchGraph
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
-from ampbench.envs.errors import NonFiniteActionError
 from ampbench.envs.go2.model import (
     GROUND_FRICTION,
     SENSOR_CALF,
@@ -42,13 +39,14 @@ from ampbench.envs.go2_setup import (
 )
 from ampbench.envs.go2_observe import StateReadout
 from ampbench.envs.go2_reset import ResetDraws
+from ampbench.envs.go2_step import StepLoop
 from ampbench.envs.surface_planes import SurfacePlanes
 from ampbench.envs.terrain import level_distribution
 
 
-# The readout (observations, terminations, specs) and the reset are mixins, each in its own module so
-# that this one stays within the size rule: envs/go2_observe.py, envs/go2_reset.py.
-class Go2Env(StateReadout, ResetDraws, EnvBase):
+# The readout (observations, terminations, specs), the reset and the step loop are mixins, each in its
+# own module so that this one stays within the size rule: envs/go2_observe.py, go2_reset.py, go2_step.py.
+class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
     """Unitree Go2 forward-velocity task (paper settings); see docs/architecture.md, "Env contract"."""
 
     def __init__(
@@ -224,6 +222,7 @@ class Go2Env(StateReadout, ResetDraws, EnvBase):
             self._finite_host = torch.ones((), dtype=torch.bool).pin_memory()
             self._finite_event = torch.cuda.Event()
         self._first_reset = True
+        self._draw_count = None  # numbers one reset draws (go2_reset._skip_reset_draws)
         self._cell_pinned = torch.zeros((), dtype=torch.bool, device=self.device)  # set_terrain_cell
         self._cell = torch.zeros(2, dtype=torch.long, device=self.device)
 
@@ -261,71 +260,7 @@ class Go2Env(StateReadout, ResetDraws, EnvBase):
         self._cell.copy_(torch.tensor([level, column]))  # in place: a captured reset graph reads them
         self._cell_pinned.fill_(True)
 
-    # ----- step -----
-    def _check_action(self, action: torch.Tensor) -> torch.Tensor:
-        """Validated action in [-1, 1]; on CUDA the NaN check is read back after the physics is queued."""
-        if action.shape != (self.n, robot.NUM_JOINTS):
-            raise ValueError(
-                f"action must have shape {(self.n, robot.NUM_JOINTS)}, got {tuple(action.shape)}"
-            )
-        action = action.to(self.device, torch.float32)
-        finite = torch.isfinite(action).all()
-        if self.device.type == "cuda":
-            # Reading the flag right away would stall the GPU queue each step; copy it to pinned memory and
-            # check it once the physics is launched (the NaNs themselves are zeroed, never simulated).
-            self._finite_host.copy_(finite, non_blocking=True)
-            self._finite_event.record()
-        elif not bool(finite):
-            raise NonFiniteActionError("action contains NaN or inf")
-        return torch.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0).clamp(-1.0, 1.0)
-
-    def _raise_if_not_finite(self) -> None:
-        if self.device.type == "cuda":
-            self._finite_event.synchronize()
-            if not bool(self._finite_host):
-                raise NonFiniteActionError("action contains NaN or inf")
-
-    def _step(self, tensordict: TensorDict) -> TensorDict:
-        self._action.copy_(self._check_action(tensordict["action"]))
-        self.physics.ctrl.copy_(self.default_pose + self.action_scale * self._action)
-        if self._place_fn is not None:  # under the geoms of the state this step starts from (resets too)
-            self._place_fn(self.physics.qpos, self.physics.mocap_pos, self.physics.mocap_quat)
-        self.physics.step()
-        out = self._post_step_fn() if self._step_graph is None else self._step_graph()
-        self._raise_if_not_finite()
-        if self._step_graph is None:
-            return self._pack(out)
-        return self._pack(out).clone()  # graph outputs are overwritten by the next replay
-
-    def step_and_maybe_reset(self, tensordict: TensorDict) -> tuple[TensorDict, TensorDict]:
-        """EnvBase's step + auto-reset, without its host-side ``done.any()`` check.
-
-        TorchRL's maybe_reset reads ``done.any()`` on the host every step: a sync that drains the GPU
-        queue (with 4096 worlds some world is done almost every step anyway). The masked reset has fixed
-        shapes (one graph replay on CUDA) and leaves worlds that are not done untouched, so it runs every
-        step; done worlds get the reset's observations and cleared done flags, as TorchRL's reset gives.
-        """
-        if tensordict.device != self.device:
-            tensordict = tensordict.to(self.device)
-        tensordict = self.step(tensordict)
-        root = step_mdp(tensordict, keep_other=True, exclude_action=False)
-        done = tensordict.get(("next", "done")).reshape(self.n, 1)
-        self._reset_mask.copy_(done.squeeze(-1))
-        if self._reset_graph is None and self.device.type == "cpu" and not bool(done.any()):
-            # On the CPU the host check costs nothing, and most steps reset no world: only the reset's
-            # draws from self.rng are made (its random stream stays that of the masked reset)
-            self._reset_draws()
-        else:
-            for key, value in self._replay_reset().items():  # torch.where copies the replay's outputs
-                root.set(key, torch.where(done, value, root.get(key)))
-        for key in ("done", "terminated", "truncated"):
-            root.set(key, torch.zeros_like(root.get(key)))
-        return tensordict, root
-
-    def _pack(self, out: dict) -> TensorDict:
-        out = dict(out, reward_terms=TensorDict(out["reward_terms"], batch_size=[self.n], device=self.device))
-        return TensorDict(out, batch_size=[self.n], device=self.device)
-
+    # ----- step (the rest is envs/go2_step.py) -----
     def _post_step(self) -> dict:
         """Task code after the physics: rewards, terminations, observations; in-place buffer updates only."""
         qpos, qvel = self.physics.qpos, self.physics.qvel

@@ -6,6 +6,8 @@ reads and writes the env's own buffers in place, as the masked (graph) reset nee
 
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict import TensorDict
 
@@ -41,6 +43,20 @@ class ResetDraws:
         self.levels.copy_(torch.where(self._cell_pinned, self._cell[0], self.levels))  # evaluation pin
         self.columns.copy_(torch.where(self._cell_pinned, self._cell[1], self.columns))
 
+    def _draw_layout(self) -> list[tuple[str, tuple[int, ...], float, float]]:
+        """(name, shape, low, high) of every uniform a reset draws from ``self.rng``, in draw order."""
+        n, layout = self.n, []
+        if self.motion_lib is None or not self.cfg.reset_from_motion:
+            layout.append(("noise", (n, 12), -1.0, 1.0))
+        if self.terrain is not None:
+            layout.append(("jitter", (n, 2), -1.0, 1.0))
+        r = self.cfg.randomization
+        if r.enabled:
+            layout += [
+                (name, (n,), *getattr(r, name)) for name in ("added_base_mass", "pd_gain_factor", "friction")
+            ]
+        return layout + [("command", (n,), *self.command_range)]
+
     def _reset_draws(self) -> dict[str, torch.Tensor]:
         """Every number a reset draws from ``self.rng``, for all worlds, in one fixed order.
 
@@ -48,17 +64,20 @@ class ResetDraws:
         and skip the rest (the motion library's reset states draw from torch's global generator,
         and only when a world resets).
         """
-        n, g, dev, d = self.n, self.rng, self.device, {}
-        if self.motion_lib is None or not self.cfg.reset_from_motion:
-            d["noise"] = torch.rand(n, 12, generator=g, device=dev) * 2 - 1
-        if self.terrain is not None:
-            d["jitter"] = torch.rand(n, 2, generator=g, device=dev) * 2 - 1
-        r = self.cfg.randomization
-        if r.enabled:
-            for name in ("added_base_mass", "pd_gain_factor", "friction"):
-                d[name] = self._uniform(n, *getattr(r, name))
-        d["command"] = self._uniform(n, *self.command_range)
-        return d
+        return {
+            name: lo + (hi - lo) * torch.rand(shape, generator=self.rng, device=self.device)
+            for name, shape, lo, hi in self._draw_layout()
+        }
+
+    def _skip_reset_draws(self) -> None:
+        """Advance ``self.rng`` past :meth:`_reset_draws` in one call (CPU: the same stream).
+
+        The CPU generator hands out consecutive numbers, so one draw of their total count leaves it
+        where the separate draws would (tests/envs/test_go2_step.py checks it); ~5 us, not ~60.
+        """
+        if self._draw_count is None:
+            self._draw_count = sum(math.prod(shape) for _, shape, _, _ in self._draw_layout())
+        torch.rand(self._draw_count, generator=self.rng, device=self.device)
 
     def _sample_states(self, draws: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """Reference-state initialisation from the motion library, else the default pose with noise."""

@@ -1,0 +1,118 @@
+"""Go2Env's step: action check, physics, task code, and the step + auto-reset the learners call.
+
+A mixin of Go2Env (envs/go2_env.py), kept apart to hold that file to one subject.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+
+from ampbench.envs.errors import NonFiniteActionError
+from ampbench.envs.go2 import robot
+
+DONE_KEYS = ("done", "terminated", "truncated")
+
+
+def env_tensordict(source: dict, batch_size: torch.Size, device: torch.device) -> TensorDict:
+    """A TensorDict of tensors the env made itself, with the env's batch shape, on its device.
+
+    TensorDict's public constructor validates every value (shape, device: ~3 us each); a step builds
+    three of ~15 entries, which at 16-64 CPU worlds cost a sixth of the physics (issue 30). These
+    values are the env's own outputs, of known shape and device, so the check is skipped.
+    """
+    return TensorDict._new_unsafe(source, batch_size=batch_size, device=device)
+
+
+class StepLoop:
+    """Go2Env's ``_step`` and the ``step_and_maybe_reset`` the learners, evaluation and bench call."""
+
+    def _check_action(self, action: torch.Tensor) -> torch.Tensor:
+        """Validated action in [-1, 1]; on CUDA the NaN check is read back after the physics is queued."""
+        if action.shape != (self.n, robot.NUM_JOINTS):
+            raise ValueError(
+                f"action must have shape {(self.n, robot.NUM_JOINTS)}, got {tuple(action.shape)}"
+            )
+        action = action.to(self.device, torch.float32)
+        finite = torch.isfinite(action).all()
+        if self.device.type == "cuda":
+            # Reading the flag right away would stall the GPU queue each step; copy it to pinned memory and
+            # check it once the physics is launched (the NaNs themselves are zeroed, never simulated).
+            self._finite_host.copy_(finite, non_blocking=True)
+            self._finite_event.record()
+            return torch.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0).clamp(-1.0, 1.0)
+        if not bool(finite):
+            raise NonFiniteActionError("action contains NaN or inf")
+        return action.clamp(-1.0, 1.0)  # finite: nan_to_num would change nothing
+
+    def _raise_if_not_finite(self) -> None:
+        if self.device.type == "cuda":
+            self._finite_event.synchronize()
+            if not bool(self._finite_host):
+                raise NonFiniteActionError("action contains NaN or inf")
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDict:
+        self._action.copy_(self._check_action(tensordict.get("action")))
+        self.physics.ctrl.copy_(self.default_pose + self.action_scale * self._action)
+        if self._place_fn is not None:  # under the geoms of the state this step starts from (resets too)
+            self._place_fn(self.physics.qpos, self.physics.mocap_pos, self.physics.mocap_quat)
+        self.physics.step()
+        out = self._post_step_fn() if self._step_graph is None else self._step_graph()
+        self._raise_if_not_finite()
+        if self._step_graph is not None:  # graph outputs are overwritten by the next replay
+            terms = {k: v.clone() for k, v in out["reward_terms"].items()}
+            out = {k: v.clone() for k, v in out.items() if k != "reward_terms"} | {"reward_terms": terms}
+        return self._pack(out)
+
+    def _pack(self, out: dict) -> TensorDict:
+        out = dict(out, reward_terms=env_tensordict(out["reward_terms"], self.batch_size, self.device))
+        return env_tensordict(out, self.batch_size, self.device)
+
+    def step_and_maybe_reset(self, tensordict: TensorDictBase) -> tuple[TensorDictBase, TensorDict]:
+        """TorchRL's ``step`` + ``step_mdp`` + auto-reset, for a root tensordict (no ``"next"`` entry).
+
+        The same tensordicts as ``EnvBase.step`` then ``step_mdp(keep_other=True,
+        exclude_action=False)`` (tests/envs/test_go2_step.py checks it), built directly: TorchRL's
+        generic versions check and copy key by key, ~0.4 ms a step whatever the world count, a quarter
+        of the physics at 16 CPU worlds (issue 30). Then the auto-reset, without TorchRL's host-side
+        ``done.any()`` check: that sync drains the GPU queue (with 4096 worlds some world is done
+        almost every step anyway). The masked reset has fixed shapes (one graph replay on CUDA) and
+        leaves worlds that are not done untouched; done worlds get the reset's observations and
+        cleared done flags, as TorchRL's reset gives.
+        """
+        if tensordict.device != self.device:
+            tensordict = tensordict.to(self.device)
+        if tensordict.batch_size != self.batch_size or "next" in tensordict.keys():
+            raise ValueError(
+                f"step_and_maybe_reset takes a root tensordict of batch size {tuple(self.batch_size)} "
+                f"and no 'next' entry, got batch size {tuple(tensordict.batch_size)} and keys "
+                f"{sorted(tensordict.keys())}"
+            )
+        nxt = self._step(tensordict)
+        tensordict.set("next", nxt)
+        return tensordict, self._auto_reset(self._next_root(tensordict, nxt))
+
+    def _next_root(self, tensordict: TensorDictBase, nxt: TensorDict) -> dict:
+        """``step_mdp``'s next root: the input's own entries (action, policy outputs), then ``next``'s;
+        no reward."""
+        root = {k: v for k, v in tensordict.items() if k not in ("next", "reward")}
+        root.update((k, v) for k, v in nxt.items() if k != "reward")
+        for k, v in root.items():  # nested tables are new, as step_mdp's, not shared with the input
+            if isinstance(v, TensorDictBase):
+                root[k] = env_tensordict(dict(v.items()), v.batch_size, v.device)
+        return root
+
+    def _auto_reset(self, root: dict) -> TensorDict:
+        """Reset the done worlds of ``root`` (the next root's entries) and clear its done flags."""
+        done = root["done"]
+        self._reset_mask.copy_(done.reshape(self.n))
+        if self._reset_graph is None and self.device.type == "cpu" and not bool(done.any()):
+            # On the CPU the host check costs nothing, and most steps reset no world: only the reset's
+            # draws from self.rng are made (its random stream stays that of the masked reset)
+            self._skip_reset_draws()
+        else:
+            for key, value in self._replay_reset().items():  # torch.where copies the replay's outputs
+                root[key] = torch.where(done, value, root[key])
+        for key in DONE_KEYS:
+            root[key] = torch.zeros_like(root[key])
+        return env_tensordict(root, self.batch_size, self.device)

@@ -1,0 +1,96 @@
+"""Go2Env's step loop (envs/go2_step.py) against TorchRL's own step and step_mdp; the reset draws' skip."""
+
+import pytest
+import torch
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import step_mdp
+
+from ampbench.envs.config import BackendConfig, EnvConfig, RandomizationConfig, TerrainConfig
+from ampbench.envs.go2 import robot
+from ampbench.envs.go2_env import Go2Env
+from ampbench.envs.motions.library import MotionLibrary
+
+BACKEND = BackendConfig(name="mujoco", threads=1)
+
+
+@pytest.fixture(scope="module")
+def motion_lib():
+    return MotionLibrary.from_names(["walk", "trot"], [1.0, 1.0], "cpu", robot.CONTROL_DT)
+
+
+def make(n=6, terrain=None, motion_lib=None, **cfg):
+    return Go2Env(EnvConfig(**cfg), terrain or TerrainConfig(), BACKEND, n, motion_lib=motion_lib, seed=3)
+
+
+def _torchrl_step_and_maybe_reset(env, td):
+    """TorchRL's EnvBase.step and step_mdp, then the env's own auto-reset of the done worlds."""
+    full = EnvBase.step(env, td)
+    root = step_mdp(full, keep_other=True, exclude_action=False)
+    return full, env._auto_reset(dict(root.items()))
+
+
+def _assert_same(a, b):
+    assert set(a.keys(True, True)) == set(b.keys(True, True))
+    assert a.batch_size == b.batch_size and a.device == b.device
+    for key in a.keys(True, True):
+        x, y = a.get(key), b.get(key)
+        assert x.dtype == y.dtype and x.shape == y.shape, key
+        torch.testing.assert_close(x, y, rtol=0, atol=0, msg=str(key))
+
+
+@pytest.mark.parametrize("terrain", [TerrainConfig(), TerrainConfig(name="wave", tile_size=4.0)])
+def test_step_and_maybe_reset_gives_torchrl_step_and_step_mdp(terrain):
+    # short episodes and strong random actions: worlds end (falls, time-outs) and reset along the way
+    ours, ref = make(terrain=terrain, max_episode_steps=12), make(terrain=terrain, max_episode_steps=12)
+    td_ours, td_ref = ours.reset(), ref.reset()
+    gen, resets = torch.Generator().manual_seed(0), 0
+    for _ in range(40):
+        action = torch.rand(6, robot.NUM_JOINTS, generator=gen) * 2 - 1
+        for td in (td_ours, td_ref):  # a policy's extra outputs ride along; a root reward does not
+            td["action"], td["sample_log_prob"] = action.clone(), action.sum(-1)
+            td["reward"] = torch.ones(6, 1)
+        full_ours, td_ours = ours.step_and_maybe_reset(td_ours)
+        full_ref, td_ref = _torchrl_step_and_maybe_reset(ref, td_ref)
+        _assert_same(full_ours, full_ref)
+        _assert_same(td_ours, td_ref)
+        resets += int(full_ours["next", "done"].sum())
+        # the next root's tables are its own: writing into them leaves the step's record alone
+        assert td_ours["reward_terms"] is not full_ours["next", "reward_terms"]
+    assert resets >= 6
+    assert "reward" not in td_ours.keys() and not td_ours["done"].any()
+
+
+def test_step_and_maybe_reset_refuses_a_tensordict_with_next_or_the_wrong_batch():
+    env = make(2)
+    td = env.reset()
+    td["action"] = torch.zeros(2, robot.NUM_JOINTS)
+    full, _ = env.step_and_maybe_reset(td)
+    with pytest.raises(ValueError, match="no 'next' entry"):
+        env.step_and_maybe_reset(full)
+    with pytest.raises(ValueError, match=r"batch size \(2,\).*got batch size \(1,\)"):
+        env.step_and_maybe_reset(env.reset()[:1])
+
+
+@pytest.mark.parametrize(
+    "terrain, randomization, from_motion",
+    [
+        (TerrainConfig(), RandomizationConfig(), False),
+        (TerrainConfig(name="wave", tile_size=4.0), RandomizationConfig(), True),
+        (TerrainConfig(), RandomizationConfig(enabled=False), True),
+    ],
+)
+def test_skipped_reset_draws_leave_the_generator_where_the_draws_would(
+    terrain, randomization, from_motion, motion_lib
+):
+    env = make(5, terrain, motion_lib if from_motion else None, randomization=randomization)
+    start = env.rng.get_state()
+    draws = env._reset_draws()
+    after_draws = env.rng.get_state()
+    env.rng.set_state(start)
+    env._skip_reset_draws()
+    assert torch.equal(env.rng.get_state(), after_draws)
+    assert ("noise" in draws) == (not from_motion) and ("jitter" in draws) == (terrain.name == "wave")
+    assert sum(v.numel() for v in draws.values()) == env._draw_count
+    # each draw in its range, from the layout's (low, high)
+    for name, _, lo, hi in env._draw_layout():
+        assert draws[name].min() >= lo and draws[name].max() <= hi, name
