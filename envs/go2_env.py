@@ -109,11 +109,7 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         self._terrain_obs_scale = torch.tensor([1.0 / max(0.5 * terrain.max_height, 1e-6), 1.0], **f32)
         self._make_specs()
         self._step_graph = self._reset_graph = None
-        self._post_step_fn, self._reset_writes_fn, self._clip_states_fn = (
-            self._post_step,
-            self._reset_writes,
-            None,
-        )
+        self._post_step_fn, self._reset_writes_fn = self._post_step, self._reset_writes
         self._place_fn = self.surface_planes.place if self.surface_planes is not None else None
         if device.type == "cuda" and self.physics.device == device and backend.cuda_graph:
             self._make_graphs()
@@ -132,9 +128,6 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
             raise ValueError(f"backend.compile is for the CPU (CUDA replays graphs), got {self.device}")
         self._post_step_fn = torch.compile(self._post_step, dynamic=False)
         self._reset_writes_fn = torch.compile(self._reset_writes, dynamic=False)
-        if self.motion_lib is not None and self.cfg.reset_from_motion:
-            # how many worlds reset varies from step to step: one graph for every count (dynamic)
-            self._clip_states_fn = torch.compile(self._clip_states_at, dynamic=True)
         if self._place_fn is not None:
             self._place_fn = torch.compile(self._place_fn, dynamic=False)
 

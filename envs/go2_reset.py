@@ -79,31 +79,37 @@ class ResetDraws:
             self._draw_count = sum(math.prod(shape) for _, shape, _, _ in self._draw_layout())
         torch.rand(self._draw_count, generator=self.rng, device=self.device)
 
-    def _sample_states(self, draws: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        """Reference-state initialisation from the motion library, else the default pose with noise."""
+    def _state_uniforms(self) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The motion library's (clip, phase) uniforms [N] of the reset states (None: noise resets).
+
+        A graph needs fixed shapes and no host reads: there every world draws its pair. On the CPU
+        only the flagged worlds do, often a few of many, and the others' entries are zeros (their
+        candidate states are masked out): the global generator's stream is the flagged worlds' own.
+        """
+        if self.motion_lib is None or not self.cfg.reset_from_motion:
+            return None
+        if self._reset_graph is not None or self.device.type != "cpu":
+            return self.motion_lib.reset_uniforms(self.n)
+        rows = self._reset_mask.nonzero().squeeze(-1)
+        full = torch.zeros(2, self.n, device=self.device)
+        if rows.numel():
+            full[:, rows] = torch.stack(self.motion_lib.reset_uniforms(int(rows.numel())))
+        return full[0], full[1]
+
+    def _start_states(
+        self, draws: dict[str, torch.Tensor], u: tuple[torch.Tensor, torch.Tensor] | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Candidate (qpos, qvel) of every world: reference-state initialisation from the motion
+        library's uniforms ``u``, else the default pose with noise; placed on its terrain cell."""
         n = self.n
-        qpos = torch.zeros(n, self.model.nq, device=self.device)
-        qvel = torch.zeros(n, self.model.nv, device=self.device)
-        if self.motion_lib is not None and self.cfg.reset_from_motion:
-            # A graph needs fixed shapes: there every world gets a clip state. On the CPU only the
-            # flagged worlds do (the others are masked out anyway), often a few of many.
-            rows = (
-                self._reset_mask.nonzero().squeeze(-1)
-                if self._reset_graph is None and self.device.type == "cpu"
-                else None
-            )
-            if rows is None or rows.numel():
-                q, v = self._clip_states(n if rows is None else int(rows.numel()))
-                if rows is None:
-                    qpos, qvel = q, v
-                else:
-                    qpos.index_copy_(0, rows, q)
-                    qvel.index_copy_(0, rows, v)
+        if u is not None:
+            qpos, qvel = self._qpos_qvel(self.motion_lib.reset_states_at(*u))
         else:
-            noise = self.cfg.reset_noise
+            qpos = torch.zeros(n, self.model.nq, device=self.device)
+            qvel = torch.zeros(n, self.model.nv, device=self.device)
             qpos[:, 2] = self.term_params.base_height_target + 0.01
             qpos[:, 3] = 1.0
-            qpos[:, 7:] = self.default_pose + draws["noise"] * noise
+            qpos[:, 7:] = self.default_pose + draws["noise"] * self.cfg.reset_noise
         if self.terrain is not None:
             xy = self.terrain.origin(self.levels, self.columns)
             j = self.terrain_cfg.spawn_jitter
@@ -111,18 +117,6 @@ class ResetDraws:
             qpos[:, :2] = xy
             qpos[:, 2] += self.terrain.height_at(xy) + 0.01
         return qpos, qvel
-
-    def _clip_states(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """(qpos [k, nq], qvel [k, nv]) of ``k`` reference states drawn from the motion library."""
-        if self._clip_states_fn is not None:  # backend.compile: the draws eager, the states compiled
-            return self._clip_states_fn(*self.motion_lib.reset_uniforms(k))
-        return self._qpos_qvel(self.motion_lib.sample_reset_states(k))
-
-    def _clip_states_at(
-        self, u_clip: torch.Tensor, u_phase: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`_clip_states` from the motion library's reset uniforms (what backend.compile compiles)."""
-        return self._qpos_qvel(self.motion_lib.reset_states_at(u_clip, u_phase))
 
     def _qpos_qvel(self, s) -> tuple[torch.Tensor, torch.Tensor]:
         """MuJoCo's (qpos [k, nq], qvel [k, nv]) of motion states ``s`` (world-frame base velocity)."""
@@ -181,22 +175,27 @@ class ResetDraws:
         if self.terrain is not None:
             self._update_curriculum(self._where_reset)
         draws = self._reset_draws()
-        qpos, qvel = self._sample_states(draws)
+        out = self._reset_writes_fn(draws, self._state_uniforms())
         self.physics.reset_warmstart_masked(self._reset_mask.to(self.physics.device))
-        self._randomize(self._where_reset, draws)
-        return self._reset_writes_fn(qpos, qvel, draws["command"])
+        self._randomize(self._where_reset, draws)  # model fields: not read by the readout
+        return out
 
     def _where_reset(self, new: torch.Tensor, old: torch.Tensor) -> torch.Tensor:
         """``new`` in the worlds flagged in ``_reset_mask``, ``old`` elsewhere (``old``'s dtype)."""
         m = self._reset_mask.view(-1, *[1] * (old.dim() - 1))
         return torch.where(m.to(old.device), new.to(old.device, old.dtype), old)
 
-    def _reset_writes(self, qpos: torch.Tensor, qvel: torch.Tensor, command: torch.Tensor) -> dict:
-        """The reset's tensor writes (start states, command, cleared buffers) and its readout.
+    def _reset_writes(
+        self, draws: dict[str, torch.Tensor], u: tuple[torch.Tensor, torch.Tensor] | None
+    ) -> dict:
+        """The reset's tensor work from its draws: start states, their writes (with the command and
+        cleared buffers), and the readout.
 
         No draws and no host reads: backend.compile compiles it whole (one graph per env size).
         """
         where, m = self._where_reset, self._reset_mask
+        qpos, qvel = self._start_states(draws, u)
+        command = draws["command"]
         self.physics.qpos.copy_(where(qpos, self.physics.qpos))
         self.physics.qvel.copy_(where(qvel, self.physics.qvel))
         cmd = torch.where(self._cmd_fixed, self._cmd_value, command)

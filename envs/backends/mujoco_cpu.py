@@ -124,15 +124,19 @@ class MujocoBackend(PhysicsBackend):
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
         if self._models is None:
             self._models = [copy.copy(self.model) for _ in range(self.num_envs)]
+            # each MjModel field read builds a new numpy view (~1 us): the four each reset writes, once
+            self._fields = [
+                (m.body_mass, m.actuator_gainprm, m.actuator_biasprm, m.geom_friction) for m in self._models
+            ]
         kp, bias = pd_params(self._pd_base, gain_factor.double().cpu())
         # whole arrays to the host once: indexing tensors world by world cost ~10 us a field (issue 30)
         rows = zip(ids.tolist(), base_mass.tolist(), kp.numpy(), bias.numpy(), friction.tolist())
         for i, mass, kp_i, bias_i, mu in rows:
-            m = self._models[i]
-            m.body_mass[1] = mass
-            m.actuator_gainprm[:, 0] = kp_i
-            m.actuator_biasprm[:, 1:3] = bias_i
-            m.geom_friction[self._ground, 0] = mu
+            body_mass, gainprm, biasprm, geom_friction = self._fields[i]
+            body_mass[1] = mass
+            gainprm[:, 0] = kp_i
+            biasprm[:, 1:3] = bias_i
+            geom_friction[self._ground, 0] = mu
 
     def close(self) -> None:
         """Stop the thread pool."""

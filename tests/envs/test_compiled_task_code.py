@@ -61,9 +61,9 @@ def test_compiled_env_matches_eager_through_steps_and_resets(reset_from, walk_tr
         torch.testing.assert_close(tds[1]["observation"], tds[0]["observation"], atol=1e-4, rtol=1e-4)
         resets += int(eager["done"].sum())
     assert resets >= 4  # the time limit alone ends every world's episode twice
-    # post-step, reset writes, placement (and start states) each became a compiled graph: no silent
-    # eager fallback
-    assert counters["stats"]["unique_graphs"] - graphs_before >= (4 if lib is not None else 3)
+    # post-step, the reset's tensor work (start states included) and the placement each became one
+    # whole compiled graph: no silent eager fallback, no graph break
+    assert counters["stats"]["unique_graphs"] - graphs_before == 3
 
 
 def test_compile_is_refused_off_the_cpu():

@@ -241,8 +241,9 @@ def test_reset_from_motion_library_state():
         clip_speeds=torch.tensor([0.5, 1.4]),
         mean_base_height=0.31,
         joint_pos_bounds=(state.joint_pos[0], state.joint_pos[0]),
-        sample_reset_states=lambda n: SimpleNamespace(
-            **{k: v.expand(n, -1).clone() for k, v in vars(state).items()}
+        reset_uniforms=lambda n: (torch.rand(n), torch.rand(n)),
+        reset_states_at=lambda u_clip, u_phase: SimpleNamespace(
+            **{k: v.expand(len(u_clip), -1).clone() for k, v in vars(state).items()}
         ),
     )
     env = Go2Env(EnvConfig(), TerrainConfig(), BACKEND, 2, motion_lib=lib, seed=0)
@@ -374,8 +375,10 @@ def test_reset_features_match_the_motion_librarys():
             lib.joint_pos_bounds,
         )
 
-        def sample_reset_states(self, n):
-            self.last = lib.sample_reset_states(n)
+        reset_uniforms = staticmethod(lib.reset_uniforms)
+
+        def reset_states_at(self, u_clip, u_phase):
+            self.last = lib.reset_states_at(u_clip, u_phase)
             return self.last
 
     rec = Recorder()
