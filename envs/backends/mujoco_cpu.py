@@ -128,7 +128,7 @@ class MujocoBackend(PhysicsBackend):
             self._fields = [
                 (m.body_mass, m.actuator_gainprm, m.actuator_biasprm, m.geom_friction) for m in self._models
             ]
-        kp, bias = pd_params(self._pd_base, gain_factor.double().cpu())
+        kp, bias = pd_params(self._pd_base, torch.as_tensor(gain_factor).double().cpu())
         # whole arrays to the host once: indexing tensors world by world cost ~10 us a field (issue 30)
         rows = zip(ids.tolist(), base_mass.tolist(), kp.numpy(), bias.numpy(), friction.tolist())
         for i, mass, kp_i, bias_i, mu in rows:
@@ -137,6 +137,14 @@ class MujocoBackend(PhysicsBackend):
             gainprm[:, 0] = kp_i
             biasprm[:, 1:3] = bias_i
             geom_friction[self._ground, 0] = mu
+
+    def set_world_params_masked(self, mask, base_mass, gain_factor, friction) -> None:
+        # The env's tensors live on the host: numpy picks the rows for ~1 us an op, where each torch
+        # op costs ~5 (nonzero, four gathers), on most steps of a small CPU env (issue 30).
+        ids = np.flatnonzero(mask.numpy())
+        if ids.size:
+            fields = (base_mass, gain_factor, friction)
+            self.set_world_params(ids, *(x.numpy()[ids] for x in fields))
 
     def close(self) -> None:
         """Stop the thread pool."""

@@ -72,6 +72,28 @@ def test_world_params_match_an_edited_model(model):
     be.close()
 
 
+@pytest.mark.parametrize("per_joint", [False, True])
+def test_masked_world_params_write_the_flagged_worlds_only(model, per_joint):
+    """The host-side masked writes (numpy rows) give set_world_params' fields, and touch no other world."""
+    masked, listed = (MujocoBackend(model, 4, nsub=6, threads=1) for _ in range(2))
+    mass = robot.BASE_MASS + torch.tensor([0.1, 0.2, 0.3, 0.4])
+    gains = torch.tensor([0.9, 1.0, 1.1, 1.2])
+    if per_joint:  # [N, 2, nu]: Kp and Kd factors per joint (env.randomization.kp_factor / kd_factor)
+        gains = gains[:, None, None] * torch.linspace(0.8, 1.2, 2 * model.nu).reshape(1, 2, model.nu)
+    friction = torch.tensor([0.5, 0.6, 0.7, 0.8])
+    masked.set_world_params_masked(torch.tensor([False, True, False, True]), mass, gains, friction)
+    ids = torch.tensor([1, 3])
+    listed.set_world_params(ids, mass[ids], gains[ids], friction[ids])
+    for i in range(4):
+        a, b = masked._models[i], listed._models[i]
+        for field in ("body_mass", "actuator_gainprm", "actuator_biasprm", "geom_friction"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=f"{field} {i}")
+    np.testing.assert_array_equal(masked._models[0].body_mass, model.body_mass)  # not flagged: nominal
+    assert masked._models[3].body_mass[1] == pytest.approx(robot.BASE_MASS + 0.4)
+    masked.close()
+    listed.close()
+
+
 def test_diverged_world_is_flagged(model):
     be = MujocoBackend(model, 2, nsub=6, threads=1)
     be.qvel[1, 6] = float("nan")
