@@ -53,6 +53,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="torch intra-op threads of the env's task code (default 1; a CPU `ampbench run` takes two "
         "for its updates: run.torch_threads)",
     )
+    e.add_argument(
+        "--physics-threads",
+        type=int,
+        default=0,
+        help="MuJoCo C rollout threads (backend.threads; default 0: one per core)",
+    )
     e.add_argument("--out", type=Path, default=None)
     t = sub.add_parser("train", help="learner throughput under `ampbench run` overrides")
     t.add_argument("overrides", nargs="*")
@@ -88,6 +94,8 @@ def _bench_env(args: argparse.Namespace) -> dict:
         raise UserError(f"--num-envs {args.num_envs} and --steps {args.steps} must be positive")
     if args.torch_threads <= 0:
         raise UserError(f"--torch-threads must be positive, got {args.torch_threads}")
+    if args.physics_threads < 0:
+        raise UserError(f"--physics-threads must be >= 0 (0: one per core), got {args.physics_threads}")
     torch.set_num_threads(args.torch_threads)
     name = resolve_backend_name(BackendConfig(name=args.backend))
     if name == "mjwarp" and not torch.cuda.is_available() and args.device != "cpu":
@@ -100,7 +108,7 @@ def _bench_env(args: argparse.Namespace) -> dict:
         terrains=args.terrain,
         actions=args.actions,
         steps=args.steps,
-        backend=BackendConfig(name=name, device=device, compile=args.compile),
+        backend=BackendConfig(name=name, device=device, compile=args.compile, threads=args.physics_threads),
         device=device,
     ) | {"torch_threads": torch.get_num_threads()}
 

@@ -21,6 +21,8 @@ def test_bench_env_json_on_cpu(cli, tmp_path):
         "5",
         "--backend",
         "mujoco",
+        "--physics-threads",
+        "1",
         "--out",
         str(tmp_path / "b.json"),
         cwd=tmp_path,
@@ -38,6 +40,7 @@ def test_bench_env_json_on_cpu(cli, tmp_path):
     for r in result["results"]:
         rates = [v for k, v in r.items() if k.endswith("_per_s")]
         assert rates and all(v > 0 for v in rates)
+        assert r["threads"] == 1  # --physics-threads: the ideal it is held to is one thread's rate
         # the single-thread mj_step baseline of the same worlds and actions, and the printed ratios
         assert r["single_thread_worlds"] == 2 and r["threads"] >= 1 and r["single_thread_steps_per_s"] > 0
         assert r["physics_over_ideal_threads"] == pytest.approx(
@@ -93,6 +96,7 @@ def test_bench_train_bad_profile_iterations(cli, tmp_path, pendulum_sac):
         (["--num-envs", "0"], "--num-envs"),
         (["--backend", "mjwarp"], "CUDA"),
         (["--torch-threads", "0"], "--torch-threads must be positive, got 0"),
+        (["--physics-threads", "-1"], "--physics-threads must be >= 0 (0: one per core), got -1"),
         (["--compile", "--device", "cuda"], "--compile is for the CPU"),
     ],
 )
