@@ -222,8 +222,8 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
     def _set_seed(self, seed):
         self.rng.manual_seed(int(seed or 0))
 
-    def _uniform(self, k: int, lo: float, hi: float) -> torch.Tensor:
-        return lo + (hi - lo) * torch.rand(k, generator=self.rng, device=self.device)
+    def _uniform(self, shape: int | tuple[int, ...], lo: float, hi: float) -> torch.Tensor:
+        return lo + (hi - lo) * torch.rand(shape, generator=self.rng, device=self.device)
 
     # ----- public extras -----
     def set_command(self, vx: float | None) -> None:

@@ -64,10 +64,7 @@ class ResetDraws:
         and skip the rest (the motion library's reset states draw from torch's global generator,
         and only when a world resets).
         """
-        return {
-            name: lo + (hi - lo) * torch.rand(shape, generator=self.rng, device=self.device)
-            for name, shape, lo, hi in self._draw_layout()
-        }
+        return {name: self._uniform(shape, lo, hi) for name, shape, lo, hi in self._draw_layout()}
 
     def _skip_reset_draws(self) -> None:
         """Advance ``self.rng`` past :meth:`_reset_draws` in one call (CPU: the same stream).
