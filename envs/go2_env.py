@@ -215,7 +215,8 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
             self._finite_host = torch.ones((), dtype=torch.bool).pin_memory()
             self._finite_event = torch.cuda.Event()
         self._first_reset = True
-        self._draw_count = None  # numbers one reset draws (go2_reset._skip_reset_draws)
+        self._draw_count = None  # numbers one reset draws (go2_reset._draw_total)
+        self._state_uniform_rows = torch.zeros(2, self.n, **f32)  # go2_reset._state_uniforms (CPU)
         self._cell_pinned = torch.zeros((), dtype=torch.bool, device=self.device)  # set_terrain_cell
         self._cell = torch.zeros(2, dtype=torch.long, device=self.device)
 

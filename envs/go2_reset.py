@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from tensordict import TensorDict
 
@@ -57,50 +58,59 @@ class ResetDraws:
             ]
         return layout + [("command", (n,), *self.command_range)]
 
-    def _reset_draws(self) -> dict[str, torch.Tensor]:
-        """Every number a reset draws from ``self.rng``, for all worlds, in one fixed order.
-
-        Kept apart from their use so that a CPU step that resets no world can make the same draws
-        and skip the rest (the motion library's reset states draw from torch's global generator,
-        and only when a world resets).
-        """
-        return {name: self._uniform(shape, lo, hi) for name, shape, lo, hi in self._draw_layout()}
-
-    def _skip_reset_draws(self) -> None:
-        """Advance ``self.rng`` past :meth:`_reset_draws` in one call (CPU: the same stream).
-
-        The CPU generator hands out consecutive numbers, so one draw of their total count leaves it
-        where the separate draws would (tests/envs/test_go2_step.py checks it); ~5 us, not ~60.
-        """
+    def _draw_total(self) -> int:
+        """How many numbers one reset draws from ``self.rng`` (the layout's sizes; counted once)."""
         if self._draw_count is None:
             self._draw_count = sum(math.prod(shape) for _, shape, _, _ in self._draw_layout())
-        torch.rand(self._draw_count, generator=self.rng, device=self.device)
+        return self._draw_count
 
-    def _state_uniforms(self) -> tuple[torch.Tensor, torch.Tensor] | None:
-        """The motion library's (clip, phase) uniforms [N] of the reset states (None: noise resets).
+    def _reset_draws(self) -> torch.Tensor:
+        """Every uniform in [0, 1) a reset draws from ``self.rng``, for all worlds, flat in layout order.
+
+        One draw of their total count (~5 us, where a draw each cost ~60 at 16 CPU worlds: issue 30);
+        on the CPU its numbers are those the separate draws would give (tests/envs/test_go2_step.py).
+        A CPU step that resets no world makes it too, so that the stream is the masked reset's.
+        """
+        return torch.rand(self._draw_total(), generator=self.rng, device=self.device)
+
+    def _split_draws(self, flat: torch.Tensor) -> dict[str, torch.Tensor]:
+        """:meth:`_reset_draws`' numbers as the layout's draws, each scaled to its (low, high).
+
+        No draws of its own: it runs inside the reset's compiled writes.
+        """
+        out, at = {}, 0
+        for name, shape, lo, hi in self._draw_layout():
+            size = math.prod(shape)
+            out[name] = lo + (hi - lo) * flat[at : at + size].view(shape)
+            at += size
+        return out
+
+    def _state_uniforms(self) -> torch.Tensor | None:
+        """The motion library's (clip, phase) uniforms [2, N] of the reset states (None: noise resets).
 
         A graph needs fixed shapes and no host reads: there every world draws its pair. On the CPU
-        only the flagged worlds do, often a few of many, and the others' entries are zeros (their
-        candidate states are masked out): the global generator's stream is the flagged worlds' own.
+        only the flagged worlds do, often a few of many, so that the global generator's stream is
+        theirs alone; the other worlds' entries keep earlier numbers (their candidates are masked out).
         """
         if self.motion_lib is None or not self.cfg.reset_from_motion:
             return None
         if self._reset_graph is not None or self.device.type != "cpu":
-            return self.motion_lib.reset_uniforms(self.n)
-        rows = self._reset_mask.nonzero().squeeze(-1)
-        full = torch.zeros(2, self.n, device=self.device)
-        if rows.numel():
-            full[:, rows] = torch.stack(self.motion_lib.reset_uniforms(int(rows.numel())))
-        return full[0], full[1]
+            return torch.stack(self.motion_lib.reset_uniforms(self.n))
+        # host tensors: numpy picks and writes rows for ~1 us an op, a torch op costs ~5-10 (issue 30)
+        rows = np.flatnonzero(self._reset_mask.numpy())
+        if rows.size:
+            u = self._state_uniform_rows.numpy()
+            u[0, rows], u[1, rows] = (x.numpy() for x in self.motion_lib.reset_uniforms(rows.size))
+        return self._state_uniform_rows
 
     def _start_states(
-        self, draws: dict[str, torch.Tensor], u: tuple[torch.Tensor, torch.Tensor] | None
+        self, draws: dict[str, torch.Tensor], u: torch.Tensor | None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Candidate (qpos, qvel) of every world: reference-state initialisation from the motion
-        library's uniforms ``u``, else the default pose with noise; placed on its terrain cell."""
+        library's uniforms ``u`` [2, N], else the default pose with noise; placed on its terrain cell."""
         n = self.n
         if u is not None:
-            qpos, qvel = self._qpos_qvel(self.motion_lib.reset_states_at(*u))
+            qpos, qvel = self._qpos_qvel(self.motion_lib.reset_states_at(u[0], u[1]))
         else:
             qpos = torch.zeros(n, self.model.nq, device=self.device)
             qvel = torch.zeros(n, self.model.nv, device=self.device)
@@ -127,14 +137,16 @@ class ResetDraws:
         qvel[:, 3:6] = s.base_ang_vel.to(self.device)
         return qpos, qvel
 
-    def _randomize(self, where, draws: dict[str, torch.Tensor]) -> None:
-        """Per-world base mass, PD gain factor and ground friction for the new episodes."""
-        if self.opts.custom_draws:  # per-joint gains, robot friction, draws at creation (envs/options.py)
-            return self.opts.randomize(self, where)
+    def _randomize(self) -> None:
+        """The new episodes' model fields: base mass, PD gains, ground friction (``self.rand``).
+
+        Eager, after the compiled writes: the standard draws' buffers are set there
+        (:meth:`_reset_writes`); legged_gym's options draw their own here (envs/options.py).
+        """
+        if self.opts.custom_draws:  # per-joint gains, robot friction, draws at creation
+            return self.opts.randomize(self, self._where_reset)
         if not self.cfg.randomization.enabled:
             return  # nominal model values stay in place
-        for name in ("added_base_mass", "pd_gain_factor", "friction"):
-            self.rand[name].copy_(where(draws[name], self.rand[name]))
         self.physics.set_world_params_masked(
             self._reset_mask,
             robot.BASE_MASS + self.rand["added_base_mass"],
@@ -171,10 +183,9 @@ class ResetDraws:
         """
         if self.terrain is not None:
             self._update_curriculum(self._where_reset)
-        draws = self._reset_draws()
-        out = self._reset_writes_fn(draws, self._state_uniforms())
+        out = self._reset_writes_fn(self._reset_draws(), self._state_uniforms())
         self.physics.reset_warmstart_masked(self._reset_mask.to(self.physics.device))
-        self._randomize(self._where_reset, draws)  # model fields: not read by the readout
+        self._randomize()  # model fields: not read by the readout
         return out
 
     def _where_reset(self, new: torch.Tensor, old: torch.Tensor) -> torch.Tensor:
@@ -182,21 +193,23 @@ class ResetDraws:
         m = self._reset_mask.view(-1, *[1] * (old.dim() - 1))
         return torch.where(m.to(old.device), new.to(old.device, old.dtype), old)
 
-    def _reset_writes(
-        self, draws: dict[str, torch.Tensor], u: tuple[torch.Tensor, torch.Tensor] | None
-    ) -> dict:
-        """The reset's tensor work from its draws: start states, their writes (with the command and
-        cleared buffers), and the readout.
+    def _reset_writes(self, flat_draws: torch.Tensor, u: torch.Tensor | None) -> dict:
+        """The reset's tensor work from its draws: start states, their writes (with the command, the
+        randomised quantities and cleared buffers), and the readout.
 
         No draws and no host reads: backend.compile compiles it whole (one graph per env size).
         """
         where, m = self._where_reset, self._reset_mask
+        draws = self._split_draws(flat_draws)
         qpos, qvel = self._start_states(draws, u)
         command = draws["command"]
         self.physics.qpos.copy_(where(qpos, self.physics.qpos))
         self.physics.qvel.copy_(where(qvel, self.physics.qvel))
         cmd = torch.where(self._cmd_fixed, self._cmd_value, command)
         self.command.copy_(where(cmd, self.command))
+        if self.cfg.randomization.enabled and not self.opts.custom_draws:
+            for name in ("added_base_mass", "pd_gain_factor", "friction"):
+                self.rand[name].copy_(where(draws[name], self.rand[name]))
         self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
         for buf in (
             self.last_action,

@@ -109,7 +109,7 @@ class StepLoop:
         if self._reset_graph is None and self.device.type == "cpu" and not bool(done.any()):
             # On the CPU the host check costs nothing, and most steps reset no world: only the reset's
             # draws from self.rng are made (its random stream stays that of the masked reset)
-            self._skip_reset_draws()
+            self._reset_draws()
         else:
             for key, value in self._replay_reset().items():  # torch.where copies the replay's outputs
                 root[key] = torch.where(done, value, root[key])

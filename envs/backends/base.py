@@ -90,17 +90,15 @@ def pd_base(model: mujoco.MjModel, dtype: torch.dtype, device) -> tuple[torch.Te
     return kp, bias
 
 
-def pd_params(
-    base: tuple[torch.Tensor, torch.Tensor], gain_factor: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
+def pd_params(base, gain_factor):
     """Scaled (gainprm[:, :, 0], biasprm[:, :, 1:3]) of position servos for per-world gain factors [K].
 
     A [K, 2, nu] factor scales Kp and Kd per joint apart (env.randomization.kp_factor / kd_factor).
+    Torch tensors or numpy arrays alike (the MuJoCo C backend scales a reset's few rows in numpy).
     """
     kp, bias = base
-    if gain_factor.dim() == 3:
-        kp_f, kd_f = gain_factor[:, 0], gain_factor[:, 1]
-        return kp_f * kp, torch.stack((kp_f * bias[:, 0], kd_f * bias[:, 1]), -1)
+    if gain_factor.ndim == 3:  # [K, 2, nu] -> [K, nu, 2]: (Kp factor, Kd factor) along bias's last axis
+        return gain_factor[:, 0] * kp, gain_factor.swapaxes(1, 2) * bias
     return gain_factor[:, None] * kp, gain_factor[:, None, None] * bias
 
 

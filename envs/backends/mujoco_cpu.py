@@ -27,6 +27,11 @@ def _state_slices(model: mujoco.MjModel) -> tuple[slice, slice]:
     return slice(t, t + model.nq), slice(t + model.nq, t + model.nq + model.nv)
 
 
+def _host(x) -> np.ndarray:
+    """A numpy array of ``x`` (a tensor on any device, an array or a list)."""
+    return x.cpu().numpy() if isinstance(x, torch.Tensor) else np.asarray(x)
+
+
 class MujocoBackend(PhysicsBackend):
     """``mujoco.rollout`` over N full-physics states; one MjModel copy per world once params differ.
 
@@ -39,7 +44,7 @@ class MujocoBackend(PhysicsBackend):
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int, threads: int = 0):
         super().__init__(model, num_envs, nsub)
-        self._pd_base = pd_base(model, torch.float64, "cpu")  # made once, not per reset
+        self._pd_base = tuple(x.numpy() for x in pd_base(model, torch.float64, "cpu"))  # made once
         if threads < 0:
             raise ValueError(f"backend.threads must be >= 0, got {threads}")
         self.nthread = threads or (os.cpu_count() or 1)
@@ -128,9 +133,10 @@ class MujocoBackend(PhysicsBackend):
             self._fields = [
                 (m.body_mass, m.actuator_gainprm, m.actuator_biasprm, m.geom_friction) for m in self._models
             ]
-        kp, bias = pd_params(self._pd_base, torch.as_tensor(gain_factor).double().cpu())
+        # numpy: a reset's few rows in ~1 us an op, where torch's conversions and products cost ~50 us
+        kp, bias = pd_params(self._pd_base, _host(gain_factor).astype(np.float64))
         # whole arrays to the host once: indexing tensors world by world cost ~10 us a field (issue 30)
-        rows = zip(ids.tolist(), base_mass.tolist(), kp.numpy(), bias.numpy(), friction.tolist())
+        rows = zip(*(_host(x).tolist() for x in (ids, base_mass)), kp, bias, _host(friction).tolist())
         for i, mass, kp_i, bias_i, mu in rows:
             body_mass, gainprm, biasprm, geom_friction = self._fields[i]
             body_mass[1] = mass

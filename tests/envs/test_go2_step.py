@@ -1,4 +1,4 @@
-"""Go2Env's step loop (envs/go2_step.py) against TorchRL's own step and step_mdp; the reset draws' skip."""
+"""Go2Env's step loop (envs/go2_step.py) against TorchRL's own step and step_mdp; the reset's one draw."""
 
 import pytest
 import torch
@@ -79,18 +79,25 @@ def test_step_and_maybe_reset_refuses_a_tensordict_with_next_or_the_wrong_batch(
         (TerrainConfig(), RandomizationConfig(enabled=False), True),
     ],
 )
-def test_skipped_reset_draws_leave_the_generator_where_the_draws_would(
+def test_the_reset_draw_is_the_layouts_separate_draws_in_order(
     terrain, randomization, from_motion, motion_lib
 ):
     env = make(5, terrain, motion_lib if from_motion else None, randomization=randomization)
     start = env.rng.get_state()
-    draws = env._reset_draws()
+    draws = env._split_draws(env._reset_draws())
     after_draws = env.rng.get_state()
     env.rng.set_state(start)
-    env._skip_reset_draws()
+    # the random stream of one draw per layout entry (before issue 30), each scaled to its range by hand
+    separate = {
+        name: lo + (hi - lo) * torch.rand(shape, generator=env.rng)
+        for name, shape, lo, hi in env._draw_layout()
+    }
     assert torch.equal(env.rng.get_state(), after_draws)
+    assert draws.keys() == separate.keys()
+    for name, value in separate.items():
+        assert torch.equal(draws[name], value), name
     assert ("noise" in draws) == (not from_motion) and ("jitter" in draws) == (terrain.name == "wave")
-    assert sum(v.numel() for v in draws.values()) == env._draw_count
-    # each draw in its range, from the layout's (low, high)
+    assert ("friction" in draws) == randomization.enabled
+    assert sum(v.numel() for v in draws.values()) == env._draw_total()
     for name, _, lo, hi in env._draw_layout():
         assert draws[name].min() >= lo and draws[name].max() <= hi, name

@@ -3,6 +3,7 @@
 import math
 
 import pytest
+import numpy as np
 import torch
 from tensordict import TensorDict
 
@@ -96,6 +97,12 @@ def test_pd_params_scale_kp_and_kd_per_joint_apart():
     gain, b = pd_params((kp, bias), f)
     torch.testing.assert_close(gain, torch.tensor([[18.0, 20.0, 22.0]]))
     torch.testing.assert_close(b, torch.tensor([[[-18.0, -0.25], [-20.0, -0.5], [-22.0, -1.0]]]))
+    # numpy arrays (the MuJoCo C backend's reset rows) give the same numbers, for both factor shapes
+    for factor in (f, torch.tensor([0.5, 2.0])):
+        want = pd_params((kp, bias), factor)
+        got = pd_params((kp.numpy(), bias.numpy()), factor.numpy())
+        for w, g in zip(want, got):
+            assert isinstance(g, np.ndarray) and np.array_equal(w.numpy(), g)
 
 
 def test_bad_option_values_are_refused():
