@@ -96,7 +96,8 @@ class ResetDraws:
             return None
         if self._reset_graph is not None or self.device.type != "cpu":
             return torch.stack(self.motion_lib.reset_uniforms(self.n))
-        # host tensors: numpy picks and writes rows for ~1 us an op, a torch op costs ~5-10 (issue 30)
+        # host tensors: numpy picks and writes the rows ~20-45 us faster than torch's nonzero, zeros,
+        # stack and index_put (issue 30)
         rows = np.flatnonzero(self._reset_mask.numpy())
         if rows.size:
             u = self._state_uniform_rows.numpy()

@@ -133,7 +133,7 @@ class MujocoBackend(PhysicsBackend):
             self._fields = [
                 (m.body_mass, m.actuator_gainprm, m.actuator_biasprm, m.geom_friction) for m in self._models
             ]
-        # numpy: a reset's few rows in ~1 us an op, where torch's conversions and products cost ~50 us
+        # numpy on a reset's few rows: ~30 us less than torch's conversions and products (issue 30)
         kp, bias = pd_params(self._pd_base, _host(gain_factor).astype(np.float64))
         # whole arrays to the host once: indexing tensors world by world cost ~10 us a field (issue 30)
         rows = zip(*(_host(x).tolist() for x in (ids, base_mass)), kp, bias, _host(friction).tolist())
