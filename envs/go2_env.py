@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import torch
@@ -42,6 +43,13 @@ from ampbench.envs.go2_reset import ResetDraws
 from ampbench.envs.go2_step import StepLoop
 from ampbench.envs.surface_planes import SurfacePlanes
 from ampbench.envs.terrain import level_distribution
+
+
+# On the CPU inductor writes a cat as views into one buffer, each view made from Python on every call
+# (~1 us apiece: 41 in the post-step, 26 in the reset, for the observation's and AMP features' parts);
+# as masked loads in the fused kernel it costs no view (post-step 131 against 166 us a call at 16
+# worlds, issue 30). The option is off by default on the CPU for kernels whose time is in the loops.
+INDUCTOR_OPTIONS = {"force_pointwise_cat": True}
 
 
 # The readout (observations, terminations, specs), the reset and the step loop are mixins, each in its
@@ -126,10 +134,11 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         """
         if self.device.type != "cpu":
             raise ValueError(f"backend.compile is for the CPU (CUDA replays graphs), got {self.device}")
-        self._post_step_fn = torch.compile(self._post_step, dynamic=False)
-        self._reset_writes_fn = torch.compile(self._reset_writes, dynamic=False)
+        compiled = functools.partial(torch.compile, dynamic=False, options=INDUCTOR_OPTIONS)
+        self._post_step_fn = compiled(self._post_step)
+        self._reset_writes_fn = compiled(self._reset_writes)
         if self._place_fn is not None:
-            self._place_fn = torch.compile(self._place_fn, dynamic=False)
+            self._place_fn = compiled(self._place_fn)
 
     def _make_graphs(self, eager: bool = False) -> None:
         """Step and reset task code as CUDA graphs (``eager``: the plumbing without capture, for tests)."""
