@@ -149,10 +149,10 @@ class BackendConfig:
     njmax: int = 0
     cuda_graph: bool = True
     # torch.compile (inductor, C++) of the task code around the physics on the CPU, where CUDA uses
-    # graphs instead (a CUDA env refuses it). Off by default: each env size compiles for 10-30 s on
+    # graphs instead (a CUDA env refuses it). Off by default: each env size compiles for 10-35 s on
     # first use (inductor caches the code on disk for later processes), and a training run's task
     # code is under a tenth of its time (docs/results.md, "CPU: env and physics").
-    compile: bool = False  # CPU: torch.compile the env's task code (first env of a size compiles 10-30 s)
+    compile: bool = False  # CPU: torch.compile the env's task code (first env of a size compiles 10-35 s)
     # Solver options applied to the compiled model (both backends; speed knobs, parity-tested).
     iterations: int = 10
     ls_iterations: int = 20
