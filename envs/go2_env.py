@@ -48,7 +48,8 @@ from ampbench.envs.terrain import level_distribution
 # On the CPU inductor writes a cat as views into one buffer, each view made from Python on every call
 # (~1 us apiece: 41 in the post-step, 26 in the reset, for the observation's and AMP features' parts);
 # as masked loads in the fused kernel it costs no view (post-step 131 against 166 us a call at 16
-# worlds, issue 30). The option is off by default on the CPU for kernels whose time is in the loops.
+# worlds, issue 30). Inductor leaves it off on the CPU, where masked loads can slow a kernel whose time
+# is in its loops; here the kernel is 7 us of the call.
 INDUCTOR_OPTIONS = {"force_pointwise_cat": True}
 
 
