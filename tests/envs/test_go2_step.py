@@ -1,4 +1,4 @@
-"""Go2Env's step loop (envs/go2_step.py) against TorchRL's own step and step_mdp; the reset's one draw."""
+"""Go2Env's step loop (envs/go2_step.py) against TorchRL's own step and step_mdp; the reset's draws."""
 
 import pytest
 import torch
@@ -101,3 +101,30 @@ def test_the_reset_draw_is_the_layouts_separate_draws_in_order(
     assert sum(v.numel() for v in draws.values()) == env._draw_total()
     for name, _, lo, hi in env._draw_layout():
         assert draws[name].min() >= lo and draws[name].max() <= hi, name
+
+
+def test_a_cpu_reset_draws_motion_uniforms_for_the_flagged_worlds_only(motion_lib):
+    seen = {}
+
+    class Recorder:  # the library, recording the uniforms the reset states are made from
+        clip_speeds, mean_base_height = motion_lib.clip_speeds, motion_lib.mean_base_height
+        joint_pos_bounds = motion_lib.joint_pos_bounds
+        reset_uniforms = staticmethod(motion_lib.reset_uniforms)
+
+        def reset_states_at(self, u_clip, u_phase):
+            seen["u"] = (u_clip.clone(), u_phase.clone())
+            return motion_lib.reset_states_at(u_clip, u_phase)
+
+    env = make(5, motion_lib=Recorder())
+    env.reset()
+    qpos = env.physics.qpos.clone()
+    flagged = torch.tensor([False, True, False, True, False])
+    torch.manual_seed(7)
+    env.reset(env.full_done_spec.zero().update({"_reset": flagged[:, None]}))
+    after = torch.get_rng_state()
+    torch.manual_seed(7)  # by hand: the library's (clip, phase) uniforms of two worlds, in world order
+    u_clip, u_phase = torch.rand(2), torch.rand(2)
+    assert torch.equal(torch.get_rng_state(), after)  # the global stream: those four numbers only
+    assert torch.equal(seen["u"][0][flagged], u_clip) and torch.equal(seen["u"][1][flagged], u_phase)
+    assert torch.equal(env.physics.qpos[~flagged], qpos[~flagged])
+    assert not torch.equal(env.physics.qpos[flagged], qpos[flagged])
