@@ -25,6 +25,10 @@ class RewardScales:
     )
 
 
+# the quantities every randomised reset draws, each a [low, high] range of RandomizationConfig
+STANDARD_RANDOMIZED = ("added_base_mass", "pd_gain_factor", "friction")
+
+
 @dataclass
 class RandomizationConfig:
     enabled: bool = True

@@ -13,6 +13,7 @@ import torch
 from tensordict import TensorDict
 
 from ampbench.envs import rotations
+from ampbench.envs.config import STANDARD_RANDOMIZED
 from ampbench.envs.go2 import robot
 from ampbench.envs.terrain import update_levels
 
@@ -53,9 +54,7 @@ class ResetDraws:
             layout.append(("jitter", (n, 2), -1.0, 1.0))
         r = self.cfg.randomization
         if r.enabled:
-            layout += [
-                (name, (n,), *getattr(r, name)) for name in ("added_base_mass", "pd_gain_factor", "friction")
-            ]
+            layout += [(name, (n,), *getattr(r, name)) for name in STANDARD_RANDOMIZED]
         return layout + [("command", (n,), *self.command_range)]
 
     def _draw_total(self) -> int:
@@ -209,7 +208,7 @@ class ResetDraws:
         cmd = torch.where(self._cmd_fixed, self._cmd_value, command)
         self.command.copy_(where(cmd, self.command))
         if self.cfg.randomization.enabled and not self.opts.custom_draws:
-            for name in ("added_base_mass", "pd_gain_factor", "friction"):
+            for name in STANDARD_RANDOMIZED:
                 self.rand[name].copy_(where(draws[name], self.rand[name]))
         self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
         for buf in (

@@ -6,7 +6,7 @@ import warnings
 
 import torch
 
-from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
+from ampbench.envs.config import STANDARD_RANDOMIZED, BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.go2 import model as go2_model
 from ampbench.envs.go2 import robot
 from ampbench.envs.terrain import WaveTerrain, validate
@@ -22,7 +22,7 @@ def check_config(cfg: EnvConfig, num_envs: int) -> None:
         raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
     if cfg.max_episode_steps <= 0:
         raise ValueError(f"env.max_episode_steps must be positive, got {cfg.max_episode_steps}")
-    for name in ("added_base_mass", "pd_gain_factor", "friction"):
+    for name in STANDARD_RANDOMIZED:
         lo, hi = getattr(cfg.randomization, name)
         if not lo <= hi:
             raise ValueError(f"env.randomization.{name} must be [low, high] with low <= high, got {[lo, hi]}")

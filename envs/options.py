@@ -279,9 +279,7 @@ class LeggedGymOptions:
         r, rand, first = self.cfg.randomization, env.rand, env._first_reset
         if first and self.buckets is not None:  # the bucket values, drawn once as legged_gym does
             lo, hi = r.robot_friction
-            self.buckets.copy_(
-                lo + (hi - lo) * torch.rand(self.buckets.shape, generator=env.rng, device=self.buckets.device)
-            )
+            self.buckets.copy_(env._uniform(self.buckets.shape, lo, hi))
         drawn = False
         for name, buf in rand.items():
             if name in r.at_creation and not first:
@@ -290,7 +288,7 @@ class LeggedGymOptions:
                 new = bucketed(self.buckets, self.n, env.rng)
             elif name in ("kp_factor", "kd_factor"):
                 lo, hi = getattr(r, name) or [1.0, 1.0]
-                new = lo + (hi - lo) * torch.rand(buf.shape, generator=env.rng, device=buf.device)
+                new = env._uniform(buf.shape, lo, hi)
             else:
                 new = env._uniform(self.n, *getattr(r, name))
             buf.copy_(where(new, buf))

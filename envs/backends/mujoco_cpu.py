@@ -136,7 +136,7 @@ class MujocoBackend(PhysicsBackend):
         # numpy on a reset's few rows: ~30 us less than torch's conversions and products (issue 30)
         kp, bias = pd_params(self._pd_base, _host(gain_factor).astype(np.float64))
         # whole arrays to the host once: indexing tensors world by world cost ~10 us a field (issue 30)
-        rows = zip(*(_host(x).tolist() for x in (ids, base_mass)), kp, bias, _host(friction).tolist())
+        rows = zip(_host(ids).tolist(), _host(base_mass).tolist(), kp, bias, _host(friction).tolist())
         for i, mass, kp_i, bias_i, mu in rows:
             body_mass, gainprm, biasprm, geom_friction = self._fields[i]
             body_mass[1] = mass
