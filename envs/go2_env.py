@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
+import logging
 
 import numpy as np
 import torch
@@ -19,6 +19,7 @@ from ampbench.envs.terms import (
     update_air_time,
 )
 from ampbench.envs.backends.base import make_backend
+from ampbench.core.cpu_aot import AotCaptureError, AotFunction
 from ampbench.core.cuda_graph import TorchGraph
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.go2.model import (
@@ -51,6 +52,17 @@ from ampbench.envs.terrain import level_distribution
 # worlds, issue 30). Inductor leaves it off on the CPU, where masked loads can slow a kernel whose time
 # is in its loops; here the kernel is 7 us of the call.
 INDUCTOR_OPTIONS = {"force_pointwise_cat": True}
+log = logging.getLogger(__name__)
+
+
+def _ahead_of_time(fn, args: tuple):
+    """``fn`` as an AOTInductor package; through torch.compile where it cannot be captured whole
+    (legged_gym options that draw inside the step from the env's generator)."""
+    try:
+        return AotFunction(fn, args, INDUCTOR_OPTIONS)
+    except AotCaptureError as err:
+        log.warning("%s; it runs through torch.compile instead", err)
+        return torch.compile(fn, dynamic=False, options=INDUCTOR_OPTIONS)
 
 
 # The readout (observations, terminations, specs), the reset and the step loop are mixins, each in its
@@ -127,19 +139,27 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         self._set_seed(seed)
 
     def _compile_task_code(self) -> None:
-        """torch.compile the step's task code, the reset's writes and start states, the plane placement.
+        """Compile the step's task code, the reset's writes and start states, the plane placement.
 
-        Eager, each of a step's ~150 small torch ops costs a few microseconds of dispatch: at 16-64 worlds
-        the task code costs as much as the physics (issue 30). Inductor fuses them into a few C++ loops,
-        each compiled once; the reset's draws, curriculum and per-world model fields stay eager.
+        Eager, each of a step's ~150 small torch ops costs a few microseconds of dispatch: at 16-64 CPU
+        worlds the task code costs as much as the physics (issue 30). Inductor fuses them into a few
+        C++ loops, run ahead of time compiled (core/cpu_aot.py); the reset's draws, curriculum and
+        per-world model fields stay eager.
         """
         if self.device.type != "cpu":
             raise ValueError(f"backend.compile is for the CPU (CUDA replays graphs), got {self.device}")
-        compiled = functools.partial(torch.compile, dynamic=False, options=INDUCTOR_OPTIONS)
-        self._post_step_fn = compiled(self._post_step)
-        self._reset_writes_fn = compiled(self._reset_writes)
+        self._post_step_fn = _ahead_of_time(self._post_step, ())
+        self._reset_writes_fn = _ahead_of_time(self._reset_writes, self._reset_example_args())
         if self._place_fn is not None:
-            self._place_fn = compiled(self._place_fn)
+            p = self.physics
+            self._place_fn = _ahead_of_time(self._place_fn, (p.qpos, p.mocap_pos, p.mocap_quat))
+
+    def _reset_example_args(self) -> tuple:
+        """Arguments of the reset's writes to capture them with, drawn apart from ``self.rng`` and the
+        global generator (both keep their streams): any draws in [0, 1), the standing uniforms buffer."""
+        draws = torch.rand(self._draw_total(), generator=torch.Generator().manual_seed(0))
+        motion = self.motion_lib is not None and self.cfg.reset_from_motion
+        return draws, self._state_uniform_rows if motion else None
 
     def _make_graphs(self, eager: bool = False) -> None:
         """Step and reset task code as CUDA graphs (``eager``: the plumbing without capture, for tests)."""

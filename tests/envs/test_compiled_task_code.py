@@ -1,11 +1,11 @@
-"""backend.compile: the task code through torch.compile gives the eager env's transitions."""
+"""backend.compile: the task code ahead-of-time compiled gives the eager env's transitions."""
 
 from types import SimpleNamespace
 
 import pytest
 import torch
-from torch._dynamo.utils import counters
 
+from ampbench.core.cpu_aot import AotFunction
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2_env import Go2Env
@@ -38,8 +38,6 @@ def test_compiled_env_matches_eager_through_steps_and_resets(reset_from, walk_tr
         )
         for c in (False, True)
     ]
-    torch._dynamo.reset()  # graphs cached by an earlier test would be reused and not counted
-    graphs_before = counters["stats"]["unique_graphs"]
     # the motion library draws reset states from torch's global generator: the same seed for each env
     tds = []
     for env in envs:
@@ -62,8 +60,12 @@ def test_compiled_env_matches_eager_through_steps_and_resets(reset_from, walk_tr
         resets += int(eager["done"].sum())
     assert resets >= 4  # the time limit alone ends every world's episode twice
     # post-step, the reset's tensor work (start states included) and the placement each became one
-    # whole compiled graph: no silent eager fallback, no graph break
-    assert counters["stats"]["unique_graphs"] - graphs_before == 3
+    # AOTInductor package, checked against eager at construction: no fallback to torch.compile
+    compiled = envs[1]
+    assert all(
+        isinstance(f, AotFunction)
+        for f in (compiled._post_step_fn, compiled._reset_writes_fn, compiled._place_fn)
+    )
 
 
 def test_compile_is_refused_off_the_cpu():

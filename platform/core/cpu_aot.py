@@ -1,0 +1,214 @@
+"""Ahead-of-time compiled CPU task code: a function captured whole by Dynamo, compiled by AOTInductor
+and called straight through AOTInductor's C++ runner (the env's ``backend.compile``, envs/go2_env.py).
+
+Why not ``torch.compile`` alone: at 16-64 CPU worlds a compiled post-step call took ~130 us, and its
+fused C++ kernel 7 of them. The rest is Python run on every call: Dynamo's guards and frame,
+AOTAutograd's runtime wrapper, and inductor's Python wrapper allocating each buffer (issue 30). An
+AOTInductor package's C++ runner does that work in a few microseconds. Its Python front end
+(``AOTICompiledModel.__call__``) flattens and checks every input with pytree, ~30 us more, so this
+module calls the runner's ``run`` with an input list kept from the capture.
+
+The contract is that of a CUDA graph (core/cuda_graph.py): the function's tensors other than its
+arguments are buffers that live as long as it and change in place only, and the Python values it
+reads (config, shapes, flags) are fixed at capture. Nothing checks either at call time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import platform
+import tempfile
+import types
+from typing import Any, Callable
+
+import torch
+import torch.utils._pytree as pytree
+
+log = logging.getLogger(__name__)
+CACHE_SUBDIR = "ampbench_aot"  # under inductor's cache directory (TORCHINDUCTOR_CACHE_DIR)
+CHECK_TOLERANCE = dict(atol=1e-5, rtol=1e-5)  # package against eager, one call: float rounding only
+
+
+class AotCaptureError(RuntimeError):
+    """The function cannot run as one AOTInductor package of persistent tensors (see the message)."""
+
+
+class AotFunction:
+    """``fn(*args)`` as an AOTInductor package, for tensor (or None) arguments of fixed shapes.
+
+    Built from one real call of ``fn(*args)`` whose writes are undone afterwards. The package's own
+    first call, run from the same state, must give that call's outputs and writes, or construction
+    fails; its writes are undone too. Packages are cached on disk by the graph's code and its
+    inputs' layouts, so a later process (another seed, a sweep's next trial) loads instead of compiling.
+    """
+
+    def __init__(self, fn: Callable[..., Any], args: tuple = (), options: dict | None = None):
+        self.name = getattr(fn, "__qualname__", repr(fn))
+        gm, inputs, before, outputs, result = _capture(fn, args, self.name)
+        leaves, spec = pytree.tree_flatten(result)
+        # tensors by their graph output position; other leaves (None, numbers) are constants of the result
+        out_index = iter([_position(x, outputs, "output", self.name) if _is_tensor(x) else x for x in leaves])
+        self._build = _builder(spec, out_index, self.name)
+        # the arguments take their graph positions on each call; every other input is a standing buffer
+        self._arg_pos = [None if a is None else _position(a, inputs, "argument", self.name) for a in args]
+        self._inputs = list(inputs)
+        after = [x.clone() for x in inputs]
+        _restore(inputs, before)
+        self.package_path = _package(gm, inputs, dict(options or {}), self.name)
+        self._run = torch._inductor.aoti_load_package(self.package_path).loader.run
+        try:
+            _check(self.name, self._run(self._inputs), outputs, inputs, after)
+        finally:
+            _restore(inputs, before)
+
+    def __call__(self, *args) -> Any:
+        inputs = self._inputs
+        for pos, a in zip(self._arg_pos, args):
+            if pos is not None:
+                inputs[pos] = a
+        return self._build(self._run(inputs))
+
+
+def _builder(spec: pytree.TreeSpec, out_index, name: str) -> Callable[[list], Any]:
+    """A function from the runner's flat outputs to ``fn``'s result structure (dicts, tuples, lists).
+
+    ``pytree.tree_unflatten`` walks the spec on every call, ~25 us for the post-step's 19 tensors;
+    these closures only index and build.
+    """
+    if spec.is_leaf():
+        i = next(out_index)
+        return (lambda flat: flat[i]) if isinstance(i, int) else (lambda flat: i)
+    children = spec.children() if hasattr(spec, "children") else spec.children_specs  # torch < 2.12
+    kids = [_builder(c, out_index, name) for c in children]
+    if spec.type is dict:
+        keys = list(spec.context)
+        return lambda flat: {k: b(flat) for k, b in zip(keys, kids)}
+    if spec.type in (tuple, list):
+        kind = spec.type
+        return lambda flat: kind(b(flat) for b in kids)
+    if spec.type is type(None):
+        return lambda flat: None
+    raise AotCaptureError(f"{name}: results of type {spec.type.__name__} are not supported")
+
+
+def _call(fn, *args):
+    return fn(*args)
+
+
+def _capture(fn, args, name: str) -> tuple[torch.fx.GraphModule, list, list, list, Any]:
+    """(graph, its inputs, their values before the call, its outputs, ``fn``'s result) of one call.
+
+    Dynamo's frame returns the graph's own output tensors, so the result's tensors are matched to
+    the graph's outputs by identity; a result tensor that is none of them is refused.
+    """
+    records: list[dict] = []
+
+    def backend(gm, example_inputs):
+        def run(*xs):
+            records.append({"gm": gm, "inputs": list(xs), "before": [_clone(x) for x in xs]})
+            records[-1]["outputs"] = list(gm(*xs))
+            return records[-1]["outputs"]
+
+        return run
+
+    # A fresh code object per capture: Dynamo caches compiled frames on their code object, and a frame
+    # compiled for an earlier env whose guards pass would run without calling this backend.
+    frame = types.FunctionType(_call.__code__.replace(), _call.__globals__, f"aot_capture_{name}")
+    compiled = torch.compile(frame, backend=backend, fullgraph=True, dynamic=False)
+    try:
+        result = compiled(fn, *args)
+    except Exception as err:  # fullgraph: a graph break or an untraceable call (a generator, a host read)
+        raise AotCaptureError(f"{name} cannot be captured whole: {str(err).strip().splitlines()[0]}") from err
+    if len(records) != 1:
+        raise AotCaptureError(f"{name}: expected one captured graph, got {len(records)}")
+    rec = records[0]
+    for x in rec["inputs"]:
+        if not isinstance(x, torch.Tensor):
+            raise AotCaptureError(f"{name}: graph input {x!r} is not a tensor")
+    return rec["gm"], rec["inputs"], rec["before"], rec["outputs"], result
+
+
+def _is_tensor(x) -> bool:
+    return isinstance(x, torch.Tensor)
+
+
+def _clone(x):
+    return x.clone() if isinstance(x, torch.Tensor) else x
+
+
+def _restore(inputs: list[torch.Tensor], values: list[torch.Tensor]) -> None:
+    with torch.no_grad():
+        for x, v in zip(inputs, values):
+            x.copy_(v)
+
+
+def _position(x, pool: list, what: str, name: str) -> int:
+    for i, y in enumerate(pool):
+        if y is x:
+            return i
+    raise AotCaptureError(f"{name}: {what} of shape {tuple(x.shape)} is not one of the graph's tensors")
+
+
+def _check(name: str, got: list, outputs: list, inputs: list, after: list) -> None:
+    """The package's first call against the captured call: same outputs, same writes to the inputs."""
+    if len(got) != len(outputs):
+        raise AotCaptureError(f"{name}: the package returned {len(got)} outputs, the graph {len(outputs)}")
+    for what, xs, ys in (("output", got, outputs), ("write to input", inputs, after)):
+        for i, (x, y) in enumerate(zip(xs, ys)):
+            try:
+                torch.testing.assert_close(x, y, **CHECK_TOLERANCE, equal_nan=True)
+            except AssertionError as err:
+                msg = str(err).strip().splitlines()[0]
+                raise AotCaptureError(f"{name}: the package's {what} {i} differs from eager: {msg}") from err
+
+
+def _package(gm: torch.fx.GraphModule, inputs: list, options: dict, name: str) -> str:
+    """Path of the AOTInductor package of ``gm`` for ``inputs``' layouts: cached, else compiled."""
+    folder = os.path.join(_inductor_cache_dir(), CACHE_SUBDIR)
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, f"{_graph_key(gm, inputs, options)}.pt2")
+    if os.path.exists(path):
+        return path
+    log.info("compiling %s ahead of time with AOTInductor (once per graph and size)", name)
+    program = torch.export.export(gm, tuple(_like(x) for x in inputs), strict=False)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".pt2", dir=folder)
+    os.close(fd)
+    try:
+        torch._inductor.aoti_compile_and_package(program, package_path=tmp, inductor_configs=options)
+        os.replace(tmp, path)  # atomic: processes compiling one graph at once each publish a whole file
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return path
+
+
+def _like(x: torch.Tensor) -> torch.Tensor:
+    """A copy of ``x`` with its shape, strides and dtype, in memory torch owns.
+
+    Export fails to trace writes into inputs whose storage numpy owns (the MuJoCo C backend's state
+    arrays); and ``clone`` would make the strided views of mjData's rows contiguous, while the
+    compiled code indexes with the strides it was traced with.
+    """
+    return torch.empty_strided(x.shape, x.stride(), dtype=x.dtype, device=x.device).copy_(x)
+
+
+def _inductor_cache_dir() -> str:
+    from torch._inductor.runtime.cache_dir_utils import cache_dir
+
+    return cache_dir()
+
+
+def _graph_key(gm: torch.fx.GraphModule, inputs: list, options: dict) -> str:
+    """Hash of what the compiled code depends on: the graph's code (its Python constants included),
+    the inputs' shapes, strides and dtypes, the options, torch, and the CPU's vector instructions."""
+    if any(node.op == "get_attr" for node in gm.graph.nodes):
+        raise AotCaptureError("the captured graph holds tensor constants, which its code does not show")
+    from torch._inductor.cpu_vec_isa import pick_vec_isa
+
+    layout = [(tuple(x.shape), x.stride(), str(x.dtype)) for x in inputs]
+    text = repr(
+        (gm.code, layout, sorted(options.items()), torch.__version__, str(pick_vec_isa()), platform.machine())
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:32]

@@ -1,0 +1,120 @@
+"""core/cpu_aot: a function's AOTInductor package gives the function's outputs and writes, and is refused
+where it cannot (graph breaks, results that are inputs, behaviour that differs from eager)."""
+
+import numpy as np
+import pytest
+import torch
+
+from ampbench.core import cpu_aot
+from ampbench.core.cpu_aot import AotCaptureError, AotFunction
+
+
+class Task:
+    """Persistent buffers changed in place, one of them a strided view of numpy memory (as mjData's
+    rows are under the MuJoCo C backend), read and written by a step that also takes an argument."""
+
+    def __init__(self):
+        self.rows = np.zeros((4, 7))  # a row: three state numbers, then four others
+        self.state = torch.from_numpy(self.rows)[:, :3]  # strides (7, 1): not contiguous
+        self.count = torch.zeros(4, dtype=torch.long)
+        self.total = torch.zeros(4)
+        self.scale = 0.5  # a Python constant, fixed at capture
+
+    def step(self, x: torch.Tensor) -> dict:
+        self.state.add_(self.scale * x.to(torch.float64))
+        self.count += 1
+        self.total += self.state.sum(-1).float()
+        s = self.state.float()
+        return {
+            "obs": torch.cat((s, self.count[:, None].float()), -1),
+            "done": (self.total > 1.0)[:, None],
+            "terms": {"sq": (s**2).sum(-1), "abs": s.abs().amax(-1)},
+            "none": None,
+        }
+
+    def buffers(self):
+        return [self.state.clone(), self.count.clone(), self.total.clone(), self.rows.copy()]
+
+
+@pytest.fixture(scope="module")
+def compiled_task():
+    task = Task()
+    task.state.copy_(torch.rand(4, 3, generator=torch.Generator().manual_seed(1), dtype=torch.float64))
+    before = task.buffers()
+    fn = AotFunction(task.step, (torch.zeros(4, 3),))
+    return task, fn, before
+
+
+def test_construction_leaves_the_buffers_as_they_were(compiled_task):
+    task, _, before = compiled_task
+    assert all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(task.buffers(), before))
+
+
+def test_the_package_steps_like_the_function_with_new_arguments_each_call(compiled_task):
+    """Package and eager from equal buffers, five steps with fresh argument tensors: equal results."""
+    task, fn, _ = compiled_task
+    eager = Task()
+    eager.rows[:] = task.rows  # the same start state in a second numpy buffer
+    eager.count.copy_(task.count), eager.total.copy_(task.total)
+    gen = torch.Generator().manual_seed(2)
+    for _ in range(5):
+        x = torch.rand(4, 3, generator=gen)
+        got, want = fn(x), eager.step(x.clone())
+        assert got.keys() == want.keys() and got["none"] is None
+        for key in ("obs", "done"):
+            torch.testing.assert_close(got[key], want[key])
+        torch.testing.assert_close(got["terms"], want["terms"])
+    # the writes reached the numpy rows through the strided view, and left the other columns alone
+    np.testing.assert_allclose(task.rows, eager.rows, rtol=1e-6)
+    assert not task.rows[:, 3:].any()
+    assert task.count.tolist() == [5, 5, 5, 5]
+
+
+def test_a_second_build_loads_the_cached_package(compiled_task, monkeypatch):
+    task, fn, _ = compiled_task
+
+    def no_compile(*args, **kwargs):
+        raise AssertionError("compiled again")
+
+    monkeypatch.setattr(torch._inductor, "aoti_compile_and_package", no_compile)
+    again = AotFunction(task.step, (torch.zeros(4, 3),))
+    assert again.package_path == fn.package_path
+
+
+def test_a_graph_break_is_refused_naming_the_function():
+    buf = torch.zeros(3)
+
+    def branchy(x):
+        if x.sum().item() > 0:  # a host read: Dynamo breaks the graph here
+            buf.add_(x)
+        return buf * 2
+
+    with pytest.raises(AotCaptureError, match="branchy cannot be captured whole"):
+        AotFunction(branchy, (torch.ones(3),))
+    assert not buf.any()  # nothing ran
+
+
+def test_a_result_that_is_an_input_is_refused():
+    buf = torch.zeros(3)
+
+    def passes_through(x):
+        buf.add_(x)
+        return {"buf": buf}
+
+    with pytest.raises(AotCaptureError, match=r"output of shape \(3,\) is not one of the graph's tensors"):
+        AotFunction(passes_through, (torch.ones(3),))
+
+
+def test_a_package_that_differs_from_eager_is_refused(tmp_path, monkeypatch):
+    """A draw from the global generator: the package's numbers are its own, which the check catches."""
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+    buf = torch.zeros(8)
+
+    def draws(x):
+        buf.add_(torch.rand(8))
+        return buf + x
+
+    with pytest.raises(AotCaptureError, match="draws: the package's output 0 differs from eager"):
+        AotFunction(draws, (torch.zeros(8),))
+    assert not buf.any()  # the capture's write is undone
+    assert list((tmp_path / cpu_aot.CACHE_SUBDIR).glob("*.pt2"))  # compiled, then refused
