@@ -131,6 +131,7 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         self._make_specs()
         self._step_graph = self._reset_graph = None
         self._post_step_fn, self._reset_writes_fn = self._post_step, self._reset_writes
+        self._set_targets_fn = self._set_targets
         self._place_fn = self.surface_planes.place if self.surface_planes is not None else None
         if device.type == "cuda" and self.physics.device == device and backend.cuda_graph:
             self._make_graphs()
@@ -139,7 +140,8 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         self._set_seed(seed)
 
     def _compile_task_code(self) -> None:
-        """Compile the step's task code, the reset's writes and start states, the plane placement.
+        """Compile the step's task code (joint targets, post-step), the reset's writes and start states,
+        the plane placement.
 
         Eager, each of a step's ~150 small torch ops costs a few microseconds of dispatch: at 16-64 CPU
         worlds the task code costs as much as the physics (issue 30). Inductor fuses them into a few
@@ -148,6 +150,7 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         """
         if self.device.type != "cpu":
             raise ValueError(f"backend.compile is for the CPU (CUDA replays graphs), got {self.device}")
+        self._set_targets_fn = _ahead_of_time(self._set_targets, (self._action.clone(),))
         self._post_step_fn = _ahead_of_time(self._post_step, ())
         self._reset_writes_fn = _ahead_of_time(self._reset_writes, self._reset_example_args())
         if self._place_fn is not None:

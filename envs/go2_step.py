@@ -28,22 +28,29 @@ class StepLoop:
     """Go2Env's ``_step`` and the ``step_and_maybe_reset`` the learners, evaluation and bench call."""
 
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
-        """Validated action in [-1, 1]; on CUDA the NaN check is read back after the physics is queued."""
+        """The action as the env's float32 tensor, its shape checked."""
         if action.shape != (self.n, robot.NUM_JOINTS):
             raise ValueError(
                 f"action must have shape {(self.n, robot.NUM_JOINTS)}, got {tuple(action.shape)}"
             )
-        action = action.to(self.device, torch.float32)
+        return action.to(self.device, torch.float32)
+
+    def _set_targets(self, action: torch.Tensor) -> torch.Tensor:
+        """Clamp ``action`` to [-1, 1] into ``_action`` and its joint targets into ``ctrl``; whether it was
+        finite. On CUDA NaNs are zeroed, the flag read back once the physics is queued; on the CPU a
+        non-finite action changes nothing (the step raises). No host read: compiled whole on the CPU."""
         finite = torch.isfinite(action).all()
         if self.device.type == "cuda":
             # Reading the flag right away would stall the GPU queue each step; copy it to pinned memory and
             # check it once the physics is launched (the NaNs themselves are zeroed, never simulated).
             self._finite_host.copy_(finite, non_blocking=True)
             self._finite_event.record()
-            return torch.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0).clamp(-1.0, 1.0)
-        if not bool(finite):
-            raise NonFiniteActionError("action contains NaN or inf")
-        return action.clamp(-1.0, 1.0)  # finite: nan_to_num would change nothing
+            action = torch.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0)
+        else:
+            action = torch.where(finite, action, self._action)
+        self._action.copy_(action.clamp(-1.0, 1.0))
+        self.physics.ctrl.copy_(self.default_pose + self.action_scale * self._action)
+        return finite
 
     def _raise_if_not_finite(self) -> None:
         if self.device.type == "cuda":
@@ -52,8 +59,9 @@ class StepLoop:
                 raise NonFiniteActionError("action contains NaN or inf")
 
     def _step(self, tensordict: TensorDictBase) -> TensorDict:
-        self._action.copy_(self._check_action(tensordict.get("action")))
-        self.physics.ctrl.copy_(self.default_pose + self.action_scale * self._action)
+        finite = self._set_targets_fn(self._check_action(tensordict.get("action")))
+        if self.device.type == "cpu" and not bool(finite):
+            raise NonFiniteActionError("action contains NaN or inf")
         if self._place_fn is not None:  # under the geoms of the state this step starts from (resets too)
             self._place_fn(self.physics.qpos, self.physics.mocap_pos, self.physics.mocap_quat)
         self.physics.step()

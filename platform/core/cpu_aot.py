@@ -53,6 +53,7 @@ class AotFunction:
         self._build = _builder(spec, out_index, self.name)
         # the arguments take their graph positions on each call; every other input is a standing buffer
         self._arg_pos = [None if a is None else _position(a, inputs, "argument", self.name) for a in args]
+        self._arg_layout = [None if a is None else _layout(a) for a in args]
         self._inputs = list(inputs)
         after = [x.clone() for x in inputs]
         _restore(inputs, before)
@@ -65,9 +66,10 @@ class AotFunction:
 
     def __call__(self, *args) -> Any:
         inputs = self._inputs
-        for pos, a in zip(self._arg_pos, args):
+        for pos, layout, a in zip(self._arg_pos, self._arg_layout, args):
             if pos is not None:
-                inputs[pos] = a
+                # the compiled code indexes with the capture's strides and dtype: other layouts are copied
+                inputs[pos] = a if _layout(a) == layout else _as_layout(a, layout)
         return self._build(self._run(inputs))
 
 
@@ -128,6 +130,17 @@ def _capture(fn, args, name: str) -> tuple[torch.fx.GraphModule, list, list, lis
         if not isinstance(x, torch.Tensor):
             raise AotCaptureError(f"{name}: graph input {x!r} is not a tensor")
     return rec["gm"], rec["inputs"], rec["before"], rec["outputs"], result
+
+
+def _layout(x: torch.Tensor) -> tuple:
+    return x.shape, x.stride(), x.dtype, x.device
+
+
+def _as_layout(x: torch.Tensor, layout: tuple) -> torch.Tensor:
+    shape, stride, dtype, device = layout
+    if x.shape != shape:
+        raise ValueError(f"expected an argument of shape {tuple(shape)}, got {tuple(x.shape)}")
+    return torch.empty_strided(shape, stride, dtype=dtype, device=device).copy_(x)
 
 
 def _is_tensor(x) -> bool:
@@ -191,7 +204,7 @@ def _like(x: torch.Tensor) -> torch.Tensor:
     arrays); and ``clone`` would make the strided views of mjData's rows contiguous, while the
     compiled code indexes with the strides it was traced with.
     """
-    return torch.empty_strided(x.shape, x.stride(), dtype=x.dtype, device=x.device).copy_(x)
+    return _as_layout(x, _layout(x))
 
 
 def _inductor_cache_dir() -> str:
