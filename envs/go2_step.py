@@ -46,10 +46,13 @@ class StepLoop:
             self._finite_host.copy_(finite, non_blocking=True)
             self._finite_event.record()
             action = torch.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0)
-        else:
+        action = action.clamp(-1.0, 1.0)
+        targets = self.default_pose + self.action_scale * action
+        if self.device.type != "cuda":  # refused: the last targets stay
             action = torch.where(finite, action, self._action)
-        self._action.copy_(action.clamp(-1.0, 1.0))
-        self.physics.ctrl.copy_(self.default_pose + self.action_scale * self._action)
+            targets = torch.where(finite, targets, self.physics.ctrl)
+        self._action.copy_(action)
+        self.physics.ctrl.copy_(targets)
         return finite
 
     def _raise_if_not_finite(self) -> None:

@@ -7,6 +7,7 @@ import torch
 
 from ampbench.core.cpu_aot import AotFunction
 from ampbench.envs.config import BackendConfig, EnvConfig, TerrainConfig
+from ampbench.envs.errors import NonFiniteActionError
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2_env import Go2Env
 from ampbench.envs.motions.library import MotionLibrary
@@ -72,3 +73,30 @@ def test_compile_is_refused_off_the_cpu():
     """On CUDA the task code replays as graphs; asking for both is an error naming the device."""
     with pytest.raises(ValueError, match="backend.compile is for the CPU.*cuda"):
         Go2Env._compile_task_code(SimpleNamespace(device=torch.device("cuda")))
+
+
+def test_compiled_targets_clamp_and_a_nan_action_changes_nothing(walk_trot):
+    """The compiled joint targets: clamped to [-1, 1], scaled about the default pose; a NaN action is
+    refused before the physics and leaves the targets as they were (the same graph as above: cached)."""
+    env = Go2Env(
+        EnvConfig(max_episode_steps=8),
+        WAVE,
+        BackendConfig(name="mujoco", threads=1, compile=True),
+        4,
+        motion_lib=walk_trot,
+    )
+    assert isinstance(env._set_targets_fn, AotFunction)
+    td = env.reset()
+    td["action"] = torch.full((4, 12), 0.5)
+    td["action"][1] = 3.0
+    _, td = env.step_and_maybe_reset(td)
+    want = torch.full((4, 12), 0.5)
+    want[1] = 1.0
+    assert torch.equal(env._action, want)
+    torch.testing.assert_close(env.physics.ctrl, (env.default_pose + env.action_scale * want).double())
+    action, ctrl = env._action.clone(), env.physics.ctrl.clone()
+    td["action"] = torch.zeros(4, 12)
+    td["action"][2, 5] = float("nan")
+    with pytest.raises(NonFiniteActionError, match="NaN"):
+        env.step_and_maybe_reset(td)
+    assert torch.equal(env._action, action) and torch.equal(env.physics.ctrl, ctrl)

@@ -311,8 +311,11 @@ def test_bad_actions():
         env._step(td)
     td["action"] = torch.zeros(2, 12)
     td["action"][0, 3] = float("nan")
+    action, ctrl = env._action.clone(), env.physics.ctrl.clone()
     with pytest.raises(ValueError, match="NaN"):
         env.step(td)
+    # refused before anything is written: the next step starts from the same targets
+    assert torch.equal(env._action, action) and torch.equal(env.physics.ctrl, ctrl)
 
 
 def test_termination_rules_on_constructed_state():
