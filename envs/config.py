@@ -152,11 +152,12 @@ class BackendConfig:
     nconmax: int = 0  # mjwarp: contacts per world (0 = model default)
     njmax: int = 0
     cuda_graph: bool = True
-    # torch.compile (inductor, C++) of the task code around the physics on the CPU, where CUDA uses
-    # graphs instead (a CUDA env refuses it). Off by default: each env size compiles for 10-35 s on
-    # first use (inductor caches the code on disk for later processes), and a training run's task
-    # code is under a tenth of its time (docs/results.md, "CPU: env and physics").
-    compile: bool = False  # CPU: torch.compile the env's task code (first env of a size compiles 10-35 s)
+    # The task code around the physics on the CPU compiled ahead of time (Dynamo capture, AOTInductor
+    # C++ packages called without Python wrappers: platform/core/cpu_aot.py), where CUDA uses graphs
+    # instead (a CUDA env refuses it). Off by default: the first env of each size compiles for about a
+    # minute (the packages are cached on disk: later processes load them in 2-3 s), and a training run's
+    # task code is under a tenth of its time (docs/results.md, "CPU: env and physics").
+    compile: bool = False  # CPU: compile the env's task code (first env of a size: ~1 min, then cached)
     # Solver options applied to the compiled model (both backends; speed knobs, parity-tested).
     iterations: int = 10
     ls_iterations: int = 20
