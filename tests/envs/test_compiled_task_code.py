@@ -1,5 +1,6 @@
 """backend.compile: the task code ahead-of-time compiled gives the eager env's transitions."""
 
+import dataclasses
 from types import SimpleNamespace
 
 import pytest
@@ -100,3 +101,27 @@ def test_compiled_targets_clamp_and_a_nan_action_changes_nothing(walk_trot):
     with pytest.raises(NonFiniteActionError, match="NaN"):
         env.step_and_maybe_reset(td)
     assert torch.equal(env._action, action) and torch.equal(env.physics.ctrl, ctrl)
+
+
+def test_a_step_that_draws_falls_back_to_torch_compile_and_matches_eager(caplog):
+    """Random pushes draw from the env's generator inside the post-step, which Dynamo cannot capture
+    whole: that function runs through torch.compile (with a warning naming it), the rest ahead of time."""
+    cfg, backend = (
+        EnvConfig(push_interval_s=0.1, max_episode_steps=8),
+        BackendConfig(name="mujoco", threads=1),
+    )
+    with caplog.at_level("WARNING", logger="ampbench.envs.go2_env"):
+        compiled = Go2Env(cfg, TerrainConfig(), dataclasses.replace(backend, compile=True), 4)
+    assert "Go2Env._post_step cannot be captured whole" in caplog.text
+    assert not isinstance(compiled._post_step_fn, AotFunction)
+    assert isinstance(compiled._reset_writes_fn, AotFunction)
+    eager = Go2Env(cfg, TerrainConfig(), backend, 4)
+    tds = [compiled.reset(), eager.reset()]
+    for _ in range(12):  # pushes every 5 steps, episodes of 8
+        outs = []
+        for k, env in enumerate((compiled, eager)):
+            tds[k]["action"] = torch.full((4, 12), 0.3)
+            full, tds[k] = env.step_and_maybe_reset(tds[k])
+            outs.append(full["next"])
+        torch.testing.assert_close(outs[0]["observation"], outs[1]["observation"], atol=1e-4, rtol=1e-4)
+        torch.testing.assert_close(outs[0]["reward"], outs[1]["reward"], atol=1e-4, rtol=1e-4)

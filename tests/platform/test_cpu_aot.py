@@ -70,6 +70,20 @@ def test_the_package_steps_like_the_function_with_new_arguments_each_call(compil
     assert task.count.tolist() == [5, 5, 5, 5]
 
 
+def test_an_argument_of_another_layout_is_copied_to_the_captures(compiled_task):
+    """The compiled code indexes with the capture's strides and dtype: a transposed float64 argument
+    is copied to a contiguous float32 one, not read as if it were one."""
+    task, fn, _ = compiled_task
+    eager = Task()
+    eager.rows[:] = task.rows
+    eager.count.copy_(task.count), eager.total.copy_(task.total)
+    x = torch.rand(3, 4, dtype=torch.float64, generator=torch.Generator().manual_seed(5)).t()
+    assert not x.is_contiguous()
+    torch.testing.assert_close(fn(x)["obs"], eager.step(x.float().contiguous())["obs"])
+    with pytest.raises(ValueError, match=r"expected an argument of shape \(4, 3\), got \(3, 4\)"):
+        fn(torch.zeros(3, 4))
+
+
 def test_a_second_build_loads_the_cached_package(compiled_task, monkeypatch):
     task, fn, _ = compiled_task
 
