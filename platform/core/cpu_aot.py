@@ -48,8 +48,10 @@ class AotFunction:
         self.name = getattr(fn, "__qualname__", repr(fn))
         gm, inputs, before, outputs, result = _capture(fn, args, self.name)
         leaves, spec = pytree.tree_flatten(result)
-        # tensors by their graph output position; other leaves (None, numbers) are constants of the result
-        out_index = iter([_position(x, outputs, "output", self.name) if _is_tensor(x) else x for x in leaves])
+        # tensors by their graph output position; other leaves (None, numbers) are constants, boxed
+        out_index = iter(
+            [_position(x, outputs, "output", self.name) if _is_tensor(x) else (x,) for x in leaves]
+        )
         self._build = _builder(spec, out_index, self.name)
         # the arguments take their graph positions on each call; every other input is a standing buffer
         self._arg_pos = [None if a is None else _position(a, inputs, "argument", self.name) for a in args]
@@ -81,7 +83,10 @@ def _builder(spec: pytree.TreeSpec, out_index, name: str) -> Callable[[list], An
     """
     if spec.is_leaf():
         i = next(out_index)
-        return (lambda flat: flat[i]) if isinstance(i, int) else (lambda flat: i)
+        if isinstance(i, tuple):  # a constant leaf
+            value = i[0]
+            return lambda flat: value
+        return lambda flat: flat[i]
     children = spec.children() if hasattr(spec, "children") else spec.children_specs  # torch < 2.12
     kids = [_builder(c, out_index, name) for c in children]
     if spec.type is dict:

@@ -30,6 +30,7 @@ class Task:
             "done": (self.total > 1.0)[:, None],
             "terms": {"sq": (s**2).sum(-1), "abs": s.abs().amax(-1)},
             "none": None,
+            "constant": 2,  # a number in the result, not an output position
         }
 
     def buffers(self):
@@ -60,7 +61,7 @@ def test_the_package_steps_like_the_function_with_new_arguments_each_call(compil
     for _ in range(5):
         x = torch.rand(4, 3, generator=gen)
         got, want = fn(x), eager.step(x.clone())
-        assert got.keys() == want.keys() and got["none"] is None
+        assert got.keys() == want.keys() and got["none"] is None and got["constant"] == 2
         for key in ("obs", "done"):
             torch.testing.assert_close(got[key], want[key])
         torch.testing.assert_close(got["terms"], want["terms"])
