@@ -48,9 +48,9 @@ class StepLoop:
             action = torch.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0)
         action = action.clamp(-1.0, 1.0)
         targets = self.default_pose + self.action_scale * action
-        if self.device.type != "cuda":  # refused: the last targets stay
+        if self.device.type != "cuda":  # refused: the last targets stay (the physics may be on a GPU)
             action = torch.where(finite, action, self._action)
-            targets = torch.where(finite, targets, self.physics.ctrl)
+            targets = torch.where(finite, targets, self.physics.ctrl.to(self.device))
         self._action.copy_(action)
         self.physics.ctrl.copy_(targets)
         return finite
