@@ -44,7 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     e.add_argument("--backend", default="auto", choices=["auto", "mujoco", "mjwarp"])
     e.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: cuda when present)")
     e.add_argument(
-        "--compile", action="store_true", help="torch.compile the env's task code (backend.compile)"
+        "--compile", action="store_true", help="compile the env's task code ahead of time (backend.compile)"
     )
     e.add_argument(
         "--torch-threads",
