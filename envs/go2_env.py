@@ -51,7 +51,7 @@ from ampbench.envs.terrain import level_distribution
 # as masked loads in the fused kernel it costs no view (post-step 131 against 166 us a call at 16
 # worlds, issue 30). Inductor leaves it off on the CPU, where masked loads can slow a kernel whose time
 # is in its loops; here the kernel is 7 us of the call. The ahead-of-time packages (core/cpu_aot.py)
-# gain too: a post-step call right after a physics step took 127 against 147 us (medians, 16 worlds).
+# gain too: a post-step call right after a physics step took 122-127 against 131-147 us (medians, 16 worlds).
 INDUCTOR_OPTIONS = {"force_pointwise_cat": True}
 log = logging.getLogger(__name__)
 
