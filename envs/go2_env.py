@@ -162,8 +162,7 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         """Arguments of the reset's writes to capture them with, drawn apart from ``self.rng`` and the
         global generator (both keep their streams): any draws in [0, 1), the standing uniforms buffer."""
         draws = torch.rand(self._draw_total(), generator=torch.Generator().manual_seed(0))
-        motion = self.motion_lib is not None and self.cfg.reset_from_motion
-        return draws, self._state_uniform_rows if motion else None
+        return draws, self._state_uniform_rows if self._resets_from_motion else None
 
     def _make_graphs(self, eager: bool = False) -> None:
         """Step and reset task code as CUDA graphs (``eager``: the plumbing without capture, for tests)."""

@@ -21,6 +21,11 @@ from ampbench.envs.terrain import update_levels
 class ResetDraws:
     """Go2Env's masked reset (:meth:`_reset_masked`) and its per-world draws."""
 
+    @property
+    def _resets_from_motion(self) -> bool:
+        """Whether resets start from the motion library's states (reference-state initialisation)."""
+        return self.motion_lib is not None and self.cfg.reset_from_motion
+
     def _update_curriculum(self, where) -> None:
         """Move worlds between levels by their episode's tracking score; the first reset places them."""
         t, n = self.terrain, self.n
@@ -48,7 +53,7 @@ class ResetDraws:
     def _draw_layout(self) -> list[tuple[str, tuple[int, ...], float, float]]:
         """(name, shape, low, high) of every uniform a reset draws from ``self.rng``, in draw order."""
         n, layout = self.n, []
-        if self.motion_lib is None or not self.cfg.reset_from_motion:
+        if not self._resets_from_motion:
             layout.append(("noise", (n, 12), -1.0, 1.0))
         if self.terrain is not None:
             layout.append(("jitter", (n, 2), -1.0, 1.0))
@@ -91,7 +96,7 @@ class ResetDraws:
         only the flagged worlds do, often a few of many, so that the global generator's stream is
         theirs alone; the other worlds' entries keep earlier numbers (their candidates are masked out).
         """
-        if self.motion_lib is None or not self.cfg.reset_from_motion:
+        if not self._resets_from_motion:
             return None
         if self._reset_graph is not None or self.device.type != "cpu":
             return torch.stack(self.motion_lib.reset_uniforms(self.n))
