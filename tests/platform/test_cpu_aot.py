@@ -33,6 +33,14 @@ class Task:
             "constant": 2,  # a number in the result, not an output position
         }
 
+    def twin(self) -> "Task":
+        """A Task in the same state, in buffers of its own (a second numpy array)."""
+        other = Task()
+        other.rows[:] = self.rows
+        other.count.copy_(self.count)
+        other.total.copy_(self.total)
+        return other
+
     def buffers(self):
         return [self.state.clone(), self.count.clone(), self.total.clone(), self.rows.copy()]
 
@@ -54,9 +62,7 @@ def test_construction_leaves_the_buffers_as_they_were(compiled_task):
 def test_the_package_steps_like_the_function_with_new_arguments_each_call(compiled_task):
     """Package and eager from equal buffers, five steps with fresh argument tensors: equal results."""
     task, fn, _ = compiled_task
-    eager = Task()
-    eager.rows[:] = task.rows  # the same start state in a second numpy buffer
-    eager.count.copy_(task.count), eager.total.copy_(task.total)
+    eager = task.twin()
     gen = torch.Generator().manual_seed(2)
     for _ in range(5):
         x = torch.rand(4, 3, generator=gen)
@@ -75,9 +81,7 @@ def test_an_argument_of_another_layout_is_copied_to_the_captures(compiled_task):
     """The compiled code indexes with the capture's strides and dtype: a transposed float64 argument
     is copied to a contiguous float32 one, not read as if it were one."""
     task, fn, _ = compiled_task
-    eager = Task()
-    eager.rows[:] = task.rows
-    eager.count.copy_(task.count), eager.total.copy_(task.total)
+    eager = task.twin()
     x = torch.rand(3, 4, dtype=torch.float64, generator=torch.Generator().manual_seed(5)).t()
     assert not x.is_contiguous()
     torch.testing.assert_close(fn(x)["obs"], eager.step(x.float().contiguous())["obs"])
