@@ -132,7 +132,7 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         self._make_specs()
         self._step_graph = self._reset_graph = None
         self._post_step_fn, self._reset_writes_fn = self._post_step, self._reset_writes
-        self._set_targets_fn = self._set_targets
+        self._set_targets_fn, self._tail_fn = self._set_targets, None
         self._place_fn = self.surface_planes.place if self.surface_planes is not None else None
         if device.type == "cuda" and self.physics.device == device and backend.cuda_graph:
             self._make_graphs()
@@ -146,8 +146,9 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
 
         Eager, each of a step's ~150 small torch ops costs a few microseconds of dispatch: at 16-64 CPU
         worlds the task code costs as much as the physics (issue 30). Inductor fuses them into a few
-        C++ loops, run ahead of time compiled (core/cpu_aot.py); the reset's draws, curriculum and
-        per-world model fields stay eager.
+        C++ loops, run ahead of time compiled (core/cpu_aot.py); the reset's draws and per-world
+        model fields stay eager. step_and_maybe_reset runs the post-step and the masked reset as one
+        package (go2_step._step_tail); the two apart serve TorchRL's step and reset.
         """
         if self.device.type != "cpu":
             raise ValueError(f"backend.compile is for the CPU (CUDA replays graphs), got {self.device}")
@@ -157,12 +158,25 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         if self._place_fn is not None:
             p = self.physics
             self._place_fn = _ahead_of_time(self._place_fn, (p.qpos, p.mocap_pos, p.mocap_quat))
+        if self.physics.device.type == "cpu":
+            self._tail_fn = self._tail_package()
+
+    def _tail_package(self) -> AotFunction | None:
+        """go2_step._step_tail as a package; None where it can't be captured whole (legged_gym's
+        options drawing in the step, terrain=author's curriculum): the step then runs it in parts."""
+        first, self._first_reset = self._first_reset, False  # the tail runs after the first reset only
+        try:
+            return AotFunction(self._step_tail, self._reset_example_args(), INDUCTOR_OPTIONS)
+        except AotCaptureError as err:
+            log.info("%s; the step runs the post-step and the reset apart", err)
+            return None
+        finally:
+            self._first_reset = first
 
     def _reset_example_args(self) -> tuple:
-        """Arguments of the reset's writes to capture them with, drawn apart from ``self.rng`` and the
-        global generator (both keep their streams): any draws in [0, 1), the standing uniforms buffer."""
-        draws = torch.rand(self._draw_total(), generator=torch.Generator().manual_seed(0))
-        return draws, self._state_uniform_rows if self._resets_from_motion else None
+        """Arguments of the reset's writes to capture them with: draws in [0, 1), made apart from
+        ``self.rng`` and the global generator (both keep their streams)."""
+        return (torch.rand(self._draw_total(), generator=torch.Generator().manual_seed(0)),)
 
     def _make_graphs(self, eager: bool = False) -> None:
         """Step and reset task code as CUDA graphs (``eager``: the plumbing without capture, for tests)."""
@@ -242,6 +256,7 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
         self.columns = torch.zeros(n, dtype=torch.long, device=self.device)
         self._action = torch.zeros(n, j, **f32)
         self._reset_mask = torch.ones(n, dtype=torch.bool, device=self.device)
+        self._reset_flags = self._reset_mask.numpy() if self.device.type == "cpu" else None  # a view
         self._cmd_fixed = torch.zeros((), dtype=torch.bool, device=self.device)
         self._cmd_value = torch.zeros((), **f32)
         if self.device.type == "cuda":
@@ -249,7 +264,6 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
             self._finite_event = torch.cuda.Event()
         self._first_reset = True
         self._draw_count = None  # numbers one reset draws (go2_reset._draw_total)
-        self._state_uniform_rows = torch.zeros(2, self.n, **f32)  # go2_reset._state_uniforms (CPU)
         self._cell_pinned = torch.zeros((), dtype=torch.bool, device=self.device)  # set_terrain_cell
         self._cell = torch.zeros(2, dtype=torch.long, device=self.device)
 

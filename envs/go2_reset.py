@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import torch
 from tensordict import TensorDict
 
@@ -47,13 +46,16 @@ class ResetDraws:
                 t.levels,
             )
             self.levels.copy_(where(new, self.levels))
-        self.levels.copy_(torch.where(self._cell_pinned, self._cell[0], self.levels))  # evaluation pin
-        self.columns.copy_(torch.where(self._cell_pinned, self._cell[1], self.columns))
+        # the evaluation pin (set_terrain_cell), for the new episodes only: a world that goes on stays
+        self.levels.copy_(where(torch.where(self._cell_pinned, self._cell[0], self.levels), self.levels))
+        self.columns.copy_(where(torch.where(self._cell_pinned, self._cell[1], self.columns), self.columns))
 
     def _draw_layout(self) -> list[tuple[str, tuple[int, ...], float, float]]:
         """(name, shape, low, high) of every uniform a reset draws from ``self.rng``, in draw order."""
         n, layout = self.n, []
-        if not self._resets_from_motion:
+        if self._resets_from_motion:  # the motion library's (clip, phase) uniforms of the start states
+            layout += [("clip", (n,), 0.0, 1.0), ("phase", (n,), 0.0, 1.0)]
+        else:
             layout.append(("noise", (n, 12), -1.0, 1.0))
         if self.terrain is not None:
             layout.append(("jitter", (n, 2), -1.0, 1.0))
@@ -89,33 +91,13 @@ class ResetDraws:
             at += size
         return out
 
-    def _state_uniforms(self) -> torch.Tensor | None:
-        """The motion library's (clip, phase) uniforms [2, N] of the reset states (None: noise resets).
-
-        A graph needs fixed shapes and no host reads: there every world draws its pair. On the CPU
-        only the flagged worlds do, often a few of many, so that the global generator's stream is
-        theirs alone; the other worlds' entries keep earlier numbers (their candidates are masked out).
-        """
-        if not self._resets_from_motion:
-            return None
-        if self._reset_graph is not None or self.device.type != "cpu":
-            return torch.stack(self.motion_lib.reset_uniforms(self.n))
-        # host tensors: numpy picks and writes the rows ~20-45 us faster than torch's nonzero, zeros,
-        # stack and index_put (issue 30)
-        rows = np.flatnonzero(self._reset_mask.numpy())
-        if rows.size:
-            u = self._state_uniform_rows.numpy()
-            u[0, rows], u[1, rows] = (x.numpy() for x in self.motion_lib.reset_uniforms(rows.size))
-        return self._state_uniform_rows
-
-    def _start_states(
-        self, draws: dict[str, torch.Tensor], u: torch.Tensor | None
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def _start_states(self, draws: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """Candidate (qpos, qvel) of every world: reference-state initialisation from the motion
-        library's uniforms ``u`` [2, N], else the default pose with noise; placed on its terrain cell."""
+        library at the draws' (clip, phase) uniforms, else the default pose with noise; placed on its
+        terrain cell."""
         n = self.n
-        if u is not None:
-            qpos, qvel = self._qpos_qvel(self.motion_lib.reset_states_at(u[0], u[1]))
+        if self._resets_from_motion:
+            qpos, qvel = self._qpos_qvel(self.motion_lib.reset_states_at(draws["clip"], draws["phase"]))
         else:
             qpos = torch.zeros(n, self.model.nq, device=self.device)
             qvel = torch.zeros(n, self.model.nv, device=self.device)
@@ -152,8 +134,13 @@ class ResetDraws:
             return self.opts.randomize(self, self._where_reset)
         if not self.cfg.randomization.enabled:
             return  # nominal model values stay in place
-        self.physics.set_world_params_masked(
-            self._reset_mask,
+        if self.physics.stages_params:  # staged by the reset's writes
+            return self.physics.apply_staged_params(self._reset_mask)
+        self.physics.set_world_params_masked(self._reset_mask, *self._world_params())
+
+    def _world_params(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Every world's (base mass, PD gain factor, ground friction) from its standard draws."""
+        return (
             robot.BASE_MASS + self.rand["added_base_mass"],
             self.rand["pd_gain_factor"],
             self.rand["friction"],
@@ -188,7 +175,7 @@ class ResetDraws:
         """
         if self.terrain is not None:
             self._update_curriculum(self._where_reset)
-        out = self._reset_writes_fn(self._reset_draws(), self._state_uniforms())
+        out = self._reset_writes_fn(self._reset_draws())
         self.physics.reset_warmstart_masked(self._reset_mask.to(self.physics.device))
         self._randomize()  # model fields: not read by the readout
         return out
@@ -198,7 +185,7 @@ class ResetDraws:
         m = self._reset_mask.view(-1, *[1] * (old.dim() - 1))
         return torch.where(m.to(old.device), new.to(old.device, old.dtype), old)
 
-    def _reset_writes(self, flat_draws: torch.Tensor, u: torch.Tensor | None) -> dict:
+    def _reset_writes(self, flat_draws: torch.Tensor) -> dict:
         """The reset's tensor work from its draws: start states, their writes (with the command, the
         randomised quantities and cleared buffers), and the readout.
 
@@ -206,7 +193,7 @@ class ResetDraws:
         """
         where, m = self._where_reset, self._reset_mask
         draws = self._split_draws(flat_draws)
-        qpos, qvel = self._start_states(draws, u)
+        qpos, qvel = self._start_states(draws)
         command = draws["command"]
         self.physics.qpos.copy_(where(qpos, self.physics.qpos))
         self.physics.qvel.copy_(where(qvel, self.physics.qvel))
@@ -215,6 +202,8 @@ class ResetDraws:
         if self.cfg.randomization.enabled and not self.opts.custom_draws:
             for name in STANDARD_RANDOMIZED:
                 self.rand[name].copy_(where(draws[name], self.rand[name]))
+            if self.physics.stages_params:  # the model fields' values, applied by _randomize
+                self.physics.stage_world_params(*self._world_params())
         self.last_joint_vel.copy_(where(qvel[:, 6:], self.last_joint_vel))
         for buf in (
             self.last_action,

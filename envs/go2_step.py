@@ -61,13 +61,17 @@ class StepLoop:
             if not bool(self._finite_host):
                 raise NonFiniteActionError("action contains NaN or inf")
 
-    def _step(self, tensordict: TensorDictBase) -> TensorDict:
-        finite = self._set_targets_fn(self._check_action(tensordict.get("action")))
+    def _advance(self, action: torch.Tensor) -> None:
+        """The joint targets of ``action``, the surface planes, the physics step."""
+        finite = self._set_targets_fn(self._check_action(action))
         if self.device.type == "cpu" and not bool(finite):
             raise NonFiniteActionError("action contains NaN or inf")
         if self._place_fn is not None:  # under the geoms of the state this step starts from (resets too)
             self._place_fn(self.physics.qpos, self.physics.mocap_pos, self.physics.mocap_quat)
         self.physics.step()
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDict:
+        self._advance(tensordict.get("action"))
         out = self._post_step_fn() if self._step_graph is None else self._step_graph()
         self._raise_if_not_finite()
         if self._step_graph is not None:  # graph outputs are overwritten by the next replay
@@ -99,9 +103,43 @@ class StepLoop:
                 f"and no 'next' entry, got batch size {tuple(tensordict.batch_size)} and keys "
                 f"{sorted(tensordict.keys())}"
             )
+        if self._tail_fn is not None:
+            return self._step_with_tail(tensordict)
         nxt = self._step(tensordict)
         tensordict.set("next", nxt)
         return tensordict, self._auto_reset(self._next_root(tensordict, nxt))
+
+    def _step_tail(self, flat_draws: torch.Tensor) -> tuple[dict, dict]:
+        """The post-step, then the masked reset of the worlds it ended, from the reset's draws:
+        (the step's outputs, the next root's entries the reset changes: its readout, cleared done flags).
+
+        backend.compile makes it one package (envs/go2_env.py): the same numbers as the post-step
+        then the auto-reset, one call where those were a dozen torch ops, each ~3 x slower right after
+        the physics than alone (issue 30). Where no world is done the masked writes change nothing.
+        """
+        out = self._post_step()
+        done = out["done"]
+        self._reset_mask.copy_(done.reshape(self.n))
+        if self.terrain is not None:
+            self._update_curriculum(self._where_reset)
+        root = {k: torch.where(done, v, out[k]) for k, v in self._reset_writes(flat_draws).items()}
+        return out, root | {k: torch.zeros_like(out[k]) for k in DONE_KEYS}
+
+    def _step_with_tail(self, tensordict: TensorDictBase) -> tuple[TensorDictBase, TensorDict]:
+        """step_and_maybe_reset through the one-package tail (:meth:`_step_tail`); the resets' model
+        fields are set on the host after it."""
+        self._advance(tensordict.get("action"))
+        out, reset = self._tail_fn(self._reset_draws())
+        if self._reset_flags.any():  # the tail's mask, read through its numpy view (no torch op)
+            self.physics.reset_warmstart_masked(self._reset_mask)
+            self._randomize()
+        nxt = self._pack(out)
+        tensordict.set("next", nxt)
+        root = {k: v for k, v in tensordict.items() if k not in ("next", "reward")}
+        root.update((k, v) for k, v in out.items() if k != "reward")  # the dict, not nxt: no TD reads
+        root["reward_terms"] = env_tensordict(out["reward_terms"], self.batch_size, self.device)
+        root.update(reset)
+        return tensordict, env_tensordict(root, self.batch_size, self.device)
 
     def _next_root(self, tensordict: TensorDictBase, nxt: TensorDict) -> dict:
         """``step_mdp``'s next root: the input's own entries (action, policy outputs), then ``next``'s;

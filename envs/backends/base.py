@@ -29,6 +29,10 @@ class PhysicsBackend(abc.ABC):
     sensordata: torch.Tensor
     mocap_pos: torch.Tensor
     mocap_quat: torch.Tensor
+    # Whether resets stage every world's randomised fields inside their tensor work
+    # (stage_world_params) and apply the flagged worlds' after it (apply_staged_params), rather than
+    # set_world_params_masked: MuJoCo C, whose per-world models are written from the host.
+    stages_params: bool = False
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int):
         if num_envs <= 0:

@@ -41,10 +41,12 @@ class MujocoBackend(PhysicsBackend):
     """
 
     name = "mujoco"
+    stages_params = True
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int, threads: int = 0):
         super().__init__(model, num_envs, nsub)
-        self._pd_base = tuple(x.numpy() for x in pd_base(model, torch.float64, "cpu"))  # made once
+        self._pd_base_t = pd_base(model, torch.float64, "cpu")  # made once
+        self._pd_base = tuple(x.numpy() for x in self._pd_base_t)
         if threads < 0:
             raise ValueError(f"backend.threads must be >= 0, got {threads}")
         self.nthread = threads or (os.cpu_count() or 1)
@@ -81,6 +83,15 @@ class MujocoBackend(PhysicsBackend):
         self.sensordata = torch.from_numpy(self._sensor)
         self._ground = ground_geom_ids(model)
         self._diverged = torch.zeros(num_envs, dtype=torch.bool)
+        kp, bias = self._pd_base_t  # stage_world_params' rows, the nominal values until a reset stages
+        self._staged = (
+            torch.full((num_envs,), float(model.body_mass[1]), dtype=torch.float64),
+            kp.repeat(num_envs, 1),
+            bias.repeat(num_envs, 1, 1),
+            torch.full((num_envs,), float(model.geom_friction[self._ground[0], 0]), dtype=torch.float64),
+        )
+        self._staged_mass, self._staged_kp, self._staged_bias, self._staged_friction = self._staged
+        self._staged_rows = tuple(x.numpy() for x in self._staged)  # views, made once
 
     @property
     def diverged(self) -> torch.Tensor:
@@ -127,22 +138,12 @@ class MujocoBackend(PhysicsBackend):
         return model, data
 
     def set_world_params(self, ids, base_mass, gain_factor, friction) -> None:
-        if self._models is None:
-            self._models = [copy.copy(self.model) for _ in range(self.num_envs)]
-            # each MjModel field read builds a new numpy view (~1 us): the four each reset writes, once
-            self._fields = [
-                (m.body_mass, m.actuator_gainprm, m.actuator_biasprm, m.geom_friction) for m in self._models
-            ]
         # numpy on a reset's few rows: ~30 us less than torch's conversions and products (issue 30)
         kp, bias = pd_params(self._pd_base, _host(gain_factor).astype(np.float64))
         # whole arrays to the host once: indexing tensors world by world cost ~10 us a field (issue 30)
         rows = zip(_host(ids).tolist(), _host(base_mass).tolist(), kp, bias, _host(friction).tolist())
         for i, mass, kp_i, bias_i, mu in rows:
-            body_mass, gainprm, biasprm, geom_friction = self._fields[i]
-            body_mass[1] = mass
-            gainprm[:, 0] = kp_i
-            biasprm[:, 1:3] = bias_i
-            geom_friction[self._ground, 0] = mu
+            self._write_world(i, mass, kp_i, bias_i, mu)
 
     def set_world_params_masked(self, mask, base_mass, gain_factor, friction) -> None:
         # The env's tensors live on the host: numpy picks the rows for ~1 us an op, where each torch
@@ -151,6 +152,41 @@ class MujocoBackend(PhysicsBackend):
         if ids.size:
             fields = (base_mass, gain_factor, friction)
             self.set_world_params(ids, *(x.numpy()[ids] for x in fields))
+
+    def stage_world_params(self, base_mass, gain_factor, friction) -> None:
+        """Every world's next base mass [N], PD gain factor [N] and ground friction [N], as model field
+        values in standing host rows; :meth:`apply_staged_params` sets them in the flagged worlds.
+
+        Torch only, no host reads: it runs inside the reset's writes, which backend.compile compiles.
+        There the products cost nothing, where the numpy of :meth:`set_world_params_masked` (row
+        picks, products, conversions) took ~100 us a reset right after a physics step at 16 worlds
+        (issue 30); applying is then row copies alone.
+        """
+        kp, bias = pd_params(self._pd_base_t, gain_factor.to(torch.float64))
+        self._staged_mass.copy_(base_mass)
+        self._staged_kp.copy_(kp)
+        self._staged_bias.copy_(bias)
+        self._staged_friction.copy_(friction)
+
+    def apply_staged_params(self, mask: torch.Tensor) -> None:
+        """Set the staged field values (:meth:`stage_world_params`) in the worlds flagged in ``mask`` [N]."""
+        mass, kp, bias, mu = self._staged_rows
+        for i in np.flatnonzero(mask.numpy()).tolist():
+            self._write_world(i, mass[i], kp[i], bias[i], mu[i])
+
+    def _write_world(self, i: int, mass, kp, bias, mu) -> None:
+        """World ``i``'s base mass, servo gains (gainprm[:, 0], biasprm[:, 1:3]) and ground friction."""
+        if self._models is None:
+            self._models = [copy.copy(self.model) for _ in range(self.num_envs)]
+            # each MjModel field read builds a new numpy view (~1 us): the four each reset writes, once
+            self._fields = [
+                (m.body_mass, m.actuator_gainprm, m.actuator_biasprm, m.geom_friction) for m in self._models
+            ]
+        body_mass, gainprm, biasprm, geom_friction = self._fields[i]
+        body_mass[1] = mass
+        gainprm[:, 0] = kp
+        biasprm[:, 1:3] = bias
+        geom_friction[self._ground, 0] = mu
 
     def close(self) -> None:
         """Stop the thread pool."""

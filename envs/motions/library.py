@@ -225,15 +225,9 @@ class MotionLibrary:
         clip = self.sample_clips(n, generator)
         return self.state_at(clip, self.sample_times(clip, 0.0, generator))
 
-    def reset_uniforms(
-        self, n: int, generator: torch.Generator | None = None
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The [n] uniforms :meth:`sample_reset_states` draws (clips, then phases), in its order."""
-        u = torch.rand(n, device=self.device, generator=generator)
-        return u, torch.rand(n, device=self.device, generator=generator)
-
     def reset_states_at(self, u_clip: torch.Tensor, u_phase: torch.Tensor) -> MotionState:
-        """:meth:`sample_reset_states` from its uniforms; no draws and no host reads (torch.compile-able)."""
+        """:meth:`sample_reset_states` from its [n] uniforms (clips, then phases, the order it draws them);
+        no draws and no host reads (the env's reset compiles it)."""
         clip = self._clips_at(u_clip)
         # a phase in [0, 1) of a whole clip is a time in [0, duration): the first cycle
         return self.state_at(clip, u_phase * self._duration[clip], first_cycle=True)

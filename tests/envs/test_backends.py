@@ -94,6 +94,27 @@ def test_masked_world_params_write_the_flagged_worlds_only(model, per_joint):
     listed.close()
 
 
+def test_staged_world_params_are_set_world_params_in_the_flagged_worlds(model):
+    """Staged in torch for every world (the reset's compiled writes), applied on the host to the
+    flagged worlds: the same fields as set_world_params bit for bit; the other worlds stay nominal."""
+    staged, listed = (MujocoBackend(model, 4, nsub=6, threads=1) for _ in range(2))
+    mass = robot.BASE_MASS + torch.tensor([0.1, 0.2, 0.3, 0.4])
+    gains, friction = torch.tensor([0.9, 1.0, 1.1, 1.2]), torch.tensor([0.5, 0.6, 0.7, 0.8])
+    staged.stage_world_params(mass, gains, friction)
+    staged.apply_staged_params(torch.tensor([False, True, False, True]))
+    ids = torch.tensor([1, 3])
+    listed.set_world_params(ids, mass[ids], gains[ids], friction[ids])
+    for i in range(4):
+        a, b = staged._models[i], listed._models[i]
+        for field in ("body_mass", "actuator_gainprm", "actuator_biasprm", "geom_friction"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=f"{field} {i}")
+    np.testing.assert_array_equal(staged._models[2].actuator_gainprm, model.actuator_gainprm)
+    assert staged._models[1].actuator_biasprm[0, 1] == pytest.approx(1.0 * model.actuator_biasprm[0, 1])
+    assert staged._models[3].actuator_gainprm[5, 0] == pytest.approx(1.2 * model.actuator_gainprm[5, 0])
+    staged.close()
+    listed.close()
+
+
 def test_diverged_world_is_flagged(model):
     be = MujocoBackend(model, 2, nsub=6, threads=1)
     be.qvel[1, 6] = float("nan")

@@ -40,17 +40,12 @@ def test_compiled_env_matches_eager_through_steps_and_resets(reset_from, walk_tr
         )
         for c in (False, True)
     ]
-    # the motion library draws reset states from torch's global generator: the same seed for each env
-    tds = []
-    for env in envs:
-        torch.manual_seed(0)
-        tds.append(env.reset())
+    tds = [env.reset() for env in envs]
     actions = torch.rand(20, 4, 12, generator=torch.Generator().manual_seed(3)) * 2 - 1
     resets = 0
     for i, a in enumerate(actions):
         outs = []
         for k, env in enumerate(envs):
-            torch.manual_seed(i)
             tds[k]["action"] = a.clone()
             full, tds[k] = env.step_and_maybe_reset(tds[k])
             outs.append(full["next"])
@@ -58,15 +53,24 @@ def test_compiled_env_matches_eager_through_steps_and_resets(reset_from, walk_tr
         for key in ("observation", "amp_obs", "reward", "tracking_ratio"):
             torch.testing.assert_close(compiled[key], eager[key], atol=1e-4, rtol=1e-4, msg=key)
         assert torch.equal(compiled["done"], eager["done"])
-        torch.testing.assert_close(tds[1]["observation"], tds[0]["observation"], atol=1e-4, rtol=1e-4)
+        for key in ("observation", "amp_obs", "episode_reward", "step_count", "done"):
+            torch.testing.assert_close(tds[1][key], tds[0][key], atol=1e-4, rtol=1e-4, msg=key)
+        # the next root's tables are its own, as step_mdp's: not the step record's
+        assert tds[1]["reward_terms"] is not full["next", "reward_terms"]
+        for key, value in envs[0].rand.items():  # the resets' randomised model fields
+            assert torch.equal(envs[1].rand[key], value), key
+        assert [m.body_mass[1] for m in envs[1].physics._models] == [
+            m.body_mass[1] for m in envs[0].physics._models
+        ]
         resets += int(eager["done"].sum())
     assert resets >= 4  # the time limit alone ends every world's episode twice
-    # post-step, the reset's tensor work (start states included) and the placement each became one
-    # AOTInductor package, checked against eager at construction: no fallback to torch.compile
+    # post-step, the reset's tensor work (start states included), the two as the step's tail, and the
+    # placement each became one AOTInductor package, checked against eager at construction: no
+    # fallback to torch.compile
     compiled = envs[1]
     assert all(
         isinstance(f, AotFunction)
-        for f in (compiled._post_step_fn, compiled._reset_writes_fn, compiled._place_fn)
+        for f in (compiled._post_step_fn, compiled._reset_writes_fn, compiled._tail_fn, compiled._place_fn)
     )
 
 

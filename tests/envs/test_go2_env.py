@@ -241,7 +241,6 @@ def test_reset_from_motion_library_state():
         clip_speeds=torch.tensor([0.5, 1.4]),
         mean_base_height=0.31,
         joint_pos_bounds=(state.joint_pos[0], state.joint_pos[0]),
-        reset_uniforms=lambda n: (torch.rand(n), torch.rand(n)),
         reset_states_at=lambda u_clip, u_phase: SimpleNamespace(
             **{k: v.expand(len(u_clip), -1).clone() for k, v in vars(state).items()}
         ),
@@ -377,8 +376,6 @@ def test_reset_features_match_the_motion_librarys():
             lib.mean_base_height,
             lib.joint_pos_bounds,
         )
-
-        reset_uniforms = staticmethod(lib.reset_uniforms)
 
         def reset_states_at(self, u_clip, u_phase):
             self.last = lib.reset_states_at(u_clip, u_phase)

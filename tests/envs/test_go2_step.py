@@ -97,19 +97,21 @@ def test_the_reset_draw_is_the_layouts_separate_draws_in_order(
     for name, value in separate.items():
         assert torch.equal(draws[name], value), name
     assert ("noise" in draws) == (not from_motion) and ("jitter" in draws) == (terrain.name == "wave")
+    assert ("clip" in draws) == ("phase" in draws) == from_motion
     assert ("friction" in draws) == randomization.enabled
     assert sum(v.numel() for v in draws.values()) == env._draw_total()
     for name, _, lo, hi in env._draw_layout():
         assert draws[name].min() >= lo and draws[name].max() <= hi, name
 
 
-def test_a_cpu_reset_draws_motion_uniforms_for_the_flagged_worlds_only(motion_lib):
+def test_reset_states_come_from_the_envs_generator_at_the_layouts_uniforms(motion_lib):
+    """The motion library's (clip, phase) uniforms are the reset draw's own: the env's seed alone
+    decides its start states, whatever the learner draws from torch's global generator."""
     seen = {}
 
     class Recorder:  # the library, recording the uniforms the reset states are made from
         clip_speeds, mean_base_height = motion_lib.clip_speeds, motion_lib.mean_base_height
         joint_pos_bounds = motion_lib.joint_pos_bounds
-        reset_uniforms = staticmethod(motion_lib.reset_uniforms)
 
         def reset_states_at(self, u_clip, u_phase):
             seen["u"] = (u_clip.clone(), u_phase.clone())
@@ -119,12 +121,12 @@ def test_a_cpu_reset_draws_motion_uniforms_for_the_flagged_worlds_only(motion_li
     env.reset()
     qpos = env.physics.qpos.clone()
     flagged = torch.tensor([False, True, False, True, False])
-    torch.manual_seed(7)
+    start, global_state = env.rng.get_state(), torch.get_rng_state()
     env.reset(env.full_done_spec.zero().update({"_reset": flagged[:, None]}))
-    after = torch.get_rng_state()
-    torch.manual_seed(7)  # by hand: the library's (clip, phase) uniforms of two worlds, in world order
-    u_clip, u_phase = torch.rand(2), torch.rand(2)
-    assert torch.equal(torch.get_rng_state(), after)  # the global stream: those four numbers only
-    assert torch.equal(seen["u"][0][flagged], u_clip) and torch.equal(seen["u"][1][flagged], u_phase)
+    assert torch.equal(torch.get_rng_state(), global_state)  # nothing from the global stream
+    env.rng.set_state(start)
+    by_hand = torch.rand(env._draw_total(), generator=env.rng)  # the layout's first entries: clip, phase
+    assert [name for name, *_ in env._draw_layout()][:2] == ["clip", "phase"]
+    assert torch.equal(seen["u"][0], by_hand[:5]) and torch.equal(seen["u"][1], by_hand[5:10])
     assert torch.equal(env.physics.qpos[~flagged], qpos[~flagged])
     assert not torch.equal(env.physics.qpos[flagged], qpos[flagged])

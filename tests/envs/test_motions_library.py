@@ -189,11 +189,11 @@ def test_sampling_on_cuda():
 
 
 def test_reset_states_from_uniforms_are_the_sampled_reset_states(lib):
-    """reset_uniforms + reset_states_at (what backend.compile splits apart) give sample_reset_states' states,
-    bit for bit, from the same generator state."""
+    """reset_states_at (the env's reset, from its own draws) at the uniforms sample_reset_states draws,
+    clips then phases, gives its states bit for bit."""
     g = [torch.Generator().manual_seed(11) for _ in range(2)]
     sampled = lib.sample_reset_states(64, g[0])
-    split = lib.reset_states_at(*lib.reset_uniforms(64, g[1]))
+    split = lib.reset_states_at(torch.rand(64, generator=g[1]), torch.rand(64, generator=g[1]))
     for name in (
         "root_pos",
         "root_quat",
