@@ -155,9 +155,9 @@ class BackendConfig:
     # The task code around the physics on the CPU compiled ahead of time (Dynamo capture, AOTInductor
     # C++ packages called without Python wrappers: platform/core/cpu_aot.py), where CUDA uses graphs
     # instead (a CUDA env refuses it). Off by default: the first env of each size compiles for about a
-    # minute (the packages are cached on disk: later processes load them in 2-3 s), and a training run's
-    # task code is under a tenth of its time (docs/results.md, "CPU: env and physics").
-    compile: bool = False  # CPU: compile the env's task code (first env of a size: ~1 min, then cached)
+    # minute and a half (the packages are cached on disk: later processes load them in 3-4 s), and a
+    # training run's task code is under a tenth of its time (docs/results.md, "CPU: env and physics").
+    compile: bool = False  # CPU: compile the env's task code (first env of a size: ~1.5 min, then cached)
     # Solver options applied to the compiled model (both backends; speed knobs, parity-tested).
     iterations: int = 10
     ls_iterations: int = 20

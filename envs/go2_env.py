@@ -163,7 +163,11 @@ class Go2Env(StateReadout, ResetDraws, StepLoop, EnvBase):
 
     def _tail_package(self) -> AotFunction | None:
         """go2_step._step_tail as a package; None where it can't be captured whole (legged_gym's
-        options drawing in the step, terrain=author's curriculum): the step then runs it in parts."""
+        options drawing in the step) or has state of its own: the step then runs it in parts."""
+        if hasattr(self.terrain, "update_curriculum"):
+            # terrain=author's curriculum keeps Python state (its streak buffers, made at first use),
+            # which a package would not see change: its reset runs eagerly, around the reset's writes
+            return None
         first, self._first_reset = self._first_reset, False  # the tail runs after the first reset only
         try:
             return AotFunction(self._step_tail, self._reset_example_args(), INDUCTOR_OPTIONS)

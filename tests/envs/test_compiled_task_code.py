@@ -80,6 +80,12 @@ def test_compile_is_refused_off_the_cpu():
         Go2Env._compile_task_code(SimpleNamespace(device=torch.device("cuda")))
 
 
+def test_a_terrain_with_its_own_curriculum_state_keeps_the_step_in_parts():
+    """terrain=author's curriculum keeps Python state a package would not see change: no tail."""
+    env = SimpleNamespace(terrain=SimpleNamespace(update_curriculum=lambda env, where: None))
+    assert Go2Env._tail_package(env) is None
+
+
 def test_compiled_targets_clamp_and_a_nan_action_changes_nothing(walk_trot):
     """The compiled joint targets: clamped to [-1, 1], scaled about the default pose; a NaN action is
     refused before the physics and leaves the targets as they were (the same graph as above: cached)."""

@@ -9,7 +9,7 @@ threads: 0             # mujoco: thread-pool size (0 = all cores)
 nconmax: 0             # mjwarp: contacts per world (0 = model default)
 njmax: 0
 cuda_graph: true
-compile: false         # CPU: torch.compile the task code (first env of a size: 10-35 s)
+compile: false         # CPU: compile the task code ahead of time (first env of a size: ~1.5 min, then cached)
 iterations: 10
 ls_iterations: 20
 cone: pyramidal
