@@ -162,7 +162,7 @@ class MujocoBackend(PhysicsBackend):
         picks, products, conversions) took ~100 us a reset right after a physics step at 16 worlds
         (issue 30); applying is then row copies alone.
         """
-        kp, bias = pd_params(self._pd_base_t, gain_factor.to(torch.float64))
+        kp, bias = pd_params(self._pd_base_t, gain_factor.to(torch.device("cpu"), torch.float64))
         self._staged_mass.copy_(base_mass)
         self._staged_kp.copy_(kp)
         self._staged_bias.copy_(bias)
