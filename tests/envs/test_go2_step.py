@@ -60,6 +60,37 @@ def test_step_and_maybe_reset_gives_torchrl_step_and_step_mdp(terrain):
     assert "reward" not in td_ours.keys() and not td_ours["done"].any()
 
 
+@pytest.mark.parametrize(
+    "terrain",  # on waves every world that ends an episode moves up a level (the curriculum runs)
+    [TerrainConfig(), TerrainConfig(name="wave", tile_size=4.0, curriculum=True, promote_threshold=-1.0)],
+)
+def test_the_step_tail_gives_the_post_step_then_the_auto_reset_bit_for_bit(terrain, motion_lib):
+    """_step_tail (one package under backend.compile) run eagerly against the step in parts: the
+    same step records, next roots, buffers, curriculum levels and per-world model fields."""
+    ref, env = (make(terrain=terrain, motion_lib=motion_lib, max_episode_steps=10) for _ in range(2))
+    env._tail_fn = env._step_tail
+    tds = [e.reset() for e in (ref, env)]
+    gen, resets = torch.Generator().manual_seed(1), 0
+    for _ in range(30):
+        action = torch.rand(6, robot.NUM_JOINTS, generator=gen) * 2 - 1
+        outs = []
+        for k, e in enumerate((ref, env)):
+            tds[k]["action"] = action.clone()
+            full, tds[k] = e.step_and_maybe_reset(tds[k])
+            outs.append(full)
+        _assert_same(outs[1], outs[0])
+        _assert_same(tds[1], tds[0])
+        for name in ("levels", "columns", "tracking_sum", "episode_steps", "feet_air", "last_joint_vel"):
+            assert torch.equal(getattr(env, name), getattr(ref, name)), name
+        assert torch.equal(env.physics.qpos, ref.physics.qpos)
+        resets += int(outs[0]["next", "done"].sum())
+    assert resets >= 6
+    if terrain.curriculum:
+        assert env.levels.max() > 0
+    for a, b in zip(env.physics._models, ref.physics._models):
+        assert a.body_mass[1] == b.body_mass[1] and (a.actuator_gainprm == b.actuator_gainprm).all()
+
+
 def test_step_and_maybe_reset_refuses_a_tensordict_with_next_or_the_wrong_batch():
     env = make(2)
     td = env.reset()
