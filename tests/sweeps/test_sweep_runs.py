@@ -125,7 +125,8 @@ def test_bad_input_exits_2_and_leaves_the_study_untouched(done_sweep, bad, words
 
 def test_sigkill_of_a_worker_loses_no_other_trial_and_rerun_continues(tmp_path):
     folder = tmp_path / "sweep"
-    # Longer trials, and the victim is taken at its first metrics row: it is surely mid-training.
+    # Longer trials (300 steps, a metrics row every 20), and the victim is taken at one of its first ten
+    # rows: it is surely mid-training. Not at its first row only: a poll of the study can miss it.
     proc = sweep_cli(
         folder, "workers=2", "sweep.n_trials=3", "sweep.pruner=none", cwd=tmp_path, wait=False, steps=300
     )
@@ -141,7 +142,7 @@ def test_sigkill_of_a_worker_loses_no_other_trial_and_rerun_continues(tmp_path):
             for t in trials
             if t.state == TrialState.RUNNING
             and "worker_pid" in t.user_attrs
-            and list(t.intermediate_values) == [20]
+            and 20 <= max(t.intermediate_values, default=0) <= 200
         ]
         if running:
             victim = running[0]
