@@ -72,6 +72,13 @@ def test_world_params_match_an_edited_model(model):
     be.close()
 
 
+def _assert_same_world_fields(a, b):
+    """Every world's randomised model fields equal between backends ``a`` and ``b``, bit for bit."""
+    for i, (ma, mb) in enumerate(zip(a._models, b._models, strict=True)):
+        for field in ("body_mass", "actuator_gainprm", "actuator_biasprm", "geom_friction"):
+            np.testing.assert_array_equal(getattr(ma, field), getattr(mb, field), err_msg=f"{field} {i}")
+
+
 @pytest.mark.parametrize("per_joint", [False, True])
 def test_masked_world_params_write_the_flagged_worlds_only(model, per_joint):
     """The host-side masked writes (numpy rows) give set_world_params' fields, and touch no other world."""
@@ -84,10 +91,7 @@ def test_masked_world_params_write_the_flagged_worlds_only(model, per_joint):
     masked.set_world_params_masked(torch.tensor([False, True, False, True]), mass, gains, friction)
     ids = torch.tensor([1, 3])
     listed.set_world_params(ids, mass[ids], gains[ids], friction[ids])
-    for i in range(4):
-        a, b = masked._models[i], listed._models[i]
-        for field in ("body_mass", "actuator_gainprm", "actuator_biasprm", "geom_friction"):
-            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=f"{field} {i}")
+    _assert_same_world_fields(masked, listed)
     np.testing.assert_array_equal(masked._models[0].body_mass, model.body_mass)  # not flagged: nominal
     assert masked._models[3].body_mass[1] == pytest.approx(robot.BASE_MASS + 0.4)
     masked.close()
@@ -104,10 +108,7 @@ def test_staged_world_params_are_set_world_params_in_the_flagged_worlds(model):
     staged.apply_staged_params(torch.tensor([False, True, False, True]))
     ids = torch.tensor([1, 3])
     listed.set_world_params(ids, mass[ids], gains[ids], friction[ids])
-    for i in range(4):
-        a, b = staged._models[i], listed._models[i]
-        for field in ("body_mass", "actuator_gainprm", "actuator_biasprm", "geom_friction"):
-            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=f"{field} {i}")
+    _assert_same_world_fields(staged, listed)
     np.testing.assert_array_equal(staged._models[2].actuator_gainprm, model.actuator_gainprm)
     assert staged._models[1].actuator_biasprm[0, 1] == pytest.approx(1.0 * model.actuator_biasprm[0, 1])
     assert staged._models[3].actuator_gainprm[5, 0] == pytest.approx(1.2 * model.actuator_gainprm[5, 0])
