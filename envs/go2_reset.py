@@ -176,9 +176,14 @@ class ResetDraws:
         if self.terrain is not None:
             self._update_curriculum(self._where_reset)
         out = self._reset_writes_fn(self._reset_draws())
-        self.physics.reset_warmstart_masked(self._reset_mask.to(self.physics.device))
-        self._randomize()  # model fields: not read by the readout
+        self._reset_host_work()
         return out
+
+    def _reset_host_work(self) -> None:
+        """A masked reset's work after its writes: the solver warm-start and the per-world model
+        fields of the flagged worlds (not read by the readout)."""
+        self.physics.reset_warmstart_masked(self._reset_mask.to(self.physics.device))
+        self._randomize()
 
     def _where_reset(self, new: torch.Tensor, old: torch.Tensor) -> torch.Tensor:
         """``new`` in the worlds flagged in ``_reset_mask``, ``old`` elsewhere (``old``'s dtype)."""

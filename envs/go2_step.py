@@ -131,24 +131,23 @@ class StepLoop:
         self._advance(tensordict.get("action"))
         out, reset = self._tail_fn(self._reset_draws())
         if self._reset_flags.any():  # the tail's mask, read through its numpy view (no torch op)
-            self.physics.reset_warmstart_masked(self._reset_mask)
-            self._randomize()
+            self._reset_host_work()
         nxt = self._pack(out)
         tensordict.set("next", nxt)
-        root = {k: v for k, v in tensordict.items() if k not in ("next", "reward")}
-        root.update((k, v) for k, v in out.items() if k != "reward")  # the dict, not nxt: no TD reads
-        root["reward_terms"] = env_tensordict(out["reward_terms"], self.batch_size, self.device)
+        root = self._next_root(tensordict, out)  # the dict nxt was packed from: no tensordict reads
         root.update(reset)
         return tensordict, env_tensordict(root, self.batch_size, self.device)
 
-    def _next_root(self, tensordict: TensorDictBase, nxt: TensorDict) -> dict:
-        """``step_mdp``'s next root: the input's own entries (action, policy outputs), then ``next``'s;
-        no reward."""
+    def _next_root(self, tensordict: TensorDictBase, nxt: TensorDict | dict) -> dict:
+        """``step_mdp``'s next root: the input's own entries (action, policy outputs), then ``next``'s
+        (the step's tensordict, or the dict of outputs it is packed from); no reward."""
         root = {k: v for k, v in tensordict.items() if k not in ("next", "reward")}
         root.update((k, v) for k, v in nxt.items() if k != "reward")
         for k, v in root.items():  # nested tables are new, as step_mdp's, not shared with the input
             if isinstance(v, TensorDictBase):
                 root[k] = env_tensordict(dict(v.items()), v.batch_size, v.device)
+            elif isinstance(v, dict):  # the step's own tables (reward terms): the env's batch and device
+                root[k] = env_tensordict(v, self.batch_size, self.device)
         return root
 
     def _auto_reset(self, root: dict) -> TensorDict:
