@@ -163,7 +163,10 @@ class MotionLibrary:
 
     def _clips_at(self, u: torch.Tensor) -> torch.Tensor:
         """Clip indices at uniforms ``u`` in [0, 1) by the weights' inverse CDF."""
-        return torch.searchsorted(self._cdf, u, right=True).clamp_max(self.num_clips - 1)
+        # searchsorted(cdf, u, right=True) as a count of the CDF's entries <= u: the same index for a
+        # sorted CDF, in ops inductor fuses, where searchsorted is an outside call that keeps a CPU
+        # package from placing its scratch buffers on the stack (core/cpu_aot.py, issue 30)
+        return (self._cdf <= u[..., None]).sum(-1).clamp_max(self.num_clips - 1)
 
     def state_at(self, clip: torch.Tensor, time: torch.Tensor, first_cycle: bool = False) -> MotionState:
         """Interpolated states of clips at times (s); looping clips wrap, others clamp to their ends.

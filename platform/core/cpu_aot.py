@@ -11,10 +11,16 @@ module calls the runner's ``run`` with an input list kept from the capture.
 The contract is that of a CUDA graph (core/cuda_graph.py): the function's tensors other than its
 arguments are buffers that live as long as it and change in place only, and the Python values it
 reads (config, shapes, flags) are fixed at capture. Nothing checks either at call time.
+
+Scratch buffers live on the stack (AOTInductor's ``allow_stack_allocation``): each heap tensor the
+runner makes costs a malloc, a TensorImpl and a free, and the 16-world step tail made 38 of them
+besides its 30 outputs (84 against 31 us a call, issue 30). The outputs stay on the heap, new each call
+(:func:`_outputs_on_the_heap`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -29,6 +35,7 @@ import torch.utils._pytree as pytree
 log = logging.getLogger(__name__)
 CACHE_SUBDIR = "ampbench_aot"  # under inductor's cache directory (TORCHINDUCTOR_CACHE_DIR)
 CHECK_TOLERANCE = dict(atol=1e-5, rtol=1e-5)  # package against eager, one call: float rounding only
+STACK_OPTION = "aot_inductor.allow_stack_allocation"
 
 
 class AotCaptureError(RuntimeError):
@@ -194,12 +201,50 @@ def _package(gm: torch.fx.GraphModule, inputs: list, options: dict, name: str) -
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".pt2", dir=folder)
     os.close(fd)
     try:
-        torch._inductor.aoti_compile_and_package(program, package_path=tmp, inductor_configs=options)
+        with _outputs_on_the_heap() as stack:
+            configs = {STACK_OPTION: stack, **options}
+            torch._inductor.aoti_compile_and_package(program, package_path=tmp, inductor_configs=configs)
         os.replace(tmp, path)  # atomic: processes compiling one graph at once each publish a whole file
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
     return path
+
+
+@contextlib.contextmanager
+def _outputs_on_the_heap():
+    """Within it, AOTInductor's stack allocation places no graph output on the stack; yields whether
+    stack allocation is safe to turn on (False where this torch's code generator differs).
+
+    Inductor would stack-allocate outputs too and return them as thread-local tensors that every call
+    overwrites: the observation of step k would become step k+1's under the replay buffer's hands.
+    There is no option for scratch-only stack allocation, so its per-buffer test is narrowed here
+    while a package compiles (tests/platform/test_cpu_aot.py checks that calls return new tensors).
+    """
+    wrapper_class, V = _array_ref_wrapper()
+    allowed = getattr(wrapper_class, "can_stack_allocate_buffer", None)
+    if allowed is None:
+        yield False
+        return
+
+    def scratch_only(wrapper, buffer) -> bool:
+        return buffer.get_name() not in V.graph.get_output_names() and allowed(wrapper, buffer)
+
+    wrapper_class.can_stack_allocate_buffer = scratch_only
+    try:
+        yield True
+    finally:
+        wrapper_class.can_stack_allocate_buffer = allowed
+
+
+def _array_ref_wrapper() -> tuple[type | None, Any]:
+    """Inductor's stack-allocating CPU wrapper class and its ``V`` (None, None where not found)."""
+    try:
+        from torch._inductor.codegen.cpp_wrapper_cpu_array_ref import CppWrapperCpuArrayRef
+        from torch._inductor.virtualized import V
+    except ImportError:
+        return None, None
+    return CppWrapperCpuArrayRef, V
 
 
 def _like(x: torch.Tensor) -> torch.Tensor:
@@ -226,7 +271,7 @@ def _graph_key(gm: torch.fx.GraphModule, inputs: list, options: dict) -> str:
     from torch._inductor.cpu_vec_isa import pick_vec_isa
 
     layout = [(tuple(x.shape), x.stride(), str(x.dtype)) for x in inputs]
-    text = repr(
-        (gm.code, layout, sorted(options.items()), torch.__version__, str(pick_vec_isa()), platform.machine())
-    )
+    codegen = "scratch on the stack, outputs on the heap"  # _outputs_on_the_heap: packages before it differ
+    machine = (torch.__version__, str(pick_vec_isa()), platform.machine())
+    text = repr((gm.code, layout, sorted(options.items()), codegen, machine))
     return hashlib.sha256(text.encode()).hexdigest()[:32]

@@ -128,6 +128,20 @@ def test_reset_state_shapes_and_weights():
     )
 
 
+def test_clip_choice_is_the_inverse_cdf_of_numpy_searchsorted(clips):
+    """Clip indices by weight against numpy's searchsorted (right side), at the CDF's steps and a
+    zero-weight clip's, which is never chosen."""
+    lib = MotionLibrary([clips[0], clips[1], clips[0]], [1.0, 0.0, 3.0], "cpu", DT)
+    cdf = np.cumsum(np.array([1.0, 0.0, 3.0], dtype=np.float32) / np.float32(4.0))
+    steps = np.array([0.0, 0.25, np.nextafter(np.float32(0.25), np.float32(0)), 0.9999999], dtype=np.float32)
+    u = np.concatenate((steps, np.random.default_rng(3).random(500, dtype=np.float32)))
+    got = lib._clips_at(torch.from_numpy(u)).numpy()
+    want = np.minimum(np.searchsorted(lib._cdf.numpy(), u, side="right"), 2)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_allclose(lib._cdf.numpy(), cdf)
+    assert 1 not in got and got[:4].tolist() == [0, 2, 0, 2]
+
+
 def test_amp_transitions_are_dt_apart(lib):
     g1 = torch.Generator().manual_seed(7)
     s, s_next = lib.sample_amp_transitions(2000, g1)

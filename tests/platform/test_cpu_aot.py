@@ -137,3 +137,36 @@ def test_a_package_that_differs_from_eager_is_refused(tmp_path, monkeypatch):
         AotFunction(draws, (torch.zeros(8),))
     assert not buf.any()  # the capture's write is undone
     assert list((tmp_path / cpu_aot.CACHE_SUBDIR).glob("*.pt2"))  # compiled, then refused
+
+
+def _wrapper_code(package_path: str) -> str:
+    import zipfile
+
+    with zipfile.ZipFile(package_path) as z:
+        (name,) = [n for n in z.namelist() if n.endswith(".wrapper.cpp")]
+        return z.read(name).decode()
+
+
+def test_scratch_lives_on_the_stack_and_each_call_returns_new_tensors(tmp_path, monkeypatch):
+    """The normalised row needs its max and its sum as scratch: those go on the stack, while the outputs
+    are heap tensors of their own each call (AOTInductor's stack allocation alone would hand back the
+    same thread-local tensors, overwritten by the next call)."""
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+    total = torch.zeros(4)
+
+    def normalise(x):
+        e = (x - x.amax(-1, keepdim=True)).exp()
+        total.add_(e.sum(-1))
+        return {"p": e / e.sum(-1, keepdim=True), "top": e.amax(-1)}
+
+    fn = AotFunction(normalise, (torch.zeros(4, 5),))
+    code = _wrapper_code(fn.package_path)
+    assert "_storage[" in code  # scratch buffers declared as stack arrays
+    x1, x2 = torch.rand(2, 4, 5, generator=torch.Generator().manual_seed(7))
+    first = fn(x1)
+    kept = {k: v.clone() for k, v in first.items()}
+    second = fn(x2)
+    for key in first:
+        assert first[key].untyped_storage().data_ptr() != second[key].untyped_storage().data_ptr()
+        torch.testing.assert_close(first[key], kept[key])  # the second call left the first's results alone
+    torch.testing.assert_close(second["p"], torch.softmax(x2, -1))
