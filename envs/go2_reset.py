@@ -182,7 +182,7 @@ class ResetDraws:
     def _reset_host_work(self) -> None:
         """A masked reset's work after its writes: the solver warm-start and the per-world model
         fields of the flagged worlds (not read by the readout)."""
-        self.physics.reset_warmstart_masked(self._reset_mask.to(self.physics.device))
+        self.physics.reset_warmstart_masked(self._reset_mask)  # a backend keeping warm starts moves it
         self._randomize()
 
     def _where_reset(self, new: torch.Tensor, old: torch.Tensor) -> torch.Tensor:

@@ -128,8 +128,11 @@ class StepLoop:
     def _step_with_tail(self, tensordict: TensorDictBase) -> tuple[TensorDictBase, TensorDict]:
         """step_and_maybe_reset through the one-package tail (:meth:`_step_tail`); the resets' model
         fields are set on the host after it."""
+        # The draws before the physics, which leaves the caches cold (16 worlds: 23 against 34 us a
+        # draw); the same stream, as nothing in the step draws from self.rng (no tail for options that do)
+        draws = self._reset_draws()
         self._advance(tensordict.get("action"))
-        out, reset = self._tail_fn(self._reset_draws())
+        out, reset = self._tail_fn(draws)
         if self._reset_flags.any():  # the tail's mask, read through its numpy view (no torch op)
             self._reset_host_work()
         nxt = self._pack(out)

@@ -72,7 +72,8 @@ class PhysicsBackend(abc.ABC):
         self.set_world_params(ids, base_mass[ids], gain_factor[ids], friction[ids])
 
     def reset_warmstart_masked(self, mask: torch.Tensor) -> None:
-        """Forget solver warm-start data of the worlds where ``mask`` [N] is set; no-op where none is kept."""
+        """Forget solver warm-start data of the worlds where ``mask`` [N] (on the env's device) is set;
+        no-op where none is kept."""
 
     def param_tensors(self) -> list[torch.Tensor]:
         """Tensors (besides qpos/qvel) that resets write in place: per-world model fields, warm-start."""
