@@ -13,9 +13,10 @@ arguments are buffers that live as long as it and change in place only, and the 
 reads (config, shapes, flags) are fixed at capture. Nothing checks either at call time.
 
 Scratch buffers live on the stack (AOTInductor's ``allow_stack_allocation``): each heap tensor the
-runner makes costs a malloc, a TensorImpl and a free, and the 16-world step tail made 38 of them
-besides its 30 outputs (84 against 31 us a call, issue 30). The outputs stay on the heap, new each call
-(:func:`_outputs_on_the_heap`).
+runner makes costs a malloc, a TensorImpl and a free, and the 16-world step tail made 37 of them
+besides its 26 new outputs (a call alone 47 against 84 us, issue 30). The outputs stay on the heap, new
+each call (:func:`_outputs_on_the_heap`, with no buffer reuse; a package whose two calls return the
+same storage is compiled again without the stack).
 """
 
 from __future__ import annotations
@@ -66,8 +67,14 @@ class AotFunction:
         self._inputs = list(inputs)
         after = [x.clone() for x in inputs]
         _restore(inputs, before)
-        self.package_path = _package(gm, inputs, dict(options or {}), self.name)
-        self._run = torch._inductor.aoti_load_package(self.package_path).loader.run
+        options = dict(options or {})
+        self.package_path = _package(gm, inputs, options, self.name, stack=True)
+        self._run = _load(self.package_path)
+        if not _returns_new_tensors(self._run, inputs, before):
+            # the guard behind _outputs_on_the_heap: an output placed in reused stack memory
+            log.info("%s: a stack-allocated output came back twice; compiled again off the stack", self.name)
+            self.package_path = _package(gm, inputs, options, self.name, stack=False)
+            self._run = _load(self.package_path)
         try:
             _check(self.name, self._run(self._inputs), outputs, inputs, after)
         finally:
@@ -189,11 +196,30 @@ def _check(name: str, got: list, outputs: list, inputs: list, after: list) -> No
                 raise AotCaptureError(f"{name}: the package's {what} {i} differs from eager: {msg}") from err
 
 
-def _package(gm: torch.fx.GraphModule, inputs: list, options: dict, name: str) -> str:
-    """Path of the AOTInductor package of ``gm`` for ``inputs``' layouts: cached, else compiled."""
+def _load(path: str) -> Callable[[list], list]:
+    return torch._inductor.aoti_load_package(path).loader.run
+
+
+def _returns_new_tensors(run: Callable[[list], list], inputs: list, before: list) -> bool:
+    """Whether two calls from the same state return outputs in storage of their own (outputs that
+    are inputs excepted); the inputs are restored after each call."""
+    try:
+        first = run(inputs)
+        _restore(inputs, before)
+        second = run(inputs)
+    finally:
+        _restore(inputs, before)
+    owned = {x.untyped_storage().data_ptr() for x in inputs}
+    ptrs = [(a.untyped_storage().data_ptr(), b.untyped_storage().data_ptr()) for a, b in zip(first, second)]
+    return not any(p == q and p != 0 and p not in owned for p, q in ptrs)  # 0: an empty tensor's
+
+
+def _package(gm: torch.fx.GraphModule, inputs: list, options: dict, name: str, stack: bool) -> str:
+    """Path of the AOTInductor package of ``gm`` for ``inputs``' layouts: cached, else compiled
+    (``stack``: its scratch buffers on the stack where this torch allows it)."""
     folder = os.path.join(_inductor_cache_dir(), CACHE_SUBDIR)
     os.makedirs(folder, exist_ok=True)
-    path = os.path.join(folder, f"{_graph_key(gm, inputs, options)}.pt2")
+    path = os.path.join(folder, f"{_graph_key(gm, inputs, options, stack)}.pt2")
     if os.path.exists(path):
         return path
     log.info("compiling %s ahead of time with AOTInductor (once per graph and size)", name)
@@ -201,8 +227,11 @@ def _package(gm: torch.fx.GraphModule, inputs: list, options: dict, name: str) -
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".pt2", dir=folder)
     os.close(fd)
     try:
-        with _outputs_on_the_heap() as stack:
-            configs = {STACK_OPTION: stack, **options}
+        with _outputs_on_the_heap() as heap_outputs:
+            on_stack = stack and heap_outputs
+            # no reuse of buffers (freed or in place): an output put in a scratch buffer would be on the stack
+            reuse = {"allow_buffer_reuse": not on_stack, "inplace_buffers": not on_stack}
+            configs = {STACK_OPTION: on_stack, **reuse, **options}
             torch._inductor.aoti_compile_and_package(program, package_path=tmp, inductor_configs=configs)
         os.replace(tmp, path)  # atomic: processes compiling one graph at once each publish a whole file
     finally:
@@ -263,7 +292,7 @@ def _inductor_cache_dir() -> str:
     return cache_dir()
 
 
-def _graph_key(gm: torch.fx.GraphModule, inputs: list, options: dict) -> str:
+def _graph_key(gm: torch.fx.GraphModule, inputs: list, options: dict, stack: bool) -> str:
     """Hash of what the compiled code depends on: the graph's code (its Python constants included),
     the inputs' shapes, strides and dtypes, the options, torch, and the CPU's vector instructions."""
     if any(node.op == "get_attr" for node in gm.graph.nodes):
@@ -271,7 +300,7 @@ def _graph_key(gm: torch.fx.GraphModule, inputs: list, options: dict) -> str:
     from torch._inductor.cpu_vec_isa import pick_vec_isa
 
     layout = [(tuple(x.shape), x.stride(), str(x.dtype)) for x in inputs]
-    codegen = "scratch on the stack, outputs on the heap"  # _outputs_on_the_heap: packages before it differ
+    codegen = "scratch on the stack, outputs on the heap, no reuse of buffers" if stack else "all on the heap"
     machine = (torch.__version__, str(pick_vec_isa()), platform.machine())
     text = repr((gm.code, layout, sorted(options.items()), codegen, machine))
     return hashlib.sha256(text.encode()).hexdigest()[:32]

@@ -1,6 +1,8 @@
 """core/cpu_aot: a function's AOTInductor package gives the function's outputs and writes, and is refused
 where it cannot (graph breaks, results that are inputs, behaviour that differs from eager)."""
 
+import contextlib
+
 import numpy as np
 import pytest
 import torch
@@ -147,11 +149,8 @@ def _wrapper_code(package_path: str) -> str:
         return z.read(name).decode()
 
 
-def test_scratch_lives_on_the_stack_and_each_call_returns_new_tensors(tmp_path, monkeypatch):
-    """The normalised row needs its max and its sum as scratch: those go on the stack, while the outputs
-    are heap tensors of their own each call (AOTInductor's stack allocation alone would hand back the
-    same thread-local tensors, overwritten by the next call)."""
-    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+def _normalise_fn():
+    """A function whose normalised rows need their max and sum as scratch buffers."""
     total = torch.zeros(4)
 
     def normalise(x):
@@ -159,9 +158,10 @@ def test_scratch_lives_on_the_stack_and_each_call_returns_new_tensors(tmp_path, 
         total.add_(e.sum(-1))
         return {"p": e / e.sum(-1, keepdim=True), "top": e.amax(-1)}
 
-    fn = AotFunction(normalise, (torch.zeros(4, 5),))
-    code = _wrapper_code(fn.package_path)
-    assert "_storage[" in code  # scratch buffers declared as stack arrays
+    return normalise
+
+
+def _assert_calls_return_new_tensors(fn):
     x1, x2 = torch.rand(2, 4, 5, generator=torch.Generator().manual_seed(7))
     first = fn(x1)
     kept = {k: v.clone() for k, v in first.items()}
@@ -170,3 +170,28 @@ def test_scratch_lives_on_the_stack_and_each_call_returns_new_tensors(tmp_path, 
         assert first[key].untyped_storage().data_ptr() != second[key].untyped_storage().data_ptr()
         torch.testing.assert_close(first[key], kept[key])  # the second call left the first's results alone
     torch.testing.assert_close(second["p"], torch.softmax(x2, -1))
+
+
+def test_scratch_lives_on_the_stack_and_each_call_returns_new_tensors(tmp_path, monkeypatch):
+    """Scratch on the stack, outputs heap tensors of their own each call (AOTInductor's stack allocation
+    alone would hand back the same thread-local tensors, overwritten by the next call)."""
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+    fn = AotFunction(_normalise_fn(), (torch.zeros(4, 5),))
+    assert "_storage[" in _wrapper_code(fn.package_path)  # scratch buffers declared as stack arrays
+    _assert_calls_return_new_tensors(fn)
+
+
+def test_a_package_returning_the_same_tensors_each_call_is_compiled_without_the_stack(tmp_path, monkeypatch):
+    """Stack allocation with its outputs on the stack too (as inductor would do it): the construction's
+    guard sees the second call's outputs in the first's storage and compiles a heap-only package."""
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+
+    @contextlib.contextmanager
+    def outputs_anywhere():
+        yield True
+
+    monkeypatch.setattr(cpu_aot, "_outputs_on_the_heap", outputs_anywhere)
+    fn = AotFunction(_normalise_fn(), (torch.zeros(4, 5),))
+    assert "_storage[" not in _wrapper_code(fn.package_path)
+    assert len(list((tmp_path / cpu_aot.CACHE_SUBDIR).glob("*.pt2"))) == 2  # the stack one, then this
+    _assert_calls_return_new_tensors(fn)
