@@ -42,7 +42,7 @@ def test_compiled_env_matches_eager_through_steps_and_resets(reset_from, walk_tr
     ]
     tds = [env.reset() for env in envs]
     actions = torch.rand(20, 4, 12, generator=torch.Generator().manual_seed(3)) * 2 - 1
-    resets = 0
+    resets, kept = 0, []
     for i, a in enumerate(actions):
         outs = []
         for k, env in enumerate(envs):
@@ -50,6 +50,7 @@ def test_compiled_env_matches_eager_through_steps_and_resets(reset_from, walk_tr
             full, tds[k] = env.step_and_maybe_reset(tds[k])
             outs.append(full["next"])
         eager, compiled = outs
+        kept.append((compiled, compiled.clone(), tds[1], tds[1].clone()))
         for key in ("observation", "amp_obs", "reward", "tracking_ratio"):
             torch.testing.assert_close(compiled[key], eager[key], atol=1e-4, rtol=1e-4, msg=key)
         assert torch.equal(compiled["done"], eager["done"])
@@ -64,6 +65,11 @@ def test_compiled_env_matches_eager_through_steps_and_resets(reset_from, walk_tr
         ]
         resets += int(eager["done"].sum())
     assert resets >= 4  # the time limit alone ends every world's episode twice
+    # each step's record and next root are tensors of their own: no later call of a package wrote them
+    # (the root, the following step's input, took that step's action and "next")
+    for step, copy, root, root_copy in kept:
+        assert (step == copy).all()
+        assert (root.exclude("next", "action") == root_copy.exclude("action")).all()
     # post-step, the reset's tensor work (start states included), the two as the step's tail, and the
     # placement each became one AOTInductor package, checked against eager at construction: no
     # fallback to torch.compile
