@@ -246,9 +246,10 @@ def _outputs_on_the_heap():
     stack allocation is safe to turn on (False where this torch's code generator differs).
 
     Inductor would stack-allocate outputs too and return them as thread-local tensors that every call
-    overwrites: the observation of step k would become step k+1's under the replay buffer's hands.
-    There is no option for scratch-only stack allocation, so its per-buffer test is narrowed here
-    while a package compiles (tests/platform/test_cpu_aot.py checks that calls return new tensors).
+    overwrites: step k's reward would become step k+1's under the replay buffer's hands. There is no
+    option for scratch-only stack allocation, so its per-buffer test is narrowed here while a package
+    compiles; an output that reuses a scratch buffer would still land on the stack, hence no buffer
+    reuse in these packages, and the construction's two-call guard (tests/platform/test_cpu_aot.py).
     """
     wrapper_class, V = _array_ref_wrapper()
     allowed = getattr(wrapper_class, "can_stack_allocate_buffer", None)
