@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import copy
+import ctypes
+import glob
 import os
 
 import mujoco
@@ -27,6 +29,27 @@ def _state_slices(model: mujoco.MjModel) -> tuple[slice, slice]:
     return slice(t, t + model.nq), slice(t + model.nq, t + model.nq + model.nv)
 
 
+def clear_profiling_timer() -> bool:
+    """Clear MuJoCo's profiling timer (the C global ``mjcb_time``) for this process; whether it was cleared.
+
+    mujoco 4's Python bindings install a steady-clock timer on import, which ``mj_step`` calls at the start
+    and end of every pipeline stage only to fill ``MjData.timer``: ~6 % of a Go2 step on this project's
+    CPU (perf: ``clock_gettime`` and the bindings' callback; issue 30). Nothing here reads ``MjData.timer``.
+    ``mujoco.set_mjcb_time(None)`` restores that default rather than clearing it, so the documented C
+    global is set to NULL itself; the physics is the same to the bit (tests/envs/test_backends.py).
+    """
+    libs = glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "*mujoco*.so*")) + glob.glob(
+        os.path.join(os.path.dirname(mujoco.__file__), "*mujoco*.dylib")
+    )
+    for path in libs:
+        try:
+            ctypes.c_void_p.in_dll(ctypes.CDLL(path), "mjcb_time").value = None
+            return True
+        except (OSError, ValueError):  # not MuJoCo's engine library, or no such symbol: the timer stays
+            continue
+    return False
+
+
 def _host(x) -> np.ndarray:
     """A numpy array of ``x`` (a tensor on any device, an array or a list)."""
     return x.cpu().numpy() if isinstance(x, torch.Tensor) else np.asarray(x)
@@ -45,6 +68,7 @@ class MujocoBackend(PhysicsBackend):
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int, threads: int = 0):
         super().__init__(model, num_envs, nsub)
+        clear_profiling_timer()
         self._pd_base_t = pd_base(model, torch.float64, "cpu")  # made once
         self._pd_base = tuple(x.numpy() for x in self._pd_base_t)
         if threads < 0:

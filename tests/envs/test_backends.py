@@ -10,7 +10,7 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from ampbench.envs.backends.base import make_backend, resolve_backend_name
-from ampbench.envs.backends.mujoco_cpu import MujocoBackend
+from ampbench.envs.backends.mujoco_cpu import MujocoBackend, clear_profiling_timer
 from ampbench.envs.config import BackendConfig, EnvConfig, RandomizationConfig, TerrainConfig
 from ampbench.envs.go2 import model as M
 from ampbench.envs.go2 import robot
@@ -49,6 +49,23 @@ def test_rollout_matches_mj_step(model):
         np.testing.assert_allclose(be.sensordata[i].numpy(), sensor, atol=1e-9)
     assert be.sensordata[0, M.SENSOR_FOOT].min() > 5.0  # standing at home: every foot carries load
     be.close()
+
+
+def test_backend_clears_the_profiling_timer_and_keeps_the_physics(model):
+    ctrl = robot.HOME_POSE + 0.2
+    mujoco.set_mjcb_time(None)  # the bindings' default: a timer that fills MjData.timer
+    d_timed = mujoco.MjData(model)
+    qpos_timed, sensor_timed = _reference(model, ctrl, 6)
+    mujoco.mj_step(model, d_timed)
+    assert d_timed.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0.0
+    MujocoBackend(model, 1, nsub=6, threads=1).close()  # clears it for the process
+    d = mujoco.MjData(model)
+    mujoco.mj_step(model, d)
+    assert d.timer[mujoco.mjtTimer.mjTIMER_STEP].duration == 0.0
+    qpos, sensor = _reference(model, ctrl, 6)
+    np.testing.assert_array_equal(qpos, qpos_timed)  # the timer only ever filled MjData.timer
+    np.testing.assert_array_equal(sensor, sensor_timed)
+    assert clear_profiling_timer()
 
 
 def test_world_params_match_an_edited_model(model):
