@@ -67,6 +67,12 @@ class MujocoBackend(PhysicsBackend):
     stages_params = True
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, nsub: int, threads: int = 0):
+        model = copy.copy(model)  # its own copy: the flag below is this backend's, not the caller's
+        # The Go2 is one kinematic tree, so its constraints form one island at most: MuJoCo's island
+        # discovery (on by default since 3.3.6) is pure cost here, ~7 % of a step on this project's CPU,
+        # and the solution is the same to the bit (tests/envs/test_backends.py). MuJoCo Warp keeps the
+        # model's flags (the GPU path as it was).
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
         super().__init__(model, num_envs, nsub)
         clear_profiling_timer()
         self._pd_base_t = pd_base(model, torch.float64, "cpu")  # made once

@@ -15,6 +15,7 @@ from ampbench.envs.config import BackendConfig, EnvConfig, RandomizationConfig, 
 from ampbench.envs.go2 import model as M
 from ampbench.envs.go2 import robot
 from ampbench.envs.go2_env import Go2Env
+from ampbench.envs.go2_setup import build_scene
 
 os.environ.setdefault("WARP_CACHE_PATH", os.path.join(os.path.dirname(__file__), "..", "..", ".warp_cache"))
 
@@ -48,6 +49,32 @@ def test_rollout_matches_mj_step(model):
         np.testing.assert_allclose(be.qpos[i].numpy(), qpos, atol=1e-12)
         np.testing.assert_allclose(be.sensordata[i].numpy(), sensor, atol=1e-9)
     assert be.sensordata[0, M.SENSOR_FOOT].min() > 5.0  # standing at home: every foot carries load
+    be.close()
+
+
+@pytest.mark.parametrize("terrain", ["flat", "wave"])
+def test_rollout_without_islands_matches_the_default_model_to_the_bit(terrain):
+    """The backend runs its own copy without island discovery: the same states as MuJoCo's default, falls
+    and wave contacts included, and the caller's model keeps its flags."""
+    model, _ = build_scene(TerrainConfig(name=terrain), BackendConfig(), torch.device("cpu"))
+    be = MujocoBackend(model, 2, nsub=6, threads=2)
+    assert not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND
+    assert be.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND
+    datas = [mujoco.MjData(model) for _ in range(2)]
+    for d in datas:
+        mujoco.mj_resetDataKeyframe(model, d, 0)
+    rng = np.random.default_rng(0)
+    for _ in range(150):  # random targets of this size fell the robot within the first 50 steps
+        ctrl = robot.HOME_POSE + 0.8 * rng.uniform(-1.0, 1.0, (2, robot.NUM_JOINTS))
+        be.ctrl[:] = torch.from_numpy(ctrl)
+        be.step()
+        for i, d in enumerate(datas):
+            d.ctrl[:] = ctrl[i]
+            d.qacc_warmstart[:] = 0.0  # rollout starts each call's solver cold
+            mujoco.mj_step(model, d, 6)
+            np.testing.assert_array_equal(be.qpos[i].numpy(), d.qpos)
+            np.testing.assert_array_equal(be.qvel[i].numpy(), d.qvel)
+    assert min(d.qpos[2] for d in datas) < 0.2  # fallen: contacts beyond the feet were solved
     be.close()
 
 
