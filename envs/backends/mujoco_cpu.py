@@ -32,9 +32,10 @@ def _state_slices(model: mujoco.MjModel) -> tuple[slice, slice]:
 def clear_profiling_timer() -> bool:
     """Clear MuJoCo's profiling timer (the C global ``mjcb_time``) for this process; whether it was cleared.
 
-    mujoco 4's Python bindings install a steady-clock timer on import, which ``mj_step`` calls at the start
-    and end of every pipeline stage only to fill ``MjData.timer``: ~6 % of a Go2 step on this project's
-    CPU (perf: ``clock_gettime`` and the bindings' callback; issue 30). Nothing here reads ``MjData.timer``.
+    mujoco 4's Python bindings install a steady-clock timer on import, which ``mj_step`` calls at the
+    start and end of every pipeline stage only to fill ``MjData.timer``: ~4.5 % of a single-thread Go2
+    ``mj_step`` on this project's CPU (perf: ``clock_gettime`` and the bindings' callback; issue 30).
+    Nothing here reads ``MjData.timer``.
     ``mujoco.set_mjcb_time(None)`` restores that default rather than clearing it, so the documented C
     global is set to NULL itself; the physics is the same to the bit (tests/envs/test_backends.py).
     """

@@ -64,7 +64,7 @@ def test_rollout_without_islands_matches_the_default_model_to_the_bit(terrain):
     for d in datas:
         mujoco.mj_resetDataKeyframe(model, d, 0)
     rng = np.random.default_rng(0)
-    for _ in range(150):  # random targets of this size fell the robot within the first 50 steps
+    for _ in range(150):  # random targets of this size fell the robot (asserted below)
         ctrl = robot.HOME_POSE + 0.8 * rng.uniform(-1.0, 1.0, (2, robot.NUM_JOINTS))
         be.ctrl[:] = torch.from_numpy(ctrl)
         be.step()
